@@ -11,7 +11,10 @@ from dfgrasp.errors import DfgraspError
 
 
 def _csv(text: str) -> tuple[str, ...]:
-    return tuple(x.strip() for x in text.split(",") if x.strip())
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("names nothing; give one or more comma-separated names")
+    return names
 
 
 def _default_workers() -> int:
@@ -29,7 +32,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a benchmark suite")
-    run.add_argument("--suite", default="default", help="suite name or TOML path")
+    run.add_argument("--suite", help="suite name or TOML path (default: default)")
     run.add_argument("--models", type=_csv, help="LLMs, comma-separated (default: offline `table`)")
     run.add_argument("--methods", type=_csv, help="grasp methods, comma-separated")
     run.add_argument("--force-laws", type=_csv, help="force laws to compare, comma-separated")
@@ -40,9 +43,11 @@ def _parser() -> argparse.ArgumentParser:
                      help="soft produce as MuJoCo flex bodies, crush from deformation")
     run.add_argument("--workers", type=int, default=_default_workers())
     run.add_argument("--record", action="store_true", help="write a rerun .rrd per episode")
-    run.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run folders")
+    run.add_argument("--out", type=Path, help="parent folder of run folders (default: runs)")
     run.add_argument("--limit", type=int, help="run at most N (pending) episodes")
     run.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR")
+    run.add_argument("--allow-errors", action="store_true",
+                     help="exit 0 even when episodes ended as error (default: exit 1)")
     run.add_argument("--no-progress", action="store_true")
 
     rep = sub.add_parser("report", help="tables and plots of a run")
@@ -92,7 +97,14 @@ def main(argv: list[str] | None = None) -> int:
         return commands.dispatch(args)
     except DfgraspError as exc:
         print(f"bench: error: {exc}", file=sys.stderr)
-        return 2
+        return getattr(exc, "exit_code", 2)
+    except OSError as exc:  # the disk, a permission: not a bug of ours, so no traceback
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"bench: error:{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:  # outside a run's own handling (e.g. while generating assets)
+        print("bench: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import tomllib
 import types
 import typing
@@ -20,8 +21,28 @@ def load_toml(path: Path) -> dict[str, Any]:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError(f"config file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path} is not valid TOML (UTF-8 text): {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from None
+
+
+def load_json(path: Path, what: str, error: type[Exception] = ConfigError) -> dict[str, Any]:
+    """A JSON object from ``path``; anything else (missing, unreadable, binary, not UTF-8, not
+    JSON, not an object) raises ``error`` naming the file as ``what``."""
+    try:
+        doc = json.loads(Path(path).read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        raise error(f"{what} {path} does not exist") from None
+    except OSError as exc:
+        raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise error(f"{what} {path} is not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        raise error(f"{what} {path} is not valid JSON: {exc}") from None
+    if not isinstance(doc, dict):
+        raise error(f"{what} {path} must hold a JSON object, got {type(doc).__name__}")
+    return doc
 
 
 def build(cls: type[C], data: dict[str, Any], where: str = "config") -> C:
@@ -37,6 +58,12 @@ def build(cls: type[C], data: dict[str, Any], where: str = "config") -> C:
         raise ConfigError(
             f"unknown key(s) {', '.join(unknown)} in {where}; valid keys: {', '.join(fields)}"
         )
+    required = [n for n, f in fields.items()
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    missing = [n for n in required if n not in data]
+    if missing:
+        raise ConfigError(f"{where} lacks key(s) {', '.join(missing)}; required: "
+                          f"{', '.join(required)}")
     hints = typing.get_type_hints(cls)
     kwargs = {}
     for name, value in data.items():

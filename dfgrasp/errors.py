@@ -20,6 +20,12 @@ class UnknownNameError(ConfigError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
+class RunStoppedError(DfgraspError):
+    """A run stopped before its end (the disk is full); the message says how to continue."""
+
+    exit_code = 1
+
+
 class AssetError(DfgraspError):
     """A produce instance, mesh or MJCF file is missing or malformed."""
 

@@ -35,6 +35,7 @@ from pathlib import Path
 
 from dfgrasp.bench.run_metrics import Key, RunMetrics, load_run
 from dfgrasp.bench.tables import Table, delta, rate
+from dfgrasp.config import load_json
 from dfgrasp.errors import ConfigError
 
 BASELINE_SCHEMA = 1
@@ -69,23 +70,47 @@ def _rates(rm: RunMetrics, key: Key) -> dict[str, float | None]:
     return {"hit_rate": finite(rm.hit_rate(key)), "success_rate": finite(rm.success_rate(key))}
 
 
+def _check_share(path: Path, where: str, value: object, nullable: bool) -> None:
+    if value is None and nullable:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not 0 <= value <= 1:  # NaN fails this too
+        raise ConfigError(f"baseline {path} {where} must be a number in [0, 1]"
+                          f"{' or null' if nullable else ''}, got {value!r}")
+
+
 def read_baseline(path: Path) -> dict:
-    try:
-        doc = json.loads(Path(path).read_text())
-    except FileNotFoundError:
+    if not Path(path).exists():
         raise ConfigError(f"baseline {path} does not exist; write one with "
-                          f"`bench check RUN --baseline {path} --write`") from None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"baseline {path} is not valid JSON: {exc}") from None
+                          f"`bench check RUN --baseline {path} --write`")
+    doc = load_json(path, "baseline")
     if doc.get("schema_version") != BASELINE_SCHEMA:
         raise ConfigError(f"baseline {path} has schema_version {doc.get('schema_version')!r}; "
                           f"this dfgrasp reads {BASELINE_SCHEMA}")
-    for i, entry in enumerate(doc.get("entries", [])):
+    entries = doc.get("entries")
+    if not isinstance(entries, list) or not entries:
+        raise ConfigError(f"baseline {path} has no entries: a check against it would check "
+                          f"nothing; write it from a run with --write")
+    _check_share(path, "default_tolerance", doc.get("default_tolerance", DEFAULT_TOLERANCE),
+                 nullable=False)
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise ConfigError(f"baseline {path} entry {i} must be a JSON object, got {entry!r:.60}")
         unknown = set(entry) - ENTRY_FIELDS
         if unknown or not set(KEY_FIELDS) <= set(entry):
             raise ConfigError(f"baseline {path} entry {i}: needs {', '.join(KEY_FIELDS)}; "
                               f"may have {', '.join(sorted(ENTRY_FIELDS - set(KEY_FIELDS)))}; "
                               f"unknown: {', '.join(sorted(unknown)) or 'none'}")
+        for f in KEY_FIELDS:
+            if not isinstance(entry[f], str):
+                raise ConfigError(f"baseline {path} entry {i}: {f} must be a string, "
+                                  f"got {entry[f]!r}")
+        for metric in METRICS:
+            _check_share(path, f"entry {i} {metric}", entry.get(metric), nullable=True)
+        if "tolerance" in entry:
+            _check_share(path, f"entry {i} tolerance", entry["tolerance"], nullable=False)
+    if all(e.get(m) is None for e in entries for m in METRICS):
+        raise ConfigError(f"baseline {path}: every rate is null, a check would check nothing")
     return doc
 
 
@@ -95,6 +120,9 @@ def _key(entry: dict) -> Key:
 
 def write_baseline(run_dir: Path | str, baseline_path: Path | str) -> Path:
     rm = load_run(run_dir)
+    if rm.gaps():
+        raise ConfigError(f"{rm.run_dir} is not a complete run, so it cannot be a baseline: "
+                          f"{'; '.join(rm.gaps())}")
     path = Path(baseline_path)
     old = read_baseline(path) if path.exists() else {}
     kept = {_key(e): e["tolerance"] for e in old.get("entries", []) if "tolerance" in e}

@@ -7,6 +7,8 @@ from pathlib import Path
 
 from dfgrasp.errors import ConfigError
 
+ERRORED_EXIT = 1  # `bench run`: the run ended but some episodes have outcome "error"
+
 
 def dispatch(args: argparse.Namespace) -> int:
     handler = {
@@ -32,29 +34,34 @@ def cmd_run(args: argparse.Namespace) -> int:
     from dfgrasp.bench.suite import load_suite, suite_of_run
 
     overrides = _overrides(args)
+    options = dict(workers=args.workers, limit=args.limit, record=args.record,
+                   progress=not args.no_progress)
     if args.resume is not None:
-        if overrides:
-            raise ConfigError(
-                f"--resume continues {args.resume} with its own suite; drop "
-                f"{', '.join('--' + k.replace('_', '-') for k in overrides)}"
-            )
-        suite = suite_of_run(args.resume)
-        run_dir = args.resume
+        given = [*("--" + k.replace("_", "-") for k in overrides),
+                 *(flag for flag, value in (("--suite", args.suite), ("--out", args.out))
+                   if value is not None)]
+        if given:
+            raise ConfigError(f"--resume continues {args.resume} with its own suite and "
+                              f"folder; drop {', '.join(given)}")
+        result = runner.run(suite_of_run(args.resume), args.resume, **options)
     else:
-        suite = load_suite(args.suite)
+        suite = load_suite(args.suite or "default")
         if "produce" in overrides:
             overrides.setdefault("categories", ())
         suite = suite.replace(**overrides)
-        run_dir = runner.new_run_dir(args.out, suite)
-    result = runner.run(suite, run_dir, workers=args.workers, limit=args.limit,
-                        record=args.record, progress=not args.no_progress)
+        result = runner.run(suite, out=args.out or Path("runs"), **options)
+    run_dir = result.run_dir
     print(f"{result.written} episodes written, {result.skipped} already done, in {run_dir}")
     if result.interrupted:
         print(f"interrupted; continue with: bench run --resume {run_dir}")
-        return 130
+        return 128 + result.interrupted
     report = write_report(run_dir)
     print(report.summary_text)
     print(f"report: {report.markdown}")
+    if report.errors and not args.allow_errors:
+        print(f"exit status {ERRORED_EXIT}: {report.errors} episode(s) ended as error "
+              "(--allow-errors accepts them)")
+        return ERRORED_EXIT
     return 0
 
 

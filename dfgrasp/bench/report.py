@@ -14,12 +14,13 @@ from pathlib import Path
 
 from dfgrasp.bench import plots
 from dfgrasp.bench.paper import PAPER_MASS_PARADIGM, paper_force, paper_mass, paper_models
-from dfgrasp.bench.run_metrics import RunMetrics, load_run
+from dfgrasp.bench.run_metrics import MAX_LISTED, RunMetrics, line_list, load_run
 from dfgrasp.bench.tables import MISSING, Table, num, pct, rate
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.types import Outcome
 
 REPORT_DIR = "report"
+MAX_REASON = 200  # characters of an error message shown
 ABSENT = "absent"  # the paper has no row for this category (hollow produce)
 OUTCOMES = tuple(o.value for o in Outcome)
 MASS_METHOD_ORDER = tuple(PAPER_MASS_PARADIGM)  # reasoning-only, then perception fusion
@@ -45,6 +46,7 @@ class Report:
     csvs: tuple[Path, ...]
     plots: tuple[Path, ...]
     summary_text: str
+    errors: int  # episodes with outcome "error"
 
 
 def _law(law: str) -> str:
@@ -228,6 +230,28 @@ def sections(rm: RunMetrics) -> list[Section]:
     return out
 
 
+def health(rm: RunMetrics) -> list[str]:
+    """What a reader must know before trusting the tables: missing, unreadable and repeated
+    rows, and the episodes that ended as error with their first distinct messages."""
+    gaps = rm.gaps()
+    if gaps:
+        lines = [f"INCOMPLETE: {'; '.join(gaps)}; continue with "
+                 f"`bench run --resume {rm.run_dir}`"]
+    else:
+        lines = [f"complete: {len(rm.rows)} of {rm.expected} expected episodes"]
+    if rm.scan.repeated:
+        lines.append(f"REPEATED: line {line_list(rm.scan.repeated)} of {EPISODES_FILE} repeat "
+                     "an episode of an earlier line; only the first is counted")
+    errors = [r for r in rm.rows if r.outcome == Outcome.ERROR.value]
+    if errors:
+        reasons = list(dict.fromkeys(r.reason.splitlines()[0][:MAX_REASON] if r.reason else "?"
+                                     for r in errors))
+        lines.append(f"ERRORS: {len(errors)} episode(s) ended as error; "
+                     f"{len(reasons)} distinct message(s), the first:")
+        lines += [f"  {reason}" for reason in reasons[:MAX_LISTED]]
+    return lines
+
+
 def _header(rm: RunMetrics) -> str:
     meta, suite = rm.meta, rm.suite
     counts = {o: sum(r.outcome == o for r in rm.rows) for o in OUTCOMES}
@@ -237,6 +261,8 @@ def _header(rm: RunMetrics) -> str:
              f"- {len(rm.rows)} episodes: " + ", ".join(f"{n} {o}" for o, n in counts.items()),
              f"- models {', '.join(suite.models)}; methods {', '.join(suite.methods)}; "
              f"force laws {', '.join(suite.force_laws) or 'each method its own'}"]
+    lines += [f"  - {line.strip()}" if line.startswith(" ") else f"- {line}"
+              for line in health(rm)]
     return "\n".join(lines)
 
 
@@ -245,9 +271,11 @@ def write_report(run_dir: Path | str) -> Report:
     out_dir = rm.run_dir / REPORT_DIR
     out_dir.mkdir(exist_ok=True)
     md = out_dir / "summary.md"
+    status = "\n".join(health(rm))
+    errors = sum(r.outcome == Outcome.ERROR.value for r in rm.rows)
     if not rm.rows:
         md.write_text(_header(rm) + "\n\nNo episodes yet.\n")
-        return Report(out_dir, md, (), (), f"{rm.run_dir}: no episodes")
+        return Report(out_dir, md, (), (), f"{rm.run_dir}: no episodes\n{status}", errors)
     parts, csvs = [_header(rm)], []
     for section in sections(rm):
         csv_path = out_dir / f"{section.name}.csv"
@@ -260,5 +288,5 @@ def write_report(run_dir: Path | str) -> Report:
         parts.append("## Plots\n\n" + "\n\n".join(f"### {f.title}\n\n{f.caption}\n\n"
                                                   f"![{f.title}]({f.path.name})" for f in figures))
     md.write_text("\n\n".join(parts) + "\n")
-    summary = f"{rm.run_dir.name}: {len(rm.rows)} episodes\n{headline(rm).text()}"
-    return Report(out_dir, md, tuple(csvs), tuple(f.path for f in figures), summary)
+    summary = f"{rm.run_dir.name}: {len(rm.rows)} episodes\n{headline(rm).text()}\n{status}"
+    return Report(out_dir, md, tuple(csvs), tuple(f.path for f in figures), summary, errors)

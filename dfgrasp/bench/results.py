@@ -8,15 +8,18 @@ truncated last line (the kill landed mid-write) is dropped on resume.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import os
 import platform
 import subprocess
 import sys
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from dfgrasp.config import load_json
 from dfgrasp.errors import ConfigError
 from dfgrasp.paths import REPO_ROOT
 from dfgrasp.types import EpisodeResult
@@ -53,10 +56,6 @@ def result_of(row: dict[str, Any]) -> EpisodeResult:
     return EpisodeResult(**{k: v for k, v in row.items() if k in fields and k != "calls"})
 
 
-def read_results(run_dir: Path) -> list[EpisodeResult]:
-    return [result_of(r) for r in read_rows(run_dir)]
-
-
 def read_calls(run_dir: Path, key: str | None = None) -> list[dict[str, Any]]:
     """Logged LLM calls of a run, optionally of one episode."""
     path = Path(run_dir) / CALLS_FILE
@@ -73,24 +72,52 @@ def read_calls(run_dir: Path, key: str | None = None) -> list[dict[str, Any]]:
     return out
 
 
-def read_rows(run_dir: Path) -> list[dict[str, Any]]:
-    """Every complete row of a run; a torn last line is ignored."""
+@dataclass(frozen=True)
+class RowScan:
+    """``episodes.jsonl`` read back: its rows, and the lines (1-based) that gave none."""
+
+    rows: list[dict[str, Any]]
+    unreadable: tuple[int, ...]  # torn, not JSON, not UTF-8 or not an episode row
+    repeated: tuple[int, ...]  # a row whose episode an earlier line already has (ignored)
+
+
+def scan_rows(run_dir: Path) -> RowScan:
     path = Path(run_dir) / EPISODES_FILE
     if not path.exists():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
+        return RowScan([], (), ())
+    rows, unreadable, repeated, seen = [], [], [], set()
+    for number, line in enumerate(path.read_bytes().splitlines(), start=1):
         try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
+            row = json.loads(line.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            unreadable.append(number)
+            continue
+        if not isinstance(row, dict):
+            unreadable.append(number)
             continue
         if row.get("schema_version") != SCHEMA_VERSION:
             raise ConfigError(
                 f"{path} has rows of schema_version {row.get('schema_version')!r}; this dfgrasp "
                 f"reads {SCHEMA_VERSION}"
             )
-        rows.append(row)
-    return rows
+        try:
+            result_of(row)
+        except TypeError:  # lacks fields of a row
+            unreadable.append(number)
+            continue
+        if not isinstance(row["key"], str):
+            unreadable.append(number)
+        elif row["key"] in seen:
+            repeated.append(number)
+        else:
+            seen.add(row["key"])
+            rows.append(row)
+    return RowScan(rows, tuple(unreadable), tuple(repeated))
+
+
+def read_rows(run_dir: Path) -> list[dict[str, Any]]:
+    """Every readable row of a run, each episode once; a torn line is ignored."""
+    return scan_rows(run_dir).rows
 
 
 def drop_orphan_calls(run_dir: Path, keys: set[str]) -> int:
@@ -145,9 +172,15 @@ class EpisodeWriter:
         os.fsync(self._calls.fileno())
         os.fsync(self._rows.fileno())
 
-    def close(self) -> None:
-        self._calls.close()
-        self._rows.close()
+    def close(self, discard: bool = False) -> None:
+        """Close both files; ``discard``: after a failed write, drop what could not be flushed
+        (the torn line it may leave is dropped on resume)."""
+        for fh in (self._calls, self._rows):
+            try:
+                fh.close()
+            except OSError:
+                if not discard:
+                    raise
 
 
 def git_commit() -> str | None:
@@ -181,25 +214,76 @@ def versions() -> dict[str, str]:
     return out
 
 
+def _write_json(path: Path, doc: dict[str, Any]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    tmp.replace(path)
+
+
 def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None) -> dict[str, Any]:
     """Create ``run.json``; on resume keep the original and record the resumption."""
     path = Path(run_dir) / RUN_FILE
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
     if path.exists():
-        meta = json.loads(path.read_text())
+        meta = read_run_json(run_dir)
         meta.setdefault("resumed", []).append({"at": now, "versions": versions(),
                                                "git_commit": git_commit()})
     else:
         meta = {"schema_version": SCHEMA_VERSION, "created": now, "suite": _plain(suite),
                 "versions": versions(), "git_commit": git_commit(), "argv": argv or sys.argv}
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
-    tmp.replace(path)
+    _write_json(path, meta)
     return meta
+
+
+def set_expected(run_dir: Path, episodes: int) -> None:
+    """Record in ``run.json`` how many episodes the run has when complete."""
+    meta = read_run_json(run_dir)
+    meta["episodes_expected"] = episodes
+    _write_json(Path(run_dir) / RUN_FILE, meta)
+
+
+# run.json keys a reader relies on, with their JSON types
+_RUN_KEYS = {"suite": dict, "created": str, "resumed": list, "episodes_expected": int}
 
 
 def read_run_json(run_dir: Path) -> dict[str, Any]:
     path = Path(run_dir) / RUN_FILE
     if not path.exists():
         raise ConfigError(f"{run_dir} is not a run folder: {RUN_FILE} is missing")
-    return json.loads(path.read_text())
+    meta = load_json(path, "run file")
+    for key, kind in _RUN_KEYS.items():
+        if key in meta and (not isinstance(meta[key], kind) or isinstance(meta[key], bool)):
+            raise ConfigError(f"run file {path}: {key} must be a JSON {kind.__name__}, got "
+                              f"{meta[key]!r:.60}")
+    if "suite" not in meta:
+        raise ConfigError(f"run file {path} lacks its suite")
+    return meta
+
+
+def create_run_dir(base: Path, name: str) -> Path:
+    """A new run folder ``base/<UTC time>-<name>``, created exclusively: two runs started in the
+    same second get ``...-<name>`` and ``...-<name>-2``."""
+    base = Path(base)
+    if base.exists() and not base.is_dir():
+        raise ConfigError(f"--out {base} is a file; give a folder (it is made if missing)")
+    base.mkdir(parents=True, exist_ok=True)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    for n in itertools.count(1):
+        path = base / (f"{stamp}-{name}" + (f"-{n}" if n > 1 else ""))
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path
+
+
+def open_run_dir(run_dir: Path) -> Path:
+    """``run_dir`` to resume (it has a run.json) or to start in (missing or empty)."""
+    run_dir = Path(run_dir)
+    if (run_dir / RUN_FILE).exists():
+        return run_dir
+    if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
+        raise ConfigError(f"{run_dir} is not a run folder (it has no {RUN_FILE}) and not empty; "
+                          "give a new or empty folder")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    return run_dir

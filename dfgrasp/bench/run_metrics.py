@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dfgrasp.bench.results import read_results, read_run_json
+from dfgrasp.bench.results import EPISODES_FILE, RowScan, read_run_json, result_of, scan_rows
 from dfgrasp.bench.suite import Suite, suite_of_run
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.scoring.metrics import (DamageMetrics, ForceMetrics, MassMetrics, OutcomeMetrics,
@@ -22,6 +22,14 @@ from dfgrasp.types import EpisodeResult
 CATEGORY_ORDER = (*CATEGORIES, "all")  # the paper's order, then the pooled row
 Series = tuple[str, str, str]  # (model, method, force law); "-" for a method's own force
 Key = tuple[str, str, str, str]  # a series and a category
+
+
+MAX_LISTED = 5  # line numbers shown before "and N more"
+
+
+def line_list(numbers: tuple[int, ...]) -> str:
+    shown = ", ".join(map(str, numbers[:MAX_LISTED]))
+    return shown + (f" and {len(numbers) - MAX_LISTED} more" if len(numbers) > MAX_LISTED else "")
 
 
 def category_rank(category: str) -> int:
@@ -39,6 +47,8 @@ class RunMetrics:
     meta: dict[str, Any]  # run.json
     suite: Suite
     rows: tuple[EpisodeResult, ...]
+    scan: RowScan  # the lines of episodes.jsonl that gave no row
+    expected: int | None  # episodes of the complete run (None: recorded by an older dfgrasp)
     mass: dict[tuple[str, str, str], MassMetrics]
     force: dict[Key, ForceMetrics]
     outcomes: dict[Key, OutcomeMetrics]
@@ -54,6 +64,21 @@ class RunMetrics:
     def categories(self) -> list[str]:
         """Categories with episodes, in the paper's order, then "all"."""
         return sorted({k[-1] for k in self.outcomes}, key=category_rank)
+
+    def gaps(self) -> list[str]:
+        """Why the run is not complete: empty when every expected episode has a row and every
+        line of episodes.jsonl is readable."""
+        out = []
+        if self.expected is None:
+            out.append("how many episodes it expects is not recorded (a run.json of an older "
+                       "dfgrasp)")
+        elif len(self.rows) < self.expected:
+            out.append(f"{len(self.rows)} of {self.expected} expected episodes, "
+                       f"{self.expected - len(self.rows)} missing")
+        if self.scan.unreadable:
+            out.append(f"{len(self.scan.unreadable)} unreadable line(s) of {EPISODES_FILE} "
+                       f"(line {line_list(self.scan.unreadable)}), left out")
+        return out
 
     def success_rate(self, key: Key) -> float | None:
         out = self.outcomes.get(key)
@@ -73,7 +98,8 @@ def load_run(run_dir: Path | str) -> RunMetrics:
     run_dir = Path(run_dir)
     meta = read_run_json(run_dir)
     suite = suite_of_run(run_dir)
-    rows = tuple(read_results(run_dir))
+    scan = scan_rows(run_dir)
+    rows = tuple(result_of(r) for r in scan.rows)
     tolerance = suite.tolerance
     methods = list(suite.methods)
 
@@ -88,7 +114,8 @@ def load_run(run_dir: Path | str) -> RunMetrics:
         return m.model, m.method, m.force_law, m.category
 
     return RunMetrics(
-        run_dir=run_dir, meta=meta, suite=suite, rows=rows,
+        run_dir=run_dir, meta=meta, suite=suite, rows=rows, scan=scan,
+        expected=meta.get("episodes_expected"),
         mass=_keyed(mass_metrics(rows), lambda m: (m.model, m.method, m.category),
                     lambda k: (k[0], method_rank(k[1]), k[1], category_rank(k[2]))),
         force=_keyed(force_metrics(rows, lambda c: (tolerance(c).lower, tolerance(c).upper)),

@@ -7,25 +7,28 @@ kill at any moment loses no finished episode and ``--resume`` runs only what is 
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import queue
 import signal
+import threading
 from collections import defaultdict
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
-from datetime import datetime, timezone
 from pathlib import Path
 
 from tqdm import tqdm
 
 from dfgrasp.bench.assets import ensure_instances
-from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row, iter_instance
-from dfgrasp.bench.results import EpisodeWriter, drop_orphan_calls, read_rows, write_run_json
+from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
+from dfgrasp.bench.executor import Executor, InProcess, ProcessPool, TaskFailed
+from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir,
+                                   drop_orphan_calls, open_run_dir, read_rows, set_expected,
+                                   write_run_json)
 from dfgrasp.bench.suite import Suite
+from dfgrasp.errors import ConfigError, RunStoppedError
 from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models import check_ready
-from dfgrasp.types import EpisodeSpec, ProduceInstance
+from dfgrasp.types import EpisodeResult, EpisodeSpec, ProduceInstance
 from dfgrasp.viz.view import RECORDINGS_DIR
 
 NO_MODEL = "-"  # the model column of methods that ask no LLM
@@ -36,7 +39,7 @@ class RunOutcome:
     run_dir: Path
     written: int
     skipped: int  # already in episodes.jsonl (resume)
-    interrupted: bool
+    interrupted: int  # the signal that stopped the run (SIGINT, SIGTERM), 0 if none
 
 
 def episode_specs(suite: Suite, instances: list[ProduceInstance]) -> list[EpisodeSpec]:
@@ -80,69 +83,67 @@ def splits(instances: list[ProduceInstance], fraction: float) -> dict[str, str]:
     return out
 
 
-_ROWS = None  # worker side of the row queue
+@contextmanager
+def _stop_on_signals() -> Iterator[dict]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt in the main thread; ``got`` says which came.
 
+    A signal the caller ignores (``nohup``, a background job) stays ignored.
+    """
+    got = {"signal": signal.SIGINT}
 
-def _init_worker(rows) -> None:
-    global _ROWS
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when workers stop
-    _ROWS = rows
+    def stop(signum, frame) -> None:
+        got["signal"] = signum
+        raise KeyboardInterrupt
 
-
-def _run_task(task: InstanceTask) -> None:
-    for row in iter_instance(task):
-        _ROWS.put(row)
-
-
-def _parallel(tasks: list[InstanceTask], workers: int, sink) -> None:
-    """Run tasks in worker processes; ``sink`` gets each row as soon as its episode ends."""
-    ctx = mp.get_context("spawn")  # fresh interpreters: no inherited GL or HTTP state
-    rows = ctx.Queue()
-    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                               initargs=(rows,))
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                old[sig] = signal.signal(sig, stop)
     try:
-        futures = {pool.submit(_run_task, t): t for t in tasks}
-        while True:
-            try:
-                sink(rows.get(timeout=0.2))
-                continue
-            except queue.Empty:
-                pass
-            if all(f.done() for f in futures):
-                break
-        while not rows.empty():
-            sink(rows.get())
-        for future, task in futures.items():
-            if future.exception() is not None:  # a worker died (e.g. a crash in native code)
-                exc = future.exception()
-                inst = load_instance(task.instance_dir)
-                for spec in task.specs:
-                    sink(error_row(spec, inst, task.split,
-                                   f"worker failed: {type(exc).__name__}: {exc}"), missing_only=True)
-        pool.shutdown()
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in list(getattr(pool, "_processes", {}).values()):  # 3.11 has no terminate API
-            proc.terminate()
-        raise
+        yield got
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
-def new_run_dir(base: Path, suite: Suite) -> Path:
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
-    return base / f"{stamp}-{suite.name}"
+@contextmanager
+def _signals_ignored() -> Iterator[None]:
+    """A second Ctrl-C while the run is stopping does not cut the clean-up short."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
-def run(suite: Suite, run_dir: Path, workers: int = 1, limit: int | None = None,
-        record: bool = False, progress: bool = True, asset_root: Path | None = None) -> RunOutcome:
+def executor_for(workers: int, tasks: int) -> Executor:
+    return ProcessPool(workers) if workers > 1 and tasks > 1 else InProcess()
+
+
+def run(suite: Suite, run_dir: Path | None = None, workers: int = 1, limit: int | None = None,
+        record: bool = False, progress: bool = True, asset_root: Path | None = None,
+        out: Path = Path("runs")) -> RunOutcome:
+    """Run ``suite`` into ``run_dir`` (resumed when it holds a run.json), or into a new folder
+    under ``out``. Nothing is created before the settings and the models' keys are checked."""
+    if workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {workers}")
+    if limit is not None and limit < 0:
+        raise ConfigError(f"--limit must be 0 or more episodes, got {limit}")
     models = [m for m in suite.models
               if any(METHODS.get(x).uses_model for x in suite.methods)]
     check_ready(models)  # a missing key fails here, before any work
-    run_dir.mkdir(parents=True, exist_ok=True)
+    run_dir = open_run_dir(run_dir) if run_dir is not None else create_run_dir(out, suite.name)
     write_run_json(run_dir, suite)
     instances = ensure_instances(suite.produce_types(), suite.instances, root=asset_root,
                                  workers=workers, progress=progress)
     split_of = splits(instances, suite.calibration_fraction)
     specs = episode_specs(suite, instances)
+    set_expected(run_dir, len(specs))
     done = {row["key"] for row in read_rows(run_dir)}
     drop_orphan_calls(run_dir, done)  # pending episodes log their calls again
     pending = [s for s in specs if s.key not in done]
@@ -153,34 +154,53 @@ def run(suite: Suite, run_dir: Path, workers: int = 1, limit: int | None = None,
         by_instance[spec.instance].append(spec)
     dirs = {i.name: i.directory for i in instances}
     record_dir = run_dir / RECORDINGS_DIR if record else None
-    tasks = [
-        InstanceTask(dirs[name], split_of[name], tuple(group), suite,
-                     distractor_dirs=tuple(d for n, d in dirs.items() if n != name),
-                     record_dir=record_dir)
-        for name, group in by_instance.items()
-    ]
+    executor = executor_for(workers, len(by_instance))
+    for name, group in by_instance.items():
+        executor.submit(InstanceTask(dirs[name], split_of[name], tuple(group), suite,
+                                     distractor_dirs=tuple(d for n, d in dirs.items() if n != name),
+                                     record_dir=record_dir))
     writer = EpisodeWriter(run_dir)
     written: set[str] = set()
     bar = tqdm(total=len(pending), desc="episodes", unit="ep", disable=not progress)
 
-    def sink(row, missing_only: bool = False) -> None:
-        if missing_only and row.key in written:
-            return
-        writer.write(row)
+    def sink(row: EpisodeResult) -> None:
+        try:
+            writer.write(row)
+        except OSError as exc:
+            raise _WriteFailed(exc) from exc
         written.add(row.key)
         bar.update()
 
-    interrupted = False
+    interrupted, write_error = 0, None
     try:
-        if workers > 1 and len(tasks) > 1:
-            _parallel(tasks, workers, sink)
-        else:
-            for task in tasks:
-                for row in iter_instance(task):
-                    sink(row)
-    except KeyboardInterrupt:
-        interrupted = True
+        with _stop_on_signals() as got:
+            try:
+                for item in executor.results():
+                    if isinstance(item, TaskFailed):
+                        inst = load_instance(item.task.instance_dir)
+                        for spec in item.task.specs:
+                            if spec.key not in written:
+                                sink(error_row(spec, inst, item.task.split, item.reason))
+                    else:
+                        sink(item)
+            except KeyboardInterrupt:
+                interrupted = got["signal"]
+    except _WriteFailed as failed:
+        write_error = failed.error
     finally:
-        bar.close()
-        writer.close()
+        with _signals_ignored():
+            executor.cancel()
+            bar.close()
+            writer.close(discard=write_error is not None)
+    if write_error is not None:
+        raise RunStoppedError(
+            f"cannot write {run_dir / EPISODES_FILE}: {write_error.strerror or write_error}; "
+            f"the {len(done) + len(written)} episodes written before are kept; make room and "
+            f"continue with: bench run --resume {run_dir}")
     return RunOutcome(run_dir, len(written), len(done & {s.key for s in specs}), interrupted)
+
+
+class _WriteFailed(Exception):
+    def __init__(self, error: OSError) -> None:
+        super().__init__(str(error))
+        self.error = error

@@ -7,6 +7,8 @@ split, the per-category hit-rate tolerances and the episode phases. Unknown keys
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +30,12 @@ class Tolerance:
     lower: float
     upper: float
 
+    def validate(self, where: str) -> Tolerance:
+        if not (0 <= self.lower <= 1 and 0 <= self.upper < math.inf):
+            raise ConfigError(f"{where} must have 0 <= lower <= 1 and upper >= 0 (shares of "
+                              f"F_min), got lower {self.lower}, upper {self.upper}")
+        return self
+
 
 @dataclass(frozen=True)
 class PerceptionSettings:
@@ -35,6 +43,15 @@ class PerceptionSettings:
     noise: bool = True  # RealSense-like depth noise
     width: int = 640
     height: int = 480
+
+    def validate(self) -> PerceptionSettings:
+        from dfgrasp.perception.detection import DETECTORS
+
+        DETECTORS.canonical(self.detector)
+        if self.width < 1 or self.height < 1:
+            raise ConfigError(f"perception width and height must be at least 1 pixel, got "
+                              f"{self.width} x {self.height}")
+        return self
 
 
 # The paper does not publish its tolerances. Below F_ref a grasp slips, so the lower side is
@@ -49,6 +66,10 @@ DEFAULT_TOLERANCES = {
     "part-of-produce": Tolerance(0.1, 0.5),
     "mushroom-family": Tolerance(0.1, 0.5),
 }
+
+SUITE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]*")
+# keys whose empty list would silently mean "all" (or nothing): a suite file must leave them out
+NONEMPTY_KEYS = ("produce", "models", "methods")
 
 ALL_METHODS = ("paper", "reasoning-only", "deligrasp", "fixed-force", "oracle")
 
@@ -86,18 +107,34 @@ class Suite:
         return self.tolerances[category]
 
     def validate(self) -> Suite:
-        for name in self.produce:
-            catalog().canonical(name)
+        from dfgrasp.perception.volume import ESTIMATORS
+        from dfgrasp.reasoning.models.registry import spec_for
+
+        if not SUITE_NAME.fullmatch(self.name):
+            raise ConfigError(f"suite name {self.name!r} names the run folder: use letters, "
+                              "digits, '.', '_' and '-' (not starting with '.')")
         for cat in (*self.categories, *self.tolerances):
             if cat not in CATEGORIES:
                 raise UnknownNameError(f"unknown category {cat!r}; known: {', '.join(CATEGORIES)}")
-        for name in self.methods:
-            METHODS.canonical(name)
-        for law in self.force_laws:
-            FORCE_LAWS.canonical(law)
+        for field_name, canonical in (("produce", catalog().canonical),
+                                      ("categories", lambda c: c),
+                                      ("models", lambda m: spec_for(m)[1]),
+                                      ("methods", METHODS.canonical),
+                                      ("force_laws", FORCE_LAWS.canonical)):
+            names = [canonical(n) for n in getattr(self, field_name)]
+            repeated = sorted({n for n in names if names.count(n) > 1})
+            if repeated:
+                raise ConfigError(f"{field_name} names {', '.join(repeated)} more than once; "
+                                  "name each once")
         SCENES.canonical(self.scene)
+        ESTIMATORS.canonical(self.method_settings.estimator)
+        self.perception.validate()
+        for cat, tol in self.tolerances.items():
+            tol.validate(f"tolerances.{cat}")
         if self.instances < 1 or self.repeats < 1:
             raise ConfigError("instances and repeats must be at least 1")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be 0 or more, got {self.seed}")
         if not 0 <= self.calibration_fraction < 1:
             raise ConfigError(f"calibration_fraction must be in [0, 1), got {self.calibration_fraction}")
         if self.deformable and not self.produce_types():
@@ -131,6 +168,10 @@ def load_suite(name_or_path: str) -> Suite:
                 f"unknown suite {name_or_path!r}; known: {', '.join(suite_names())}"
             )
     data = load_toml(path)
+    empty = [k for k in NONEMPTY_KEYS if data.get(k) == []]
+    if empty:
+        raise ConfigError(f"{path}: {', '.join(empty)} = [] names nothing; list at least one "
+                          "name, or leave the key out for the default")
     data.setdefault("name", path.stem)
     return suite_from_dict(data, where=str(path))
 

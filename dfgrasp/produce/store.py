@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from dfgrasp.config import load_json
 from dfgrasp.errors import AssetError, UnknownNameError
 from dfgrasp.paths import produce_dir
 from dfgrasp.types import MassProperties, ProduceInstance, VisualPart
@@ -74,12 +75,29 @@ def write_meta(inst: ProduceInstance, extra: dict[str, Any] | None = None) -> Pa
 
 def read_meta(directory: Path) -> dict[str, Any]:
     path = Path(directory) / META_FILE
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
+    if not path.exists():
         raise AssetError(f"{path} does not exist; generate assets with `bench assets generate`")
-    except json.JSONDecodeError as exc:
-        raise AssetError(f"{path} is not valid JSON ({exc}); regenerate the instance")
+    return load_json(path, "instance file", AssetError)
+
+
+NUMBER = (int, float)
+# meta.json values a loaded instance relies on, with their JSON types
+_META_TYPES: dict[str, type | tuple[type, ...]] = {
+    "name": str, "produce": str, "category": str, "source": str, "seed": (int, type(None)),
+    "body_mesh": str, "visual_parts": list, "collision_meshes": list, "volume_m3": NUMBER,
+    "density_kg_m3": NUMBER, "mass_kg": NUMBER, "com_m": list, "inertia_kg_m2": list,
+    "friction": NUMBER, "crush_force_n": NUMBER, "dims_m": list,
+    "ref_force_n": (*NUMBER, type(None)), "elastic_modulus_pa": (*NUMBER, type(None)),
+    "notes": list,
+}
+
+
+def _check_types(meta: dict[str, Any], path: Path) -> None:
+    for key, kind in _META_TYPES.items():
+        value = meta.get(key)
+        if key in meta and (not isinstance(value, kind) or isinstance(value, bool)):
+            raise AssetError(f"{path}: {key} has the wrong type ({value!r:.40}); "
+                             "regenerate the instance")
 
 
 def load_instance(directory: Path) -> ProduceInstance:
@@ -90,6 +108,7 @@ def load_instance(directory: Path) -> ProduceInstance:
             f"{directory / META_FILE} has schema_version {meta.get('schema_version')!r}, "
             f"this dfgrasp reads {META_SCHEMA_VERSION}; regenerate with `bench assets generate`"
         )
+    _check_types(meta, directory / META_FILE)
     try:
         inst = ProduceInstance(
             name=meta["name"],
@@ -117,6 +136,8 @@ def load_instance(directory: Path) -> ProduceInstance:
         )
     except KeyError as exc:
         raise AssetError(f"{directory / META_FILE} lacks key {exc}; regenerate the instance")
+    except (TypeError, ValueError) as exc:  # list items of the wrong shape
+        raise AssetError(f"{directory / META_FILE} is malformed ({exc}); regenerate the instance")
     for mesh in (inst.body_mesh, *(v.mesh for v in inst.visual_parts), *inst.collision_meshes):
         if not mesh.exists():
             raise AssetError(f"{mesh} named in {directory / META_FILE} does not exist")

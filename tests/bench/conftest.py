@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dfgrasp.bench.results import EpisodeWriter, write_run_json
+from dfgrasp.bench.results import EpisodeWriter, set_expected, write_run_json
 from dfgrasp.bench.suite import Suite
 from dfgrasp.types import EpisodeResult
 
@@ -83,6 +83,7 @@ def suite_for(rows: list[EpisodeResult], name: str = "synthetic") -> Suite:
 def write_run(run_dir: Path, rows: list[EpisodeResult], suite: Suite | None = None) -> Path:
     run_dir.mkdir(parents=True, exist_ok=True)
     write_run_json(run_dir, suite or suite_for(rows))
+    set_expected(run_dir, len(rows))
     writer = EpisodeWriter(run_dir)
     for row in rows:
         writer.write(row)

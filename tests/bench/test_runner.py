@@ -164,10 +164,11 @@ def test_same_suite_gives_the_same_rows(workspace, tmp_path):
 
 def test_two_workers_give_the_serial_rows(workspace, tmp_path, monkeypatch):
     used = []
-    parallel = runner._parallel
-    monkeypatch.setattr(runner, "_parallel", lambda *a: used.append(a[1]) or parallel(*a))
+    executor_for = runner.executor_for
+    monkeypatch.setattr(runner, "executor_for",
+                        lambda *a: used.append(type(executor_for(*a)).__name__) or executor_for(*a))
     run(TINY, tmp_path / "parallel", workers=2, progress=False, asset_root=workspace.assets)
-    assert used == [2]  # the worker pool ran, not the in-process loop
+    assert used == ["ProcessPool"]  # the worker pool ran, not the in-process loop
     assert by_key(read_rows(tmp_path / "parallel")) == by_key(workspace.rows)
     assert calls_by_episode(read_calls(tmp_path / "parallel")) == \
         calls_by_episode(workspace.calls)
