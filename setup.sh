@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install everything dfgrasp needs on a fresh Debian/Ubuntu machine into ./.venv:
 # system libraries (EGL/Mesa for offscreen MuJoCo rendering, libusb for open3d), then the
-# package with its rerun and test extras. Safe to run again.
+# package with its rerun, test and Ray extras (the Ray tests then run too). Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -20,4 +20,4 @@ fi
 PYTHON="${PYTHON:-python3}"
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e ".[viz,dev]"
+.venv/bin/python -m pip install -q -e ".[viz,dev,ray]"

@@ -21,6 +21,14 @@ def _default_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 8))
 
 
+def _add_executor(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--executor", choices=["process", "ray"],
+                   help="where episodes run: worker processes here (default) or Ray")
+    p.add_argument("--ray-address", metavar="HOST:PORT",
+                   help="with --executor ray: the cluster to use (default: a local Ray "
+                        "started for the run, of --workers CPUs)")
+
+
 def _add_selection(p: argparse.ArgumentParser) -> None:
     p.add_argument("--produce", type=_csv, help="produce types, comma-separated (default: all 26)")
     p.add_argument("--categories", type=_csv, help="categories, comma-separated")
@@ -42,6 +50,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--deformable", action="store_true", default=None,
                      help="soft produce as MuJoCo flex bodies, crush from deformation")
     run.add_argument("--workers", type=int, default=_default_workers())
+    _add_executor(run)
     run.add_argument("--record", action="store_true", help="write a rerun .rrd per episode")
     run.add_argument("--out", type=Path, help="parent folder of run folders (default: runs)")
     run.add_argument("--limit", type=int, help="run at most N (pending) episodes")
@@ -77,6 +86,7 @@ def _parser() -> argparse.ArgumentParser:
     gen.add_argument("--categories", type=_csv)
     gen.add_argument("--instances", type=int, default=3)
     gen.add_argument("--workers", type=int, default=_default_workers())
+    _add_executor(gen)
     imp = asub.add_parser("import", help="turn a scanned mesh into an instance")
     imp.add_argument("mesh", type=Path)
     imp.add_argument("--type", required=True, dest="type_name")

@@ -30,17 +30,15 @@ class WindowReport:
     problem: str  # why the safe window is empty
 
 
-def measure_reference(directory: Path) -> ProduceInstance:
-    """Bisect F_min for one instance and store it in its meta (idempotent)."""
+def reference_details(directory: Path) -> dict:
+    """Bisect F_min for one instance: what ``meta.json`` keeps of the search. Reads only."""
     inst = load_instance(directory)
     try:
         ref = find_reference_force(inst)
     except SimulationError as exc:  # e.g. too wide for the gripper: recorded, not kept silently
-        write_meta(inst, extra={"reference_force": {"force_n": None, "reason": str(exc),
-                                                    "version": REFERENCE_VERSION,
-                                                    "mujoco": mujoco.__version__}})
-        return load_instance(directory)
-    details = {
+        return {"force_n": None, "reason": str(exc), "version": REFERENCE_VERSION,
+                "mujoco": mujoco.__version__}
+    return {
         "force_n": ref.force_n,
         "coulomb_n": ref.coulomb_n,
         "ratio_to_coulomb": ref.ratio,
@@ -53,8 +51,15 @@ def measure_reference(directory: Path) -> ProduceInstance:
         "version": REFERENCE_VERSION,
         "mujoco": mujoco.__version__,
     }
-    updated = dataclasses.replace(inst, ref_force_n=ref.force_n)
-    write_meta(updated, extra={"reference_force": details})
+
+
+def measure_reference(directory: Path, details: dict | None = None) -> ProduceInstance:
+    """Store F_min (measured here, or ``details`` measured elsewhere) in the instance's meta."""
+    details = reference_details(directory) if details is None else details
+    inst = load_instance(directory)
+    if details["force_n"] is not None:
+        inst = dataclasses.replace(inst, ref_force_n=details["force_n"])
+    write_meta(inst, extra={"reference_force": details})
     return load_instance(directory)
 
 
@@ -64,15 +69,22 @@ def _needs_reference(inst: ProduceInstance) -> bool:
 
 
 def ensure_instances(types: list[str], count: int, root: Path | None = None, workers: int = 1,
-                     progress: bool = True) -> list[ProduceInstance]:
-    """Instances ``<type>-000 .. <type>-<count-1>`` with reference forces, made where missing."""
+                     progress: bool = True, cluster=None) -> list[ProduceInstance]:
+    """Instances ``<type>-000 .. <type>-<count-1>`` with reference forces, made where missing.
+
+    With a :class:`~dfgrasp.bench.ray_executor.RayCluster` the forces are measured on its
+    workers; this process writes them into the instances' meta."""
     instances = generate_set(types, list(range(count)), root=root, workers=workers,
                              progress=progress)
     todo = [i.directory for i in instances if _needs_reference(i)]
     if todo:
         done: dict[Path, ProduceInstance] = {}
         bar = tqdm(total=len(todo), desc="reference forces", unit="inst", disable=not progress)
-        if workers > 1:
+        if cluster is not None:
+            for directory, details in zip(todo, cluster.map(reference_details, todo)):
+                done[directory] = measure_reference(directory, details)
+                bar.update()
+        elif workers > 1:
             with ProcessPoolExecutor(workers) as pool:
                 for directory, inst in zip(todo, pool.map(measure_reference, todo)):
                     done[directory] = inst

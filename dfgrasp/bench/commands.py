@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 from pathlib import Path
 
 from dfgrasp.errors import ConfigError
@@ -35,7 +36,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     overrides = _overrides(args)
     options = dict(workers=args.workers, limit=args.limit, record=args.record,
-                   progress=not args.no_progress)
+                   progress=not args.no_progress, executor=args.executor,
+                   ray_address=args.ray_address)
     if args.resume is not None:
         given = [*("--" + k.replace("_", "-") for k in overrides),
                  *(flag for flag, value in (("--suite", args.suite), ("--out", args.out))
@@ -114,8 +116,14 @@ def cmd_assets(args: argparse.Namespace) -> int:
         from dfgrasp.bench.suite import Suite
 
         suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
-        instances = assets.ensure_instances(suite.produce_types(), args.instances,
-                                            workers=args.workers)
+        from dfgrasp.bench.runner import cluster_for
+        from dfgrasp.bench.suite import ExecutorSettings
+
+        settings = ExecutorSettings(args.executor or "process", args.ray_address or "")
+        cluster = cluster_for(settings.validate(), args.workers)
+        with cluster or contextlib.nullcontext():
+            instances = assets.ensure_instances(suite.produce_types(), args.instances,
+                                                workers=args.workers, cluster=cluster)
         print(listing.instance_table(instances))
         problems = assets.empty_windows(instances)
         for p in problems:

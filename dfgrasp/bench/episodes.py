@@ -55,9 +55,18 @@ class _Clients:
     """
 
     _clients: dict[str, tuple[tuple, LLMClient]] = {}
+    _served: dict[str, LLMClient] = {}
+
+    @classmethod
+    def serve(cls, clients: dict[str, LLMClient]) -> None:
+        """Answer these models from the given clients instead of one made here (a Ray
+        worker's stand-ins for the one client per model that the whole cluster shares)."""
+        cls._served = dict(clients)
 
     @classmethod
     def get(cls, model: str) -> LLMClient:
+        if model in cls._served:
+            return cls._served[model]
         endpoint = resolve(model)
         made_from = (endpoint.base_url, endpoint.api_key, str(cache_dir()))
         held = cls._clients.get(model)

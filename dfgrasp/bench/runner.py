@@ -7,11 +7,12 @@ kill at any moment loses no finished episode and ``--resume`` runs only what is 
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 import threading
 from collections import defaultdict
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +24,7 @@ from dfgrasp.bench.executor import Executor, InProcess, ProcessPool, TaskFailed
 from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir,
                                    drop_orphan_calls, open_run_dir, read_rows, set_expected,
                                    write_run_json)
-from dfgrasp.bench.suite import Suite
+from dfgrasp.bench.suite import ExecutorSettings, Suite
 from dfgrasp.errors import ConfigError, RunStoppedError
 from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance
@@ -125,11 +126,36 @@ def executor_for(workers: int, tasks: int) -> Executor:
     return ProcessPool(workers) if workers > 1 and tasks > 1 else InProcess()
 
 
+def cluster_for(settings: ExecutorSettings, workers: int):
+    """The Ray cluster ``settings`` name (not started yet), or None for worker processes."""
+    if settings.kind != "ray":
+        return None
+    from dfgrasp.bench.ray_executor import RayCluster
+
+    return RayCluster(settings.address or None, num_cpus=workers)
+
+
 def run(suite: Suite, run_dir: Path | None = None, workers: int = 1, limit: int | None = None,
         record: bool = False, progress: bool = True, asset_root: Path | None = None,
-        out: Path = Path("runs")) -> RunOutcome:
+        out: Path = Path("runs"), executor: str | None = None,
+        ray_address: str | None = None) -> RunOutcome:
     """Run ``suite`` into ``run_dir`` (resumed when it holds a run.json), or into a new folder
-    under ``out``. Nothing is created before the settings and the models' keys are checked."""
+    under ``out``. Nothing is created before the settings and the models' keys are checked.
+
+    ``executor`` and ``ray_address`` replace the suite's ``[executor]`` settings: where the
+    episodes run, not what they are (a resumed run may change them)."""
+    settings = dataclasses.replace(suite.executor, kind=executor or suite.executor.kind,
+                                   address=ray_address or suite.executor.address).validate()
+    if record and settings.address:
+        raise ConfigError("--record writes recordings from the workers' own disks; record on "
+                          "this machine (--executor process, or ray without --ray-address)")
+    cluster = cluster_for(settings, workers)
+    with cluster or nullcontext():
+        return _run(suite, run_dir, workers, limit, record, progress, asset_root, out, cluster)
+
+
+def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, record: bool,
+         progress: bool, asset_root: Path | None, out: Path, cluster) -> RunOutcome:
     if workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
     if limit is not None and limit < 0:
@@ -140,7 +166,7 @@ def run(suite: Suite, run_dir: Path | None = None, workers: int = 1, limit: int 
     run_dir = open_run_dir(run_dir) if run_dir is not None else create_run_dir(out, suite.name)
     write_run_json(run_dir, suite)
     instances = ensure_instances(suite.produce_types(), suite.instances, root=asset_root,
-                                 workers=workers, progress=progress)
+                                 workers=workers, progress=progress, cluster=cluster)
     split_of = splits(instances, suite.calibration_fraction)
     specs = episode_specs(suite, instances)
     set_expected(run_dir, len(specs))
@@ -154,7 +180,7 @@ def run(suite: Suite, run_dir: Path | None = None, workers: int = 1, limit: int 
         by_instance[spec.instance].append(spec)
     dirs = {i.name: i.directory for i in instances}
     record_dir = run_dir / RECORDINGS_DIR if record else None
-    executor = executor_for(workers, len(by_instance))
+    executor = cluster.executor() if cluster else executor_for(workers, len(by_instance))
     for name, group in by_instance.items():
         executor.submit(InstanceTask(dirs[name], split_of[name], tuple(group), suite,
                                      distractor_dirs=tuple(d for n, d in dirs.items() if n != name),

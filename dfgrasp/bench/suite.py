@@ -37,6 +37,26 @@ class Tolerance:
         return self
 
 
+EXECUTORS = ("process", "ray")
+
+
+@dataclass(frozen=True)
+class ExecutorSettings:
+    """Where the episodes run: ``process`` (worker processes of this machine) or ``ray`` (a
+    local Ray started for the run, or the cluster at ``address``). The rows are the same."""
+
+    kind: str = "process"
+    address: str = ""  # Ray only: HOST:PORT of a running cluster; empty starts a local Ray
+
+    def validate(self) -> ExecutorSettings:
+        if self.kind not in EXECUTORS:
+            raise ConfigError(f"unknown executor {self.kind!r}; known: {', '.join(EXECUTORS)}")
+        if self.address and self.kind != "ray":
+            raise ConfigError(f"a Ray address ({self.address}) needs the ray executor, "
+                              f"not {self.kind!r}")
+        return self
+
+
 @dataclass(frozen=True)
 class PerceptionSettings:
     detector: str = "segmentation"
@@ -91,6 +111,7 @@ class Suite:
     calibration_fraction: float = 1 / 3  # share of each type's instances that fits calibration
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)
     perception: PerceptionSettings = field(default_factory=PerceptionSettings)
+    executor: ExecutorSettings = field(default_factory=ExecutorSettings)
     method_settings: MethodSettings = field(default_factory=MethodSettings)
     tolerances: dict[str, Tolerance] = field(default_factory=lambda: dict(DEFAULT_TOLERANCES))
 
@@ -129,6 +150,7 @@ class Suite:
         SCENES.canonical(self.scene)
         ESTIMATORS.canonical(self.method_settings.estimator)
         self.perception.validate()
+        self.executor.validate()
         for cat, tol in self.tolerances.items():
             tol.validate(f"tolerances.{cat}")
         if self.instances < 1 or self.repeats < 1:

@@ -1,0 +1,417 @@
+"""Instance tasks on Ray: a local Ray started for the run, or an existing cluster.
+
+:class:`RayExecutor` is the second implementation of :class:`dfgrasp.bench.executor.Executor`
+(submit instance tasks, stream rows back, cancel). A task is one instance, as with the process
+pool: its scene compiled once, its episodes in sequence, each row streamed back to the driver
+as its episode ends (a Ray streaming generator). Only the driver writes the run's files.
+
+What a worker needs travels through Ray's object store: each instance folder (``meta.json``
+and its meshes) is put there once and unpacked on a worker's node into a temporary folder
+named by its content digest, so a worker needs the package installed but none of the run's
+files. The suite travels inside the task.
+
+LLM calls: a model with a remote endpoint is served by one Ray actor on the driver's node
+that owns the model's only client, so its response cache, its concurrency limit and its
+retry backoff are shared by every worker, and the API key never leaves the driver's node.
+Offline models (``table``, ``naive``) have no cache, limit or key to share and are answered
+inside the worker.
+
+A worker that dies mid-instance (a crash in native code, an OOM kill, a lost node) has the
+instance's unfinished episodes run once more; if that attempt dies too, they become error
+rows with the reason.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import logging
+import os
+import secrets
+import shutil
+import socket
+import tempfile
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from dfgrasp.bench.episodes import InstanceTask, _Clients
+from dfgrasp.bench.executor import TaskFailed, task_results
+from dfgrasp.errors import ConfigError
+from dfgrasp.types import EpisodeResult
+
+# Ray on a machine with only loopback: no usage statistics, and every listener on 127.0.0.1
+# (without the second variable Ray swaps 127.0.0.1 for the machine's network address).
+LOCAL_ENV = {"RAY_USAGE_STATS_ENABLED": "0", "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+AUTH_VARS = ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")
+CONNECT_TIMEOUT_S = 5.0  # an unreachable --ray-address fails after this long
+WAIT_S = 0.2  # how often the driver's loop returns to Python (Ctrl-C is handled there)
+RETRIES = 1  # extra attempts of an instance whose worker died
+ASSET_CACHE = "dfgrasp-ray-assets"  # under the worker node's temp folder
+
+
+# ---------------------------------------------------------------- instance folders as objects
+
+
+@dataclass(frozen=True)
+class InstancePack:
+    """An instance folder's files by name, and the digest that names its copy on a worker."""
+
+    produce: str
+    name: str
+    files: dict[str, bytes]
+    digest: str
+
+
+def pack_instance(directory: Path) -> InstancePack:
+    directory = Path(directory)
+    files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
+    h = hashlib.sha256()
+    for name, data in files.items():
+        h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+    return InstancePack(directory.parent.name, directory.name, files, h.hexdigest()[:24])
+
+
+def unpack_instance(pack: InstancePack) -> Path:
+    """The pack's folder on this node, written once per node (atomically: a rename)."""
+    root = Path(tempfile.gettempdir()) / ASSET_CACHE / pack.digest
+    target = root / pack.produce / pack.name
+    if not target.exists():
+        (root / pack.produce).mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{pack.name}-", dir=root / pack.produce))
+        for name, data in pack.files.items():
+            (staging / name).write_bytes(data)
+        try:
+            staging.rename(target)
+        except OSError:  # another worker of this node unpacked it first
+            shutil.rmtree(staging, ignore_errors=True)
+    return target
+
+
+# ---------------------------------------------------------------- what runs on a worker
+
+
+@dataclass(frozen=True)
+class _Versions:
+    """What must match between driver and worker for the worker's rows to be the driver's."""
+
+    dfgrasp: str
+    mujoco: str
+    numpy: str
+
+    @classmethod
+    def here(cls) -> _Versions:
+        import mujoco
+        import numpy
+
+        import dfgrasp
+
+        return cls(dfgrasp.__version__, mujoco.__version__, numpy.__version__)
+
+    def check(self) -> None:
+        mine = self.here()
+        if mine != self:
+            raise ConfigError(f"this Ray worker has {mine}, the driver {self}: install the "
+                              "driver's versions on every node")
+
+
+class ServedClient:
+    """A worker's stand-in for an LLM client: every call goes to the model's one actor."""
+
+    def __init__(self, name: str, actor: Any) -> None:
+        self.name = name
+        self._actor = actor
+
+    def complete(self, messages, **kwargs):
+        import ray
+
+        return ray.get(self._actor.complete.remote(messages, **kwargs))
+
+    def close(self) -> None:
+        pass
+
+
+class ModelServer:
+    """Owns a model's client (cache, concurrency limit, backoff); runs as a Ray actor."""
+
+    def __init__(self, model: str) -> None:
+        from dfgrasp.reasoning.models import get_client
+
+        self._client = get_client(model)
+
+    def complete(self, messages, **kwargs):
+        return self._client.complete(messages, **kwargs)
+
+
+def _run_on_worker(body: Callable[[InstanceTask], Iterable], versions: _Versions,
+                   servers: dict[str, tuple[str, Any]], task: InstanceTask,
+                   target: InstancePack, *distractors: InstancePack) -> Iterator:
+    """One instance's rows, from its unpacked folder (a Ray streaming generator's body)."""
+    versions.check()
+    _Clients.serve({model: ServedClient(name, actor) for model, (name, actor) in servers.items()})
+    local = replace(task, instance_dir=unpack_instance(target),
+                    distractor_dirs=tuple(unpack_instance(p) for p in distractors))
+    for item in body(local):
+        yield item.reason if isinstance(item, TaskFailed) else item
+
+
+def _apply(fn: Callable[[Path], Any], pack: InstancePack) -> Any:
+    return fn(unpack_instance(pack))
+
+
+# ---------------------------------------------------------------- the driver side
+
+
+@dataclass
+class _Job:
+    task: InstanceTask
+    attempt: int = 0
+    written: set[str] = field(default_factory=set)
+
+
+class RayExecutor:
+    """Instance tasks as Ray tasks of one CPU each, on the Ray this process is connected to.
+
+    ``body`` is what a worker runs for a task (``task_results``: the instance's rows, or the
+    reason it could not start).
+    """
+
+    def __init__(self, cluster: RayCluster,
+                 body: Callable[[InstanceTask], Iterable] = task_results) -> None:
+        self._cluster = cluster
+        self._body = body
+        self._pending: list[InstanceTask] = []
+        self._running: dict[Any, _Job] = {}  # streaming generator -> its job
+
+    def submit(self, task: InstanceTask) -> None:
+        self._pending.append(task)
+
+    def _start(self, job: _Job) -> None:
+        task = job.task
+        if job.written:  # a retry runs only the episodes the dead worker did not finish
+            task = replace(task, specs=tuple(s for s in task.specs if s.key not in job.written))
+        refs = [self._cluster.put_instance(d) for d in (task.instance_dir, *task.distractor_dirs)]
+        servers = self._cluster.model_servers(task.suite)
+        gen = self._cluster.remote_run.remote(self._body, self._cluster.versions, servers,
+                                              task, *refs)
+        self._running[gen] = job
+
+    def results(self) -> Iterator[EpisodeResult | TaskFailed]:
+        if self._pending:
+            self._cluster.start()
+        ray = self._cluster.ray
+        while self._pending:
+            self._start(_Job(self._pending.pop(0)))
+        while self._running:
+            ready, _ = ray.wait(list(self._running), num_returns=1, timeout=WAIT_S)
+            for gen in ready:
+                job = self._running[gen]
+                try:
+                    item = ray.get(next(gen))
+                except StopIteration:
+                    del self._running[gen]
+                    continue
+                except ray.exceptions.RayTaskError as exc:  # raised by our code: no retry
+                    del self._running[gen]
+                    yield TaskFailed(job.task, _cause(exc))
+                    continue
+                except ray.exceptions.RayError as exc:  # the worker or its node died
+                    del self._running[gen]
+                    if job.attempt < RETRIES:
+                        job.attempt += 1
+                        self._start(job)
+                    else:
+                        yield TaskFailed(job.task, f"Ray worker died {job.attempt + 1} times "
+                                                   f"running this instance: {_cause(exc)}")
+                    continue
+                if isinstance(item, str):  # the task could not start on the worker
+                    del self._running[gen]
+                    yield TaskFailed(job.task, item)
+                    continue
+                job.written.add(item.key)
+                yield item
+
+    def cancel(self) -> None:
+        self._pending.clear()
+        running, self._running = self._running, {}
+        for gen in running:
+            self._cluster.ray.cancel(gen, force=True)
+
+
+def _cause(exc: BaseException) -> str:
+    cause = getattr(exc, "cause", None)
+    if cause is not None:
+        return f"{type(cause).__name__}: {cause}"
+    return f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+
+
+class RayCluster:
+    """The Ray a run uses: ``address`` names a cluster to connect to; None starts a local Ray
+    of ``num_cpus`` CPUs bound to 127.0.0.1, which :meth:`close` stops. Ray starts on first
+    use, so a run that needs no work starts none. A process already connected to Ray (a
+    notebook, the tests) keeps its connection and its Ray is left running."""
+
+    def __init__(self, address: str | None = None, num_cpus: int = 1) -> None:
+        if importlib.util.find_spec("ray") is None:
+            raise ConfigError("--executor ray needs Ray: pip install -e '.[ray]'")
+        if address is not None:
+            check_address(address)
+        self.address = address
+        self.num_cpus = num_cpus
+        self._started = False
+        self._env: dict[str, str | None] = {}
+        self._token_dir: str | None = None
+        self.ray: Any = None  # the ray module, once started
+        self._packs: dict[Path, Any] = {}
+        self._servers: dict[str, tuple[str, Any]] = {}
+        self.versions = _Versions.here()
+        self.remote_run: Any = None  # the Ray remote functions, made once Ray runs
+        self._apply: Any = None
+
+    def __enter__(self) -> RayCluster:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        if self.remote_run is not None:
+            return
+        if self.address is None:  # Ray reads these when it is imported
+            for key, value in LOCAL_ENV.items():
+                self._setenv(key, os.environ.get(key, value))
+        import ray
+
+        self.ray = ray
+        if not ray.is_initialized():
+            options: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False,
+                                           logging_level=logging.WARNING,
+                                           configure_logging=False)
+            if self.address is None:
+                if not any(os.environ.get(v) for v in AUTH_VARS):
+                    # Ray requires a token; one made for this run keeps ~/.ray untouched
+                    self._token_dir = tempfile.mkdtemp(prefix="dfgrasp-ray-")
+                    token = Path(self._token_dir) / "auth_token"
+                    token.write_text(secrets.token_hex(32))
+                    token.chmod(0o600)
+                    self._setenv("RAY_AUTH_TOKEN_PATH", str(token))
+                options.update(num_cpus=self.num_cpus, _node_ip_address="127.0.0.1")
+            else:
+                options["address"] = self.address
+            try:
+                with _loopback_only(self.address is None):
+                    ray.init(**options)
+            except Exception as exc:
+                self.close()
+                where = f"the Ray cluster at {self.address}" if self.address else "a local Ray"
+                raise ConfigError(f"cannot start {where}: {type(exc).__name__}: {exc}") from None
+            self._started = True
+        self.remote_run = ray.remote(num_cpus=1, max_retries=0)(_run_on_worker)
+        self._apply = ray.remote(num_cpus=1, max_retries=RETRIES)(_apply)
+
+    def _setenv(self, key: str, value: str) -> None:
+        self._env.setdefault(key, os.environ.get(key))
+        os.environ[key] = value
+
+    def put_instance(self, directory: Path) -> Any:
+        """The instance folder in the object store, put there once per run (the driver
+        writes no instance folder while its episodes run)."""
+        if directory not in self._packs:
+            self._packs[directory] = self.ray.put(pack_instance(directory))
+        return self._packs[directory]
+
+    def model_servers(self, suite) -> dict[str, tuple[str, Any]]:
+        """The actor of every remote model the suite asks, made on first need."""
+        from dfgrasp.methods import METHODS
+        from dfgrasp.reasoning.models.registry import resolve
+
+        if not any(METHODS.get(m).uses_model for m in suite.methods):
+            return {}
+        for model in suite.models:
+            endpoint = resolve(model)
+            if endpoint.spec.offline or model in self._servers:
+                continue
+            self._servers[model] = (endpoint.name, self._model_actor(model, endpoint))
+        return {m: self._servers[m] for m in suite.models if m in self._servers}
+
+    def _model_actor(self, model: str, endpoint) -> Any:
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+        ray = self.ray
+        names = {v for v in os.environ if v.startswith("DFGRASP_")}
+        if endpoint.key_source:
+            names.add(endpoint.key_source)
+        env = {v: os.environ[v] for v in names}
+        here = ray.get_runtime_context().get_node_id()
+        actor = ray.remote(num_cpus=0, max_concurrency=32)(ModelServer)
+        return actor.options(
+            runtime_env={"env_vars": env},
+            scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=True),
+        ).remote(model)
+
+    def executor(self, body: Callable[[InstanceTask], Iterable] = task_results) -> RayExecutor:
+        return RayExecutor(self, body)
+
+    def map(self, fn: Callable[[Path], Any], directories: list[Path]) -> Iterator[Any]:
+        """``fn(directory)`` on the workers for each instance folder, results in order.
+
+        ``fn`` gets the folder unpacked on the worker's node, so it must only read it."""
+        self.start()
+        # put apart from the run's packs: ``fn``'s results usually change the folder
+        refs = [self._apply.remote(fn, self.ray.put(pack_instance(d))) for d in directories]
+        try:
+            for ref in refs:
+                yield self.ray.get(ref)
+        finally:
+            for ref in refs:
+                self.ray.cancel(ref, force=True)
+
+    def close(self) -> None:
+        """Stop the Ray this object started (by its own handle, never ``ray stop``)."""
+        self._packs.clear()
+        self._servers.clear()
+        self.remote_run = None
+        if self._started:
+            self.ray.shutdown()
+            self._started = False
+        for key, value in self._env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+        self._env.clear()
+        if self._token_dir is not None:
+            shutil.rmtree(self._token_dir, ignore_errors=True)
+            self._token_dir = None
+
+
+@contextmanager
+def _loopback_only(local: bool) -> Iterator[None]:
+    """A local Ray keeps every listener on 127.0.0.1, also where Ray was imported before
+    ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0`` was set (it reads the variable on import)."""
+    from ray._private import ray_constants
+
+    before = ray_constants.ENABLE_RAY_CLUSTER
+    if local:
+        ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        yield
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = before
+
+
+def check_address(address: str) -> None:
+    """A cluster address must answer a TCP connection within seconds (``auto`` is Ray's)."""
+    if address == "auto":
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ConfigError(f"--ray-address {address!r} is not HOST:PORT, ray://HOST:PORT or auto")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        raise ConfigError(f"cannot reach the Ray cluster at {address} within "
+                          f"{CONNECT_TIMEOUT_S:g} s: {exc.strerror or exc}") from None

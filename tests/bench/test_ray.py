@@ -1,0 +1,242 @@
+"""`bench run --executor ray`: the process pool's rows from Ray workers, retries, Ctrl-C, resume.
+
+One local Ray for the module (starting one costs seconds and ~470 MB), bound to 127.0.0.1 with
+usage statistics off and its own auth token, stopped at the end by ``ray.shutdown()``. Each run
+below connects to it (a connected process keeps its Ray) instead of starting its own.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+ray = pytest.importorskip("ray", reason="Ray is the optional extra: pip install -e '.[ray]'")
+
+from dfgrasp.bench import ray_executor  # noqa: E402
+from dfgrasp.bench.assets import ensure_instances  # noqa: E402
+from dfgrasp.bench.executor import TaskFailed, task_results  # noqa: E402
+from dfgrasp.bench.ray_executor import ASSET_CACHE, RayCluster, RayExecutor  # noqa: E402
+from dfgrasp.bench.results import EPISODES_FILE, read_calls, read_rows  # noqa: E402
+from dfgrasp.bench.runner import run  # noqa: E402
+from dfgrasp.bench.suite import Suite  # noqa: E402
+from dfgrasp.cli import main  # noqa: E402
+from dfgrasp.produce.generate import generate_set  # noqa: E402
+from dfgrasp.produce.store import read_meta  # noqa: E402
+from tests.bench.hermetic import by_key, calls_by_episode, offline_env  # noqa: E402
+from tests.reasoning.conftest import FakeServer  # noqa: E402
+
+TYPES = ("strawberry", "apple")
+SMALL = Suite(name="small", produce=TYPES, instances=1, models=("table",),
+              methods=("paper", "deligrasp", "fixed-force", "oracle"),
+              force_laws=("coulomb",)).validate()
+N_EPISODES = len(TYPES) * len(SMALL.methods)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """The module's local Ray: loopback only, no usage statistics, stopped by its handle."""
+    if ray.is_initialized():
+        pytest.fail("a Ray connection exists before the module's own")
+    with RayCluster(num_cpus=2) as c:
+        c.start()
+        ctx = ray.get_runtime_context()
+        assert ray.nodes()[0]["NodeManagerAddress"] == "127.0.0.1"
+        assert os.environ["RAY_USAGE_STATS_ENABLED"] == "0" and ctx.get_node_id()
+        yield c
+    assert not ray.is_initialized()
+
+
+@pytest.fixture(scope="module")
+def pool(tmp_path_factory, cluster):
+    """Fresh instances and the 2-process pool's run of SMALL over them, the reference."""
+    root = tmp_path_factory.mktemp("ray")
+    with pytest.MonkeyPatch.context() as mp:
+        offline_env(mp, root)
+        generate_set(list(TYPES), [0], root / "made", workers=1, progress=False)
+        shutil.copytree(root / "made", root / "pool-assets")
+        run(SMALL, root / "pool", workers=2, progress=False, asset_root=root / "pool-assets")
+    return SimpleNamespace(root=root, rows=by_key(read_rows(root / "pool")),
+                           calls=calls_by_episode(read_calls(root / "pool")))
+
+
+@pytest.fixture(autouse=True)
+def env(monkeypatch, tmp_path):
+    offline_env(monkeypatch, tmp_path)
+
+
+def _assets(pool, tmp_path: Path) -> Path:
+    """A copy of the instances as generated: no reference force measured yet."""
+    return Path(shutil.copytree(pool.root / "made", tmp_path / "assets"))
+
+
+def test_ray_gives_the_process_pools_rows_and_reference_forces(pool, tmp_path):
+    assets = _assets(pool, tmp_path)
+    outcome = run(SMALL, tmp_path / "run", workers=2, progress=False, asset_root=assets,
+                  executor="ray")
+    assert (outcome.written, outcome.skipped, outcome.interrupted) == (N_EPISODES, 0, 0)
+    assert by_key(read_rows(tmp_path / "run")) == pool.rows
+    assert calls_by_episode(read_calls(tmp_path / "run")) == pool.calls
+    for t in TYPES:  # measured on the Ray workers, written here, equal to the pool's
+        meta = read_meta(assets / t / f"{t}-000")["reference_force"]
+        assert meta == read_meta(pool.root / "pool-assets" / t / f"{t}-000")["reference_force"]
+        assert meta["force_n"] > 0
+
+
+def _where_it_ran(task):
+    """A body that reports where the worker found its instance (as a task's failure reason)."""
+    files = sorted(p.name for p in task.instance_dir.iterdir())
+    yield TaskFailed(task, f"{task.instance_dir}|{','.join(files)}")
+
+
+def test_instances_reach_the_workers_through_the_object_store(cluster, pool, tmp_path):
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    source = pool.root / "made" / "apple" / "apple-000"
+    from dfgrasp.bench.episodes import InstanceTask
+
+    executor = cluster.executor(_where_it_ran)
+    executor.submit(InstanceTask(source, "test", (), SMALL))
+    (failed,) = list(executor.results())
+    where, files = failed.reason.split("|")
+    where = Path(where)
+    assert where != source and where.is_relative_to(Path(tempfile.gettempdir()) / ASSET_CACHE)
+    assert files.split(",") == sorted(p.name for p in source.iterdir())
+    assert all((where / p.name).read_bytes() == p.read_bytes() for p in source.iterdir())
+
+
+def _dying(marks: Path, deaths: int):
+    """A body that kills its worker after each instance's first row, ``deaths`` times."""
+    def body(task):
+        name = task.specs[0].instance
+        for k, item in enumerate(task_results(task)):
+            yield item
+            died = len(list(marks.glob(f"{name}-*")))
+            if k == 0 and died < deaths:
+                (marks / f"{name}-{died}").touch()
+                time.sleep(0.5)  # the row reaches the driver first
+                os._exit(9)
+    return body
+
+
+@pytest.mark.parametrize("deaths", [1, 2], ids=["dies-once", "dies-twice"])
+def test_a_dead_worker_retries_its_instance_once_then_gives_error_rows(
+        pool, tmp_path, monkeypatch, deaths):
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    monkeypatch.setattr(RayCluster, "executor", lambda self: RayExecutor(self, _dying(marks, deaths)))
+    outcome = run(SMALL, tmp_path / "run", workers=2, progress=False,
+                  asset_root=_assets(pool, tmp_path), executor="ray")
+    rows = by_key(read_rows(tmp_path / "run"))
+    assert outcome.written == len(rows) == N_EPISODES  # every episode once, none repeated
+    assert len(list(marks.iterdir())) == len(TYPES) * deaths
+    if deaths == 1:  # the retry ran the episodes the dead worker had not finished
+        assert rows == pool.rows
+        return
+    for inst in (f"{t}-000" for t in TYPES):
+        mine = [r for r in rows.values() if r["instance"] == inst]
+        good = [r for r in mine if r["outcome"] != "error"]
+        assert [pool.rows[r["key"]] for r in good] == good and len(good) == 2  # one per attempt
+        for r in (r for r in mine if r["outcome"] == "error"):
+            assert r["reason"].startswith("Ray worker died 2 times running this instance")
+
+
+def test_ctrl_c_cancels_the_tasks_and_resume_completes(pool, tmp_path):
+    run_dir = tmp_path / "run"
+    assets = _assets(pool, tmp_path)
+    ensure_instances(list(TYPES), 1, root=assets, progress=False)  # the run starts with episodes
+    sent = {}
+
+    def interrupt_after_first_row():
+        while not (run_dir / EPISODES_FILE).exists() or not (run_dir / EPISODES_FILE).read_text():
+            time.sleep(0.05)
+        sent["at"] = time.monotonic()
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt_after_first_row, daemon=True).start()
+    outcome = run(SMALL, run_dir, workers=2, progress=False, asset_root=assets, executor="ray")
+    stopped_s = time.monotonic() - sent["at"]
+    assert outcome.interrupted == signal.SIGINT and 1 <= outcome.written < N_EPISODES
+    assert stopped_s < 10, stopped_s  # "within seconds", not after the remaining episodes
+    deadline = time.monotonic() + 10  # the cancelled tasks' workers were killed: CPUs free
+    while ray.available_resources().get("CPU", 0) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert ray.available_resources().get("CPU", 0) == 2
+    again = run(SMALL, run_dir, workers=2, progress=False, asset_root=assets, executor="ray")
+    assert (again.written, again.skipped) == (N_EPISODES - outcome.written, outcome.written)
+    assert by_key(read_rows(run_dir)) == pool.rows
+
+
+def test_a_remote_model_is_served_by_one_client_on_the_driver(pool, tmp_path, monkeypatch):
+    """The workers started before the key was set: only the driver's actor has it. Its cache
+    is the driver's: a second run asks the server nothing."""
+    server = FakeServer("openai")
+    suite = SMALL.replace(models=("gpt4o",))
+    try:
+        monkeypatch.setenv("DFGRASP_GPT4O_BASE_URL", server.url)
+        monkeypatch.setenv("DFGRASP_GPT4O_API_KEY", "test-key")
+        assets = _assets(pool, tmp_path)
+        run(suite, tmp_path / "pool", workers=2, progress=False, asset_root=assets)
+        asked = len(server.requests)
+        monkeypatch.setenv("DFGRASP_CACHE_DIR", str(tmp_path / "ray-cache"))
+        run(suite, tmp_path / "ray", workers=2, progress=False, asset_root=assets,
+            executor="ray")
+        assert len(server.requests) == 2 * asked > 0  # an empty cache: asked again, as often
+        run(suite, tmp_path / "ray-again", workers=2, progress=False, asset_root=assets,
+            executor="ray")
+        assert len(server.requests) == 2 * asked  # the actor's cache answered everything
+    finally:
+        server.close()
+    rows = by_key(read_rows(tmp_path / "ray"))
+    assert all(r["outcome"] != "error" for r in rows.values())
+    assert rows == by_key(read_rows(tmp_path / "pool"))
+    assert calls_by_episode(read_calls(tmp_path / "ray")) == \
+        calls_by_episode(read_calls(tmp_path / "pool"))
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_an_unreachable_cluster_fails_fast_naming_the_address(tmp_path, capsys):
+    address = f"127.0.0.1:{_closed_port()}"
+    t0 = time.monotonic()
+    assert main(["run", "--suite", "smoke", "--executor", "ray", "--ray-address", address,
+                 "--out", str(tmp_path / "runs"), "--no-progress"]) == 2
+    assert time.monotonic() - t0 < ray_executor.CONNECT_TIMEOUT_S + 5
+    err = capsys.readouterr().err
+    assert f"bench: error: cannot reach the Ray cluster at {address}" in err
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--ray-address", "127.0.0.1:6379"], "needs the ray executor"),
+    (["--executor", "ray", "--ray-address", "nowhere"], "is not HOST:PORT"),
+])
+def test_bad_executor_options_are_errors(tmp_path, capsys, args, message):
+    assert main(["run", "--suite", "smoke", *args, "--out", str(tmp_path / "runs"),
+                 "--no-progress"]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_suite_file_names_its_executor(tmp_path, capsys):
+    from dfgrasp.bench.suite import load_suite
+
+    path = tmp_path / "s.toml"
+    path.write_text('produce = ["apple"]\n[executor]\nkind = "ray"\n')
+    assert load_suite(str(path)).executor.kind == "ray"
+    path.write_text('produce = ["apple"]\n[executor]\nkind = "dask"\n')
+    assert main(["run", "--suite", str(path), "--out", str(tmp_path / "runs")]) == 2
+    assert "unknown executor 'dask'; known: process, ray" in capsys.readouterr().err
