@@ -1,8 +1,10 @@
 """`bench run`: expand a suite into episodes, run them over worker processes, resume, report.
 
-Work is split by instance (one scene, one observation, many episodes). Workers send rows back
-and only the parent writes ``episodes.jsonl``, one durable line per episode, so Ctrl-C or a
-kill at any moment loses no finished episode and ``--resume`` runs only what is missing.
+Work is split by instance (one scene, one observation, many episodes) and handed to an
+executor (``executor.py``). Rows come back to this process, which alone writes
+``episodes.jsonl``, one durable line per episode, so Ctrl-C, a kill or a full disk at any
+moment loses no finished episode and ``--resume`` runs only what is missing. SIGINT and SIGTERM
+stop the run: the executor is cancelled and the outcome says which signal came.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from dfgrasp.errors import ConfigError, RunStoppedError
 from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models import check_ready
+from dfgrasp.reasoning.models.registry import spec_for
 from dfgrasp.types import EpisodeResult, EpisodeSpec, ProduceInstance
 from dfgrasp.viz.view import RECORDINGS_DIR
 
@@ -83,46 +86,50 @@ def splits(instances: list[ProduceInstance], fraction: float) -> dict[str, str]:
     return out
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextmanager
+def _handling(handler, keep_ignored: bool) -> Iterator[None]:
+    """``handler`` for the stop signals while inside (main thread only: elsewhere Python
+    cannot set one); ``keep_ignored``: a signal the caller ignores (``nohup``) stays ignored."""
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in STOP_SIGNALS:
+            if not (keep_ignored and signal.getsignal(sig) is signal.SIG_IGN):
+                old[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
+
+
 @contextmanager
 def _stop_on_signals() -> Iterator[dict]:
-    """SIGINT and SIGTERM raise KeyboardInterrupt in the main thread; ``got`` says which came.
-
-    A signal the caller ignores (``nohup``, a background job) stays ignored.
-    """
+    """SIGINT and SIGTERM raise KeyboardInterrupt; ``got["signal"]`` says which came."""
     got = {"signal": signal.SIGINT}
 
     def stop(signum, frame) -> None:
         got["signal"] = signum
         raise KeyboardInterrupt
 
-    old = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            if signal.getsignal(sig) is not signal.SIG_IGN:
-                old[sig] = signal.signal(sig, stop)
-    try:
+    with _handling(stop, keep_ignored=True):
         yield got
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
 
 
-@contextmanager
-def _signals_ignored() -> Iterator[None]:
+def _signals_ignored():
     """A second Ctrl-C while the run is stopping does not cut the clean-up short."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+    return _handling(signal.SIG_IGN, keep_ignored=False)
 
 
-def executor_for(workers: int, tasks: int) -> Executor:
-    return ProcessPool(workers) if workers > 1 and tasks > 1 else InProcess()
+def executor_for(workers: int, tasks: int, remote_models: bool) -> Executor:
+    """Worker processes when there is more than one to use, or when an episode may wait on a
+    server: this process then never blocks in an HTTP call and stops at once on Ctrl-C (the
+    estimators' threads would hold it until the call times out)."""
+    if (workers > 1 and tasks > 1) or (remote_models and tasks > 0):
+        return ProcessPool(workers)
+    return InProcess()
 
 
 def run(suite: Suite, run_dir: Path | None = None, workers: int = 1, limit: int | None = None,
@@ -154,7 +161,8 @@ def run(suite: Suite, run_dir: Path | None = None, workers: int = 1, limit: int 
         by_instance[spec.instance].append(spec)
     dirs = {i.name: i.directory for i in instances}
     record_dir = run_dir / RECORDINGS_DIR if record else None
-    executor = executor_for(workers, len(by_instance))
+    executor = executor_for(workers, len(by_instance),
+                            remote_models=any(not spec_for(m)[0].offline for m in models))
     for name, group in by_instance.items():
         executor.submit(InstanceTask(dirs[name], split_of[name], tuple(group), suite,
                                      distractor_dirs=tuple(d for n, d in dirs.items() if n != name),

@@ -202,11 +202,14 @@ def test_errored_episodes_exit_1_with_their_messages_unless_allowed(assets, tmp_
             "fixed-force,oracle", "--workers", "1", "--no-progress", "--out", str(tmp_path / "r")]
     assert main(args) == 1
     out = capsys.readouterr().out
-    assert "ERRORS: 2 episode(s) ended as error; 1 distinct message(s)" in out
-    assert "internal error: RuntimeError: the gripper fell off" in out
-    assert "exit status 1" in out and "--allow-errors" in out
+    (run_dir,) = (tmp_path / "r").iterdir()
+    n = len(read_rows(run_dir))
+    assert n >= 2 and all(r["outcome"] == "error" for r in read_rows(run_dir))
+    assert f"ERRORS: {n} episode(s) ended as error; 1 distinct message(s), the first:\n" \
+           "  internal error: RuntimeError: the gripper fell off\n" in out
+    assert f"exit status 1: {n} episode(s) ended as error (--allow-errors accepts them)" in out
     assert main([*args, "--allow-errors"]) == 0
-    assert "ERRORS: 2 episode(s)" in capsys.readouterr().out
+    assert f"ERRORS: {n} episode(s)" in capsys.readouterr().out
 
 
 def _toml(tmp_path: Path, text: str | bytes) -> str:

@@ -165,8 +165,12 @@ def test_same_suite_gives_the_same_rows(workspace, tmp_path):
 def test_two_workers_give_the_serial_rows(workspace, tmp_path, monkeypatch):
     used = []
     executor_for = runner.executor_for
-    monkeypatch.setattr(runner, "executor_for",
-                        lambda *a: used.append(type(executor_for(*a)).__name__) or executor_for(*a))
+
+    def spy(*args, **kwargs):
+        used.append(type(executor := executor_for(*args, **kwargs)).__name__)
+        return executor
+
+    monkeypatch.setattr(runner, "executor_for", spy)
     run(TINY, tmp_path / "parallel", workers=2, progress=False, asset_root=workspace.assets)
     assert used == ["ProcessPool"]  # the worker pool ran, not the in-process loop
     assert by_key(read_rows(tmp_path / "parallel")) == by_key(workspace.rows)
