@@ -1,4 +1,5 @@
-"""Benchmark throughput: the default suite end to end, episodes per second at 1 and 2 workers.
+"""Benchmark throughput: the default suite end to end, episodes per second at 1 and 2 workers,
+on the process pool and (``--executors process,ray``) on a local Ray of as many CPUs.
 
 The produce instances and their reference forces are prepared first and timed apart (they are
 made once and reused by every later run). Each timed run then starts from an empty run folder
@@ -8,6 +9,12 @@ first pass fills the response cache. The rows of the timed runs are checked to b
 
     python benchmarks/run_throughput.py [--produce apple,banana] [--instances 3]
         [--workers 1,2] [--models table] [--suite default] [--root DIR]
+        [--executors process,ray]
+
+With Ray, the local Ray is started once before the timed runs (its start-up, printed apart,
+is paid once per `bench run`) and each run connects to it. Per-task overhead is what a task
+costs beyond its own work: (wall x workers - the seconds the workers spent in the instances'
+setup, perception and episodes) / tasks, the same formula for both executors.
 
 ``--produce`` defaults to the smoke suite's eight types (one per category); ``--produce all``
 keeps the suite's own.
@@ -18,6 +25,7 @@ The README lists the figures it printed on the development machine.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -46,6 +54,18 @@ def _median_timings(run_dir: Path) -> dict[str, float]:
     return out
 
 
+def _task_overhead_s(run_dir: Path, wall_s: float, workers: int) -> float:
+    """Seconds per instance task spent outside its own work (transport, scheduling, idle)."""
+    from dfgrasp.bench.results import read_rows
+
+    rows = read_rows(run_dir)
+    per_instance = {r["instance"]: r["timings_s"] for r in rows}
+    busy = sum(t.get("plan_s", 0.0) + t.get("execute_s", 0.0) for t in
+               (r["timings_s"] for r in rows))
+    busy += sum(t.get("setup_s", 0.0) + t.get("perceive_s", 0.0) for t in per_instance.values())
+    return (wall_s * workers - busy) / len(per_instance)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -55,6 +75,7 @@ def main() -> None:
     ap.add_argument("--models", help="comma-separated models (default: the suite's)")
     ap.add_argument("--workers", default="1,2", help="worker counts to time, comma-separated")
     ap.add_argument("--root", type=Path, help="folder for instances, cache and runs (default: temp)")
+    ap.add_argument("--executors", default="process", help="process, ray or both, comma-separated")
     args = ap.parse_args()
     root = args.root or Path(tempfile.mkdtemp(prefix="dfgrasp-throughput-"))
     os.environ.setdefault("DFGRASP_CACHE_DIR", str(root / "cache"))  # workers inherit it
@@ -89,27 +110,47 @@ def main() -> None:
         run(suite, root / "cache-fill", workers=max(workers), progress=False, asset_root=assets)
         print(f"response cache filled in {time.perf_counter() - t0:.1f} s (untimed pass)")
 
+    executors = args.executors.split(",")
     results = {}
-    for w in workers:
-        run_dir = root / f"workers-{w}"
-        shutil.rmtree(run_dir, ignore_errors=True)  # a reused --root must not resume
-        t0 = time.perf_counter()
-        outcome = run(suite, run_dir, workers=w, progress=False, asset_root=assets)
-        wall = time.perf_counter() - t0
-        results[w] = (outcome.written, wall)
-        outcomes = Counter(r["outcome"] for r in _rows(run_dir).values())
-        medians = ", ".join(f"{k} {v:.3f}" for k, v in _median_timings(run_dir).items())
-        print(f"workers {w}: {outcome.written} episodes in {wall:.1f} s = "
-              f"{outcome.written / wall:.2f} episodes/s  ({json.dumps(dict(outcomes))}; "
-              f"median s: {medians})")
-    rows = [_rows(root / f"workers-{w}") for w in workers]
-    print("rows identical across worker counts:", all(r == rows[0] for r in rows[1:]))
-    if 1 in results and len(results) > 1:
-        base = results[1][0] / results[1][1]
-        for w, (n, wall) in results.items():
-            if w != 1:
-                print(f"scaling {w} workers / 1 worker: {n / wall / base:.2f}x "
-                      f"(ideal {min(w, os.cpu_count() or 1)}x on {os.cpu_count()} cores)")
+    for kind in executors:
+        for w in workers:
+            with contextlib.ExitStack() as stack:
+                if kind == "ray":  # a local Ray of w CPUs, which the run connects to
+                    from dfgrasp.bench.ray_executor import RayCluster
+
+                    t0 = time.perf_counter()
+                    stack.enter_context(RayCluster(num_cpus=w)).start()
+                    print(f"local Ray of {w} CPUs started in {time.perf_counter() - t0:.1f} s "
+                          "(once per run, not in the run's time below)")
+                run_dir = root / f"{kind}-{w}"
+                shutil.rmtree(run_dir, ignore_errors=True)  # a reused --root must not resume
+                t0 = time.perf_counter()
+                outcome = run(suite, run_dir, workers=w, progress=False, asset_root=assets,
+                              executor=kind)
+                wall = time.perf_counter() - t0
+            results[kind, w] = (outcome.written, wall)
+            outcomes = Counter(r["outcome"] for r in _rows(run_dir).values())
+            medians = ", ".join(f"{k} {v:.3f}" for k, v in _median_timings(run_dir).items())
+            print(f"{kind} workers {w}: {outcome.written} episodes in {wall:.1f} s = "
+                  f"{outcome.written / wall:.2f} episodes/s  ({json.dumps(dict(outcomes))}; "
+                  f"median s: {medians}; overhead per instance task "
+                  f"{_task_overhead_s(run_dir, wall, w):.2f} s)", flush=True)
+    rows = [_rows(root / f"{kind}-{w}") for kind, w in results]
+    print("rows identical across executors and worker counts:",
+          all(r == rows[0] for r in rows[1:]))
+    for kind in executors:
+        if (kind, 1) in results and len(workers) > 1:
+            base = results[kind, 1][0] / results[kind, 1][1]
+            for w in workers:
+                if w != 1:
+                    n, wall = results[kind, w]
+                    print(f"{kind} scaling {w} workers / 1 worker: {n / wall / base:.2f}x "
+                          f"(ideal {min(w, os.cpu_count() or 1)}x on {os.cpu_count()} cores)")
+    if "process" in executors and "ray" in executors:
+        for w in workers:
+            (n_p, wall_p), (n_r, wall_r) = results["process", w], results["ray", w]
+            print(f"ray / process at {w} workers: {(n_r / wall_r) / (n_p / wall_p):.2f}x "
+                  "episodes/s")
 
 
 if __name__ == "__main__":

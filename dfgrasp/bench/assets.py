@@ -81,7 +81,7 @@ def ensure_instances(types: list[str], count: int, root: Path | None = None, wor
         done: dict[Path, ProduceInstance] = {}
         bar = tqdm(total=len(todo), desc="reference forces", unit="inst", disable=not progress)
         if cluster is not None:
-            for directory, details in zip(todo, cluster.map(reference_details, todo)):
+            for directory, details in zip(todo, cluster.map_instances(reference_details, todo)):
                 done[directory] = measure_reference(directory, details)
                 bar.update()
         elif workers > 1:

@@ -23,6 +23,7 @@ rows with the reason.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import logging
@@ -110,6 +111,9 @@ class _Versions:
 
         return cls(dfgrasp.__version__, mujoco.__version__, numpy.__version__)
 
+    def __str__(self) -> str:
+        return f"dfgrasp {self.dfgrasp}, mujoco {self.mujoco}, numpy {self.numpy}"
+
     def check(self) -> None:
         mine = self.here()
         if mine != self:
@@ -155,6 +159,10 @@ def _run_on_worker(body: Callable[[InstanceTask], Iterable], versions: _Versions
                     distractor_dirs=tuple(unpack_instance(p) for p in distractors))
     for item in body(local):
         yield item.reason if isinstance(item, TaskFailed) else item
+
+
+def _call(fn: Callable[[Any], Any], item: Any) -> Any:
+    return fn(item)
 
 
 def _apply(fn: Callable[[Path], Any], pack: InstancePack) -> Any:
@@ -267,8 +275,7 @@ class RayCluster:
         self._packs: dict[Path, Any] = {}
         self._servers: dict[str, tuple[str, Any]] = {}
         self.versions = _Versions.here()
-        self.remote_run: Any = None  # the Ray remote functions, made once Ray runs
-        self._apply: Any = None
+        self.remote_run: Any = None  # the Ray remote function of a task, made once Ray runs
 
     def __enter__(self) -> RayCluster:
         return self
@@ -309,7 +316,6 @@ class RayCluster:
                 raise ConfigError(f"cannot start {where}: {type(exc).__name__}: {exc}") from None
             self._started = True
         self.remote_run = ray.remote(num_cpus=1, max_retries=0)(_run_on_worker)
-        self._apply = ray.remote(num_cpus=1, max_retries=RETRIES)(_apply)
 
     def _setenv(self, key: str, value: str) -> None:
         self._env.setdefault(key, os.environ.get(key))
@@ -354,23 +360,32 @@ class RayCluster:
     def executor(self, body: Callable[[InstanceTask], Iterable] = task_results) -> RayExecutor:
         return RayExecutor(self, body)
 
-    def map(self, fn: Callable[[Path], Any], directories: list[Path]) -> Iterator[Any]:
-        """``fn(directory)`` on the workers for each instance folder, results in order.
-
-        ``fn`` gets the folder unpacked on the worker's node, so it must only read it."""
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
+        """``fn(item)`` as one Ray task of one CPU per item, results in order (a worker that
+        dies is retried once by Ray). ``fn`` and the items must pickle."""
         self.start()
-        # put apart from the run's packs: ``fn``'s results usually change the folder
-        refs = [self._apply.remote(fn, self.ray.put(pack_instance(d))) for d in directories]
+        remote = self.ray.remote(num_cpus=1, max_retries=RETRIES)(_call)
+        refs = [remote.remote(fn, item) for item in items]
         try:
             for ref in refs:
                 yield self.ray.get(ref)
-        finally:
+        finally:  # an interrupted map leaves no task running
             for ref in refs:
                 self.ray.cancel(ref, force=True)
+
+    def map_instances(self, fn: Callable[[Path], Any], directories: list[Path]) -> Iterator[Any]:
+        """``fn(folder)`` for each instance folder, on a worker that has it unpacked: ``fn``
+        must only read it (its results come back here; this process writes)."""
+        self.start()
+        # put apart from the run's packs: ``fn``'s results usually change the folder
+        packs = [self.ray.put(pack_instance(d)) for d in directories]
+        return self.map(functools.partial(_apply, fn), packs)
 
     def close(self) -> None:
         """Stop the Ray this object started (by its own handle, never ``ray stop``)."""
         self._packs.clear()
+        for _, actor in self._servers.values():  # on a cluster they would outlive the run
+            self.ray.kill(actor)
         self._servers.clear()
         self.remote_run = None
         if self._started:

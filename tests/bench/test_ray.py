@@ -23,13 +23,13 @@ import pytest
 ray = pytest.importorskip("ray", reason="Ray is the optional extra: pip install -e '.[ray]'")
 
 from dfgrasp.bench import ray_executor  # noqa: E402
-from dfgrasp.bench.assets import ensure_instances  # noqa: E402
 from dfgrasp.bench.executor import TaskFailed, task_results  # noqa: E402
 from dfgrasp.bench.ray_executor import ASSET_CACHE, RayCluster, RayExecutor  # noqa: E402
 from dfgrasp.bench.results import EPISODES_FILE, read_calls, read_rows  # noqa: E402
 from dfgrasp.bench.runner import run  # noqa: E402
 from dfgrasp.bench.suite import Suite  # noqa: E402
 from dfgrasp.cli import main  # noqa: E402
+from dfgrasp.errors import ConfigError  # noqa: E402
 from dfgrasp.produce.generate import generate_set  # noqa: E402
 from dfgrasp.produce.store import read_meta  # noqa: E402
 from tests.bench.hermetic import by_key, calls_by_episode, offline_env  # noqa: E402
@@ -74,13 +74,14 @@ def env(monkeypatch, tmp_path):
     offline_env(monkeypatch, tmp_path)
 
 
-def _assets(pool, tmp_path: Path) -> Path:
-    """A copy of the instances as generated: no reference force measured yet."""
-    return Path(shutil.copytree(pool.root / "made", tmp_path / "assets"))
+def _assets(pool, tmp_path: Path, measured: bool = True) -> Path:
+    """A copy of the pool's instances, or of them as generated (no reference force yet)."""
+    source = pool.root / ("pool-assets" if measured else "made")
+    return Path(shutil.copytree(source, tmp_path / "assets"))
 
 
 def test_ray_gives_the_process_pools_rows_and_reference_forces(pool, tmp_path):
-    assets = _assets(pool, tmp_path)
+    assets = _assets(pool, tmp_path, measured=False)
     outcome = run(SMALL, tmp_path / "run", workers=2, progress=False, asset_root=assets,
                   executor="ray")
     assert (outcome.written, outcome.skipped, outcome.interrupted) == (N_EPISODES, 0, 0)
@@ -153,7 +154,6 @@ def test_a_dead_worker_retries_its_instance_once_then_gives_error_rows(
 def test_ctrl_c_cancels_the_tasks_and_resume_completes(pool, tmp_path):
     run_dir = tmp_path / "run"
     assets = _assets(pool, tmp_path)
-    ensure_instances(list(TYPES), 1, root=assets, progress=False)  # the run starts with episodes
     sent = {}
 
     def interrupt_after_first_row():
@@ -165,7 +165,8 @@ def test_ctrl_c_cancels_the_tasks_and_resume_completes(pool, tmp_path):
     threading.Thread(target=interrupt_after_first_row, daemon=True).start()
     outcome = run(SMALL, run_dir, workers=2, progress=False, asset_root=assets, executor="ray")
     stopped_s = time.monotonic() - sent["at"]
-    assert outcome.interrupted == signal.SIGINT and 1 <= outcome.written < N_EPISODES
+    assert outcome.interrupted == signal.SIGINT and 1 <= outcome.written < N_EPISODES, \
+        (outcome, stopped_s)
     assert stopped_s < 10, stopped_s  # "within seconds", not after the remaining episodes
     deadline = time.monotonic() + 10  # the cancelled tasks' workers were killed: CPUs free
     while ray.available_resources().get("CPU", 0) < 2 and time.monotonic() < deadline:
@@ -240,3 +241,24 @@ def test_a_suite_file_names_its_executor(tmp_path, capsys):
     path.write_text('produce = ["apple"]\n[executor]\nkind = "dask"\n')
     assert main(["run", "--suite", str(path), "--out", str(tmp_path / "runs")]) == 2
     assert "unknown executor 'dask'; known: process, ray" in capsys.readouterr().err
+
+
+def test_assets_generate_measures_reference_forces_on_ray(pool, tmp_path, monkeypatch, capsys):
+    assets = _assets(pool, tmp_path, measured=False)
+    monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
+    assert main(["assets", "generate", "--produce", ",".join(TYPES), "--instances", "1",
+                 "--executor", "ray", "--workers", "2"]) == 0
+    for t in TYPES:
+        meta = read_meta(assets / t / f"{t}-000")["reference_force"]
+        assert meta == read_meta(pool.root / "pool-assets" / t / f"{t}-000")["reference_force"]
+    assert "apple-000" in capsys.readouterr().out
+
+
+def test_a_worker_with_other_versions_refuses_the_task():
+    import mujoco
+
+    driver = ray_executor._Versions("0.0.1", "3.0.0", "1.0.0")
+    with pytest.raises(ConfigError, match=rf"this Ray worker has dfgrasp .*, mujoco "
+                       rf"{mujoco.__version__}, .*, the driver dfgrasp 0.0.1, mujoco 3.0.0"):
+        driver.check()
+    ray_executor._Versions.here().check()  # the same versions pass
