@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from dfgrasp.errors import DfgraspError
+from dfgrasp.redact import redact
 
 
 def _csv(text: str) -> tuple[str, ...]:
@@ -44,6 +45,19 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--limit", type=int, help="run at most N (pending) episodes")
     run.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR")
     run.add_argument("--no-progress", action="store_true")
+    llm = run.add_argument_group("LLM servers (default: the suite's [llm] table)")
+    llm.add_argument("--llm-timeout", type=float, metavar="S", dest="llm_timeout_s",
+                     help="seconds to wait for one HTTP answer (default 60)")
+    llm.add_argument("--llm-attempts", type=int, metavar="N",
+                     help="HTTP attempts per request, the first included (default 5)")
+    llm.add_argument("--llm-breaker", type=int, metavar="N", dest="llm_breaker_threshold",
+                     help="consecutive transport failures after which a model is given up "
+                          "for the run (default 5)")
+    llm.add_argument("--no-reachability-check", action="store_false", default=None,
+                     dest="llm_check_reachable",
+                     help="do not connect to remote models' servers before the run")
+    llm.add_argument("--allow-endpoint-change", action="store_true",
+                     help="let --resume continue against another base URL, provider or model id")
 
     rep = sub.add_parser("report", help="tables and plots of a run")
     rep.add_argument("run_dir", type=Path)
@@ -91,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return commands.dispatch(args)
     except DfgraspError as exc:
-        print(f"bench: error: {exc}", file=sys.stderr)
+        print(f"bench: error: {redact(str(exc))}", file=sys.stderr)
         return 2
 
 

@@ -44,6 +44,11 @@ class ModelError(DfgraspError):
     """An LLM request failed after its retries (network, HTTP status, timeout)."""
 
 
+class ModelUnreachableError(ModelError):
+    """An LLM server gave no HTTP answer (refused, timed out, dropped the connection, a
+    gateway's 502/503/504), or its circuit breaker is open; the message says which and why."""
+
+
 class CredentialsError(ModelError, ConfigError):
     """A model needs a key or base URL that is not set; the message names the variable."""
 

@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from dfgrasp.config import override
 from dfgrasp.errors import ConfigError
+
+EXIT_UNREACHABLE = 3  # a model's server stopped answering and its circuit breaker opened
 
 
 def dispatch(args: argparse.Namespace) -> int:
@@ -24,6 +27,35 @@ def _overrides(args: argparse.Namespace) -> dict:
     }
     return {field: getattr(args, name) for name, field in mapping.items()
             if getattr(args, name, None) is not None}
+
+
+def _llm_settings(args: argparse.Namespace, suite):
+    """The suite with the --llm-* flags applied (allowed on --resume: they decide no answer)."""
+    fields = ("timeout_s", "attempts", "breaker_threshold", "check_reachable")
+    changes = {f: getattr(args, f"llm_{f}") for f in fields
+               if getattr(args, f"llm_{f}", None) is not None}
+    if not changes:
+        return suite
+    return suite.replace(llm=override(suite.llm, where="--llm-*", **changes))
+
+
+def _unreachable_exit(result, run_dir: Path) -> int | None:
+    """One line per model whose breaker opened, and the exit status; None if none did."""
+    import sys
+
+    from dfgrasp.bench.results import read_rows
+    from dfgrasp.reasoning.models.breaker import is_unreachable_row
+    from dfgrasp.redact import redact
+
+    if not result.unreachable:
+        return None
+    rows = [r for r in read_rows(run_dir) if is_unreachable_row(r)]
+    for model, reason in result.unreachable.items():
+        count = sum(r["model"] == model for r in rows)
+        line = (f"bench: error: {reason}; {count} episodes of {model} recorded as error; once "
+                f"the server answers, `bench run --resume {run_dir}` runs them again")
+        print(redact(line), file=sys.stderr)
+    return EXIT_UNREACHABLE
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -46,8 +78,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             overrides.setdefault("categories", ())
         suite = suite.replace(**overrides)
         run_dir = runner.new_run_dir(args.out, suite)
+    suite = _llm_settings(args, suite)
     result = runner.run(suite, run_dir, workers=args.workers, limit=args.limit,
-                        record=args.record, progress=not args.no_progress)
+                        record=args.record, progress=not args.no_progress,
+                        allow_endpoint_change=args.allow_endpoint_change)
     print(f"{result.written} episodes written, {result.skipped} already done, in {run_dir}")
     if result.interrupted:
         print(f"interrupted; continue with: bench run --resume {run_dir}")
@@ -55,7 +89,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     report = write_report(run_dir)
     print(report.summary_text)
     print(f"report: {report.markdown}")
-    return 0
+    status = _unreachable_exit(result, run_dir)
+    return 0 if status is None else status
 
 
 def cmd_report(args: argparse.Namespace) -> int:

@@ -19,12 +19,10 @@ import numpy as np
 from dfgrasp.bench.suite import Suite
 from dfgrasp.errors import DfgraspError, NoGraspError, ReplyParseError
 from dfgrasp.methods import METHODS, MethodContext
-from dfgrasp.paths import cache_dir
 from dfgrasp.perception import perceive
 from dfgrasp.produce.catalog import label
 from dfgrasp.produce.store import load_instance
-from dfgrasp.reasoning.models import LLMClient, get_client
-from dfgrasp.reasoning.models.registry import resolve
+from dfgrasp.reasoning.models import shared_client
 from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim.camera import Cameras
@@ -45,27 +43,6 @@ class InstanceTask:
     suite: Suite
     distractor_dirs: tuple[Path, ...] = ()
     record_dir: Path | None = None
-
-
-class _Clients:
-    """One LLM client per model and worker process (each holds its cache and rate limits).
-
-    A client is kept while what it was made from stays the same: a later run in the same
-    process with another base URL, key or cache directory gets a new one.
-    """
-
-    _clients: dict[str, tuple[tuple, LLMClient]] = {}
-
-    @classmethod
-    def get(cls, model: str) -> LLMClient:
-        endpoint = resolve(model)
-        made_from = (endpoint.base_url, endpoint.api_key, str(cache_dir()))
-        held = cls._clients.get(model)
-        if held is None or held[0] != made_from:
-            if held is not None:
-                held[1].close()
-            cls._clients[model] = (made_from, get_client(model))
-        return cls._clients[model][1]
 
 
 def episode_seed(suite_seed: int, instance: str, repeat: int) -> int:
@@ -125,7 +102,8 @@ def run_episode(spec: EpisodeSpec, inst: ProduceInstance, split: str, scene: Sce
     try:
         method = METHODS.get(spec.method)
         ctx = MethodContext(
-            model=spec.model, client=_Clients.get(spec.model) if method.uses_model else None,
+            model=spec.model, client=shared_client(spec.model, suite.llm) if method.uses_model
+            else None,
             perceive=perceive_once, force_law=spec.force_law, settings=suite.method_settings,
             seed=spec.seed, truth=inst if method.needs_truth else None,
         )

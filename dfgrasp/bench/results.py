@@ -19,6 +19,7 @@ from typing import Any
 
 from dfgrasp.errors import ConfigError
 from dfgrasp.paths import REPO_ROOT
+from dfgrasp.redact import redact_data
 from dfgrasp.types import EpisodeResult
 
 SCHEMA_VERSION = 1
@@ -116,6 +117,29 @@ def drop_orphan_calls(run_dir: Path, keys: set[str]) -> int:
     return dropped
 
 
+def drop_rows(run_dir: Path, unwanted) -> int:
+    """Drop the rows for which ``unwanted(row)`` holds, so that a resume runs them again
+    (episodes a dead LLM server never answered). Returns how many."""
+    path = Path(run_dir) / EPISODES_FILE
+    if not path.exists():
+        return 0
+    kept, dropped = [], 0
+    for line in path.read_text().splitlines(keepends=True):
+        try:
+            drop = unwanted(json.loads(line))
+        except json.JSONDecodeError:  # a torn last line: _open_append deals with it
+            drop = False
+        if drop:
+            dropped += 1
+        else:
+            kept.append(line)
+    if dropped:
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text("".join(kept))
+        tmp.replace(path)
+    return dropped
+
+
 def _open_append(path: Path):
     """Open for appending after dropping a torn last line left by a killed run."""
     if path.exists():
@@ -137,10 +161,12 @@ class EpisodeWriter:
         self._calls = _open_append(Path(run_dir) / CALLS_FILE)
 
     def write(self, result: EpisodeResult) -> None:
+        # redact_data: the last line of defence, should a key have slipped past the client
         for call in result.calls:
-            self._calls.write(json.dumps({"episode": result.key, **_plain(call)}) + "\n")
+            line = redact_data({"episode": result.key, **_plain(call)})
+            self._calls.write(json.dumps(line) + "\n")
         self._calls.flush()
-        self._rows.write(json.dumps(row_dict(result), sort_keys=True) + "\n")
+        self._rows.write(json.dumps(redact_data(row_dict(result)), sort_keys=True) + "\n")
         self._rows.flush()
         os.fsync(self._calls.fileno())
         os.fsync(self._rows.fileno())
@@ -181,19 +207,27 @@ def versions() -> dict[str, str]:
     return out
 
 
-def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None) -> dict[str, Any]:
-    """Create ``run.json``; on resume keep the original and record the resumption."""
+def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None,
+                   endpoints: dict[str, dict[str, str]] | None = None) -> dict[str, Any]:
+    """Create ``run.json``; on resume keep the original and record the resumption.
+
+    ``endpoints``: each model's provider, base URL (credentials redacted) and model id.
+    """
     path = Path(run_dir) / RUN_FILE
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
     if path.exists():
         meta = json.loads(path.read_text())
         meta.setdefault("resumed", []).append({"at": now, "versions": versions(),
                                                "git_commit": git_commit()})
+        if endpoints is not None:
+            meta["resumed"][-1]["endpoints"] = endpoints
     else:
         meta = {"schema_version": SCHEMA_VERSION, "created": now, "suite": _plain(suite),
                 "versions": versions(), "git_commit": git_commit(), "argv": argv or sys.argv}
+        if endpoints is not None:
+            meta["endpoints"] = endpoints
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    tmp.write_text(json.dumps(redact_data(meta), indent=2, sort_keys=True) + "\n")
     tmp.replace(path)
     return meta
 

@@ -12,19 +12,21 @@ import queue
 import signal
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
 from tqdm import tqdm
 
+from dfgrasp.bench import endpoints
 from dfgrasp.bench.assets import ensure_instances
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row, iter_instance
-from dfgrasp.bench.results import EpisodeWriter, drop_orphan_calls, read_rows, write_run_json
+from dfgrasp.bench.results import (EpisodeWriter, drop_orphan_calls, drop_rows, read_rows,
+                                   write_run_json)
 from dfgrasp.bench.suite import Suite
 from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance
-from dfgrasp.reasoning.models import check_ready
+from dfgrasp.reasoning.models import breaker, check_ready
 from dfgrasp.types import EpisodeSpec, ProduceInstance
 from dfgrasp.viz.view import RECORDINGS_DIR
 
@@ -37,6 +39,7 @@ class RunOutcome:
     written: int
     skipped: int  # already in episodes.jsonl (resume)
     interrupted: bool
+    unreachable: dict[str, str] = field(default_factory=dict)  # model -> why its breaker opened
 
 
 def episode_specs(suite: Suite, instances: list[ProduceInstance]) -> list[EpisodeSpec]:
@@ -83,10 +86,11 @@ def splits(instances: list[ProduceInstance], fraction: float) -> dict[str, str]:
 _ROWS = None  # worker side of the row queue
 
 
-def _init_worker(rows) -> None:
+def _init_worker(rows, breaker_folder) -> None:
     global _ROWS
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when workers stop
     _ROWS = rows
+    breaker.activate(breaker.Breakers(breaker_folder))  # the run's breakers, shared
 
 
 def _run_task(task: InstanceTask) -> None:
@@ -99,7 +103,7 @@ def _parallel(tasks: list[InstanceTask], workers: int, sink) -> None:
     ctx = mp.get_context("spawn")  # fresh interpreters: no inherited GL or HTTP state
     rows = ctx.Queue()
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                               initargs=(rows,))
+                               initargs=(rows, breaker.active().folder))
     try:
         futures = {pool.submit(_run_task, t): t for t in tasks}
         while True:
@@ -133,16 +137,18 @@ def new_run_dir(base: Path, suite: Suite) -> Path:
 
 
 def run(suite: Suite, run_dir: Path, workers: int = 1, limit: int | None = None,
-        record: bool = False, progress: bool = True, asset_root: Path | None = None) -> RunOutcome:
-    models = [m for m in suite.models
-              if any(METHODS.get(x).uses_model for x in suite.methods)]
-    check_ready(models)  # a missing key fails here, before any work
+        record: bool = False, progress: bool = True, asset_root: Path | None = None,
+        allow_endpoint_change: bool = False) -> RunOutcome:
+    check_ready(suite.llm_models())  # a missing key fails here, before any work
+    # a changed endpoint on resume or an unreachable server fails here too
+    used_endpoints = endpoints.prepare(suite, run_dir, allow_endpoint_change)
     run_dir.mkdir(parents=True, exist_ok=True)
-    write_run_json(run_dir, suite)
+    write_run_json(run_dir, suite, endpoints=used_endpoints)
     instances = ensure_instances(suite.produce_types(), suite.instances, root=asset_root,
                                  workers=workers, progress=progress)
     split_of = splits(instances, suite.calibration_fraction)
     specs = episode_specs(suite, instances)
+    drop_rows(run_dir, breaker.is_unreachable_row)  # a dead server's episodes run again
     done = {row["key"] for row in read_rows(run_dir)}
     drop_orphan_calls(run_dir, done)  # pending episodes log their calls again
     pending = [s for s in specs if s.key not in done]
@@ -171,16 +177,19 @@ def run(suite: Suite, run_dir: Path, workers: int = 1, limit: int | None = None,
         bar.update()
 
     interrupted = False
-    try:
-        if workers > 1 and len(tasks) > 1:
-            _parallel(tasks, workers, sink)
-        else:
-            for task in tasks:
-                for row in iter_instance(task):
-                    sink(row)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        bar.close()
-        writer.close()
-    return RunOutcome(run_dir, len(written), len(done & {s.key for s in specs}), interrupted)
+    with breaker.run_scope() as breakers:  # shared by the workers; opened() says which tripped
+        try:
+            if workers > 1 and len(tasks) > 1:
+                _parallel(tasks, workers, sink)
+            else:
+                for task in tasks:
+                    for row in iter_instance(task):
+                        sink(row)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            bar.close()
+            writer.close()
+        unreachable = breakers.opened()
+    return RunOutcome(run_dir, len(written), len(done & {s.key for s in specs}), interrupted,
+                      unreachable)

@@ -1,7 +1,8 @@
 """Benchmark suites: TOML files in ``benchmarks/suites/`` over defaults defined here.
 
 A suite names the produce, instances per type, models, methods, force laws, the calibration
-split, the per-category hit-rate tolerances and the episode phases. Unknown keys are errors.
+split, the per-category hit-rate tolerances, the episode phases and how long and how often to
+try an LLM (``[llm]``: timeout, attempts, circuit breaker). Unknown keys are errors.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dfgrasp.methods import METHODS, MethodSettings
 from dfgrasp.paths import benchmarks_dir
 from dfgrasp.produce.catalog import CATEGORIES, catalog
 from dfgrasp.reasoning.force_laws import FORCE_LAWS
+from dfgrasp.reasoning.models import ClientSettings
 from dfgrasp.sim import deformable
 from dfgrasp.sim.scene import SCENES
 from dfgrasp.types import ExecutionConfig
@@ -71,6 +73,7 @@ class Suite:
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)
     perception: PerceptionSettings = field(default_factory=PerceptionSettings)
     method_settings: MethodSettings = field(default_factory=MethodSettings)
+    llm: ClientSettings = field(default_factory=ClientSettings)
     tolerances: dict[str, Tolerance] = field(default_factory=lambda: dict(DEFAULT_TOLERANCES))
 
     def produce_types(self) -> list[str]:
@@ -107,7 +110,14 @@ class Suite:
             )
         if not self.models and any(METHODS.get(m).uses_model for m in self.methods):
             raise ConfigError("the suite's LLM methods need at least one model")
+        self.llm.validate()
         return self
+
+    def llm_models(self) -> list[str]:
+        """The models the suite's episodes ask (none when no method asks an LLM)."""
+        if not any(METHODS.get(m).uses_model for m in self.methods):
+            return []
+        return list(self.models)
 
     def replace(self, **changes: object) -> Suite:
         return dataclasses.replace(self, **changes).validate()

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from dfgrasp.paths import cache_dir as default_cache_dir
 from dfgrasp.reasoning.models.cache import ResponseCache
-from dfgrasp.reasoning.models.client import Completion, LLMClient
+from dfgrasp.reasoning.models.client import ClientSettings, Completion, LLMClient, check_reachable
 from dfgrasp.reasoning.models.provider import Provider
 from dfgrasp.reasoning.models.registry import (
     Endpoint,
@@ -25,13 +25,16 @@ from dfgrasp.reasoning.models.registry import (
 )
 
 __all__ = [
+    "ClientSettings",
     "Completion",
     "LLMClient",
     "ModelSpec",
     "ModelStatus",
+    "check_reachable",
     "check_ready",
     "get_client",
     "list_models",
+    "shared_client",
 ]
 
 
@@ -42,6 +45,7 @@ def get_client(
     use_cache: bool = True,
     timeout_s: float = 60.0,
     max_retries: int = 4,
+    breaker_threshold: int = 5,
     concurrency: int = 4,
     backoff_base_s: float = 1.0,
     backoff_max_s: float = 60.0,
@@ -61,11 +65,37 @@ def get_client(
         cache=cache,
         timeout_s=timeout_s,
         max_retries=max_retries,
+        breaker_threshold=breaker_threshold,
         concurrency=concurrency,
         backoff_base_s=backoff_base_s,
         backoff_max_s=backoff_max_s,
         sleep=sleep,
     )
+
+
+_shared: dict[str, tuple[tuple, LLMClient]] = {}
+
+
+def shared_client(name: str, settings: ClientSettings = ClientSettings()) -> LLMClient:
+    """One client per model and process (each holds its cache and rate limits).
+
+    A client is kept while what it was made from stays the same: a later run in the same
+    process with another base URL, key, cache directory or settings gets a new one.
+    """
+    endpoint = resolve(name)
+    made_from = (endpoint.base_url, endpoint.api_key, str(default_cache_dir()), settings)
+    held = _shared.get(name)
+    if held is None or held[0] != made_from:
+        if held is not None:
+            held[1].close()
+        client = get_client(
+            name,
+            timeout_s=settings.timeout_s,
+            max_retries=settings.attempts - 1,
+            breaker_threshold=settings.breaker_threshold,
+        )
+        _shared[name] = (made_from, client)
+    return _shared[name][1]
 
 
 def _provider(endpoint: Endpoint) -> Provider:

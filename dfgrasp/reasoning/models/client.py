@@ -3,7 +3,11 @@
 ``LLMClient.complete`` looks the request up in the response cache, then calls the provider
 inside a concurrency limit, retrying timeouts, dropped connections, 429 and 5xx with
 exponential backoff (a server's ``Retry-After`` wins), and accounts tokens and cost.
-It is safe to call from many threads.
+It is safe to call from many threads. Consecutive transport failures of a model open its
+circuit breaker (``breaker.py``), after which its requests fail at once.
+
+Nothing secret leaves the client: its error messages, replies and cache entries go through
+``dfgrasp.redact.redact``.
 
 Cached replies keep the tokens, cost and latency of the request that produced them (flagged
 ``cached``), so a rerun from the cache reports the same rows as the run that paid for them.
@@ -21,15 +25,42 @@ from typing import Any
 import httpx
 import numpy as np
 
-from dfgrasp.errors import ConfigError, ModelError
+from dfgrasp.errors import ConfigError, ModelError, ModelUnreachableError
+from dfgrasp.reasoning.models import breaker
 from dfgrasp.reasoning.models.cache import CacheEntry, ResponseCache, cache_key
 from dfgrasp.reasoning.models.provider import Provider, ProviderRequest, RetryableError
-from dfgrasp.reasoning.models.registry import Endpoint
+from dfgrasp.reasoning.models.registry import Endpoint, env_prefix, resolve
+from dfgrasp.redact import redact
 from dfgrasp.types import Message
 
 # 408 request timeout, 409 conflict (OpenAI asks to retry), 429 rate limit; any 5xx
 # (Anthropic's 529 "overloaded" included) is retried too.
 _RETRY_STATUSES = frozenset({408, 409, 429})
+# A gateway answering for a server behind it that is down or not answering: counts towards
+# the circuit breaker like a timeout or a refused connection.
+_GATEWAY_STATUSES = frozenset({502, 503, 504})
+REACHABILITY_TIMEOUT_S = 5.0
+
+
+@dataclass(frozen=True)
+class ClientSettings:
+    """How long and how often to try a model: the suite's ``[llm]`` table, ``bench run --llm-*``."""
+
+    timeout_s: float = 60.0  # per HTTP attempt
+    attempts: int = 5  # HTTP attempts per request, the first included
+    breaker_threshold: int = 5  # consecutive transport failures that stop all requests to a model
+    check_reachable: bool = True  # connect to every remote model's base URL before a run
+
+    def validate(self) -> ClientSettings:
+        if not self.timeout_s > 0:
+            raise ConfigError(f"llm.timeout_s must be positive, got {self.timeout_s}")
+        if self.attempts < 1:
+            raise ConfigError(f"llm.attempts must be at least 1, got {self.attempts}")
+        if self.breaker_threshold < 1:
+            raise ConfigError(
+                f"llm.breaker_threshold must be at least 1, got {self.breaker_threshold}"
+            )
+        return self
 
 
 @dataclass(frozen=True)
@@ -53,20 +84,23 @@ class LLMClient:
         cache: ResponseCache | None,
         timeout_s: float = 60.0,
         max_retries: int = 4,
+        breaker_threshold: int = 5,
         concurrency: int = 4,
         backoff_base_s: float = 1.0,
         backoff_max_s: float = 60.0,
         sleep: Callable[[float], None] = time.sleep,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        if concurrency < 1 or max_retries < 0 or timeout_s <= 0:
-            raise ConfigError("need concurrency >= 1, max_retries >= 0 and timeout_s > 0")
+        if concurrency < 1 or max_retries < 0 or timeout_s <= 0 or breaker_threshold < 1:
+            raise ConfigError("need concurrency >= 1, max_retries >= 0, timeout_s > 0 and "
+                              "breaker_threshold >= 1")
         self.endpoint = endpoint
         self.name = endpoint.name
         self._provider = provider
         self._cache = cache if provider.cacheable else None
         self._timeout_s = timeout_s
         self._max_retries = max_retries
+        self._breaker_threshold = breaker_threshold
         self._backoff = (backoff_base_s, backoff_max_s)
         self._slots = threading.BoundedSemaphore(concurrency)
         self._sleep = sleep
@@ -85,11 +119,26 @@ class LLMClient:
         sample: int = 0,
         prompt_version: str,
     ) -> Completion:
+        try:
+            return self._complete(messages, temperature, seed, sample, prompt_version)
+        except ModelError as exc:
+            # The boundary where text leaves the client: no key, no credentials of a URL.
+            exc.args = (redact(str(exc)),)
+            raise
+
+    def _complete(
+        self,
+        messages: tuple[Message, ...],
+        temperature: float,
+        seed: int,
+        sample: int,
+        prompt_version: str,
+    ) -> Completion:
         spec = self.endpoint.spec
         key = cache_key(
             provider=spec.provider,
             model_id=spec.model_id,
-            base_url=self.endpoint.base_url,
+            base_url=self.endpoint.public_url,  # a key rotated inside the URL keeps the cache
             messages=messages,
             temperature=temperature,
             seed=seed,
@@ -127,24 +176,35 @@ class LLMClient:
     # ------------------------------------------------------------------ policy
 
     def _call_with_retries(self, request: ProviderRequest) -> tuple[CacheEntry, int]:
+        breakers = breaker.active()
         attempt = 0
         while True:
             attempt += 1
+            breakers.check(self.name)
             try:
                 with self._slots:
                     start = self._clock()
                     reply = self._provider.complete(request, self._post)
                     latency = self._clock() - start
             except RetryableError as exc:
+                if exc.transport:
+                    opened = breakers.failure(self.name, str(exc), self._breaker_threshold)
+                    if opened is not None:
+                        raise ModelUnreachableError(opened) from None
                 if attempt > self._max_retries:
+                    if exc.transport:
+                        raise ModelUnreachableError(
+                            f"{self.name} unreachable: gave up after {attempt} attempts: {exc}"
+                        ) from None
                     raise ModelError(
                         f"{self.name}: gave up after {attempt} attempts: {exc}"
-                    ) from exc
+                    ) from None
                 # Sleep outside the semaphore so a backing-off thread does not hold a slot.
                 self._sleep(self._delay(attempt, exc.retry_after_s))
                 continue
             entry = CacheEntry(
-                reply.text, reply.input_tokens, reply.output_tokens, reply.truncated, latency
+                redact(reply.text), reply.input_tokens, reply.output_tokens, reply.truncated,
+                latency,
             )
             return entry, attempt
 
@@ -165,7 +225,7 @@ class LLMClient:
             + entry.output_tokens * spec.price_output_usd_per_mtok
         ) / 1e6
         return Completion(
-            text=entry.text,
+            text=redact(entry.text),  # also entries cached before redaction existed
             input_tokens=entry.input_tokens,
             output_tokens=entry.output_tokens,
             cost_usd=cost,
@@ -184,27 +244,64 @@ class LLMClient:
             return self._http
 
     def _post(self, url: str, headers: dict[str, str], body: dict[str, Any]) -> Any:
+        shown = redact(url)
         try:
             response = self._client().post(url, headers=headers, json=body)
         except httpx.TimeoutException:
-            raise RetryableError(f"no response from {url} within {self._timeout_s:g} s") from None
+            raise RetryableError(
+                f"no response from {shown} within {self._timeout_s:g} s", transport=True
+            ) from None
         except httpx.TransportError as exc:
-            raise RetryableError(f"connection to {url} failed: {exc}") from None
+            raise RetryableError(
+                f"connection to {shown} failed: {redact(str(exc))}", transport=True
+            ) from None
         status = response.status_code
+        # Bodies are redacted before they are cut, so a cut never splits a key out of reach.
+        text = redact(response.text)
+        if status not in _GATEWAY_STATUSES:
+            breaker.active().success(self.name)
         if status in _RETRY_STATUSES or status >= 500:
             raise RetryableError(
-                f"{url} answered HTTP {status}: {response.text[:200]}",
+                f"{shown} answered HTTP {status}: {text[:200]}",
                 retry_after_s=parse_retry_after(response.headers.get("retry-after")),
+                transport=status in _GATEWAY_STATUSES,
             )
         if status >= 400:
             hint = ""
             if status in (401, 403):
                 hint = f" (check {self.endpoint.key_source or 'the API key'})"
-            raise ModelError(f"{url} answered HTTP {status}{hint}: {response.text[:300]}")
+            raise ModelError(f"{shown} answered HTTP {status}{hint}: {text[:300]}")
         try:
             return response.json()
         except ValueError:
-            raise ModelError(f"{url} answered with non-JSON: {response.text[:200]!r}") from None
+            raise ModelError(f"{shown} answered with non-JSON: {text[:200]!r}") from None
+
+
+def check_reachable(names: list[str], timeout_s: float = REACHABILITY_TIMEOUT_S) -> None:
+    """Connect to the base URL of every remote model of ``names``; one ModelUnreachableError
+    naming each that cannot be reached (refused, DNS failure, no connection within
+    ``timeout_s``). Any HTTP answer, an error status included, counts as reachable."""
+    problems = []
+    for name in names:
+        endpoint = resolve(name)
+        if endpoint.spec.offline:
+            continue
+        try:
+            with httpx.Client(timeout=httpx.Timeout(timeout_s)) as http:
+                http.get(endpoint.base_url)
+        except (httpx.ConnectError, httpx.ConnectTimeout, httpx.UnsupportedProtocol) as exc:
+            why = redact(str(exc)) or type(exc).__name__
+            problems.append(
+                f"{endpoint.name}: cannot connect to {endpoint.public_url} ({why}); start the "
+                f"server or set {env_prefix(endpoint.spec.name)}_BASE_URL"
+            )
+        except httpx.HTTPError:
+            pass  # connected; whether it answers requests is the circuit breaker's concern
+    if problems:
+        raise ModelUnreachableError(
+            "; ".join(problems)
+            + " (--no-reachability-check skips this check, e.g. to rerun from the cache)"
+        )
 
 
 def request_seed(seed: int, sample: int) -> int:

@@ -37,11 +37,18 @@ class ProviderReply:
 
 
 class RetryableError(ModelError):
-    """A failure worth retrying (429, 5xx, timeout, dropped connection)."""
+    """A failure worth retrying (429, 5xx, timeout, dropped connection).
 
-    def __init__(self, message: str, retry_after_s: float | None = None) -> None:
+    ``transport``: no HTTP answer came (or a gateway's 502/503/504 came instead); these count
+    towards the model's circuit breaker.
+    """
+
+    def __init__(
+        self, message: str, retry_after_s: float | None = None, transport: bool = False
+    ) -> None:
         super().__init__(message)
         self.retry_after_s = retry_after_s
+        self.transport = transport
 
 
 class Provider(Protocol):

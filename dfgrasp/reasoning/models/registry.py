@@ -18,6 +18,7 @@ from importlib import resources
 
 from dfgrasp.config import build
 from dfgrasp.errors import ConfigError, CredentialsError, UnknownNameError
+from dfgrasp.redact import redact, register, register_url
 from dfgrasp.registry import Registry
 
 GENERIC = "openai-compatible"  # used as openai-compatible:<model-id>
@@ -51,6 +52,16 @@ class Endpoint:
     base_url: str
     api_key: str | None = dataclasses.field(default=None, repr=False)  # never printed
     key_source: str = ""  # the variable the key came from
+
+    @property
+    def public_url(self) -> str:
+        """The base URL with any credentials in it redacted: what may be shown or recorded."""
+        return redact(self.base_url)
+
+    def record(self) -> dict[str, str]:
+        """What a run records of this endpoint (never the key)."""
+        return {"provider": self.spec.provider, "base_url": self.public_url,
+                "model_id": self.spec.model_id}
 
 
 @dataclass(frozen=True)
@@ -120,13 +131,15 @@ def _endpoint(spec: ModelSpec, recorded: str) -> Endpoint:
     base_url = _env(f"{prefix}_BASE_URL") or spec.base_url
     if not base_url:
         raise CredentialsError(f"{recorded} needs a base URL: set {prefix}_BASE_URL")
+    register_url(base_url)  # from here on its credentials are redacted wherever they appear
     if not base_url.startswith(("http://", "https://")):
         raise ConfigError(
-            f"{prefix}_BASE_URL must start with http:// or https://, got {base_url!r}"
+            f"{prefix}_BASE_URL must start with http:// or https://, got {redact(base_url)!r}"
         )
     key_vars = [v for v in (f"{prefix}_API_KEY", spec.key_env) if v]
     for var in key_vars:
         if _env(var):
+            register(_env(var))
             return Endpoint(spec, recorded, base_url, api_key=_env(var), key_source=var)
     if spec.key_required:
         raise CredentialsError(f"{recorded} needs an API key: set {' or '.join(key_vars)}")
@@ -161,7 +174,7 @@ def list_models() -> list[ModelStatus]:
             reason = "offline, no network"
         else:
             key = f"key from {endpoint.key_source}" if endpoint.key_source else "no key"
-            reason = f"{endpoint.base_url}, {key} (configured; the server is not contacted)"
+            reason = f"{endpoint.public_url}, {key} (configured; the server is not contacted)"
         rows.append(ModelStatus(shown, spec.aliases, spec.provider, spec.model_id, True, reason))
     return rows
 

@@ -1,0 +1,55 @@
+"""The LLM endpoints of a run: checked before it starts, recorded in ``run.json``.
+
+Each model's endpoint (provider, base URL with any credentials redacted, model id; never the
+key) is recorded when a run starts and again on each resume. A resume against another endpoint
+would mix the answers of two servers under one model name, so it is refused unless allowed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from dfgrasp.bench.results import RUN_FILE, read_run_json
+from dfgrasp.bench.suite import Suite
+from dfgrasp.errors import ConfigError
+from dfgrasp.reasoning.models import check_reachable
+from dfgrasp.reasoning.models.registry import resolve
+
+Endpoints = dict[str, dict[str, str]]
+
+
+def prepare(suite: Suite, run_dir: Path, allow_change: bool = False) -> Endpoints:
+    """The endpoints of the suite's models, after refusing a resume whose endpoints changed
+    (unless ``allow_change``) and, if the suite asks, a model whose server cannot be reached."""
+    models = suite.llm_models()
+    endpoints = {name: resolve(name).record() for name in models}
+    if (Path(run_dir) / RUN_FILE).exists() and not allow_change:
+        changed = changes(recorded_endpoints(read_run_json(run_dir)), endpoints)
+        if changed:
+            raise ConfigError(
+                f"{run_dir} was run against other endpoints: {'; '.join(changed)}. Resuming "
+                "would mix the answers of two servers under one model name; start a new run, "
+                "or pass --allow-endpoint-change to continue (run.json records the change)"
+            )
+    if suite.llm.check_reachable:
+        check_reachable(models)
+    return endpoints
+
+
+def recorded_endpoints(meta: dict) -> Endpoints:
+    """The endpoints a run last ran against: its latest resume's, else its start's."""
+    for entry in reversed(meta.get("resumed", [])):
+        if "endpoints" in entry:
+            return entry["endpoints"]
+    return meta.get("endpoints", {})
+
+
+def changes(old: Endpoints, new: Endpoints) -> list[str]:
+    """``model: old -> new`` for every model recorded in both whose endpoint differs."""
+    return [f"{name}: {_shown(old[name])} before, {_shown(new[name])} now"
+            for name in sorted(set(old) & set(new)) if old[name] != new[name]]
+
+
+def _shown(endpoint: dict[str, str]) -> str:
+    url = endpoint.get("base_url") or "no URL"
+    return f"{endpoint.get('provider')} at {url}, model {endpoint.get('model_id')!r}"
