@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import socket
 import threading
 import time
@@ -239,3 +240,55 @@ def test_agent_refusals_over_the_wire_raise_with_raw_text(env, name, request, ma
         ask(make_client(name), FRICTION_AGENT, PromptInputs("apple", "silicone"))
     assert err.value.raw_reply == refusal
     assert len(server.requests) == 3
+
+
+def echo_credentials(server, status: int, reply: bool = False) -> None:
+    """Make ``server`` echo each request's Authorization header, as some servers do: in an
+    error body of ``status``, or (``reply``) inside an otherwise valid answer."""
+
+    def respond(body):
+        auth = server._local.headers.get("Authorization", "")
+        if reply:
+            text = f'{{"friction": 0.5}} (you sent Authorization: {auth})'
+            return 200, {}, json.dumps(server._wire_reply(text, None)).encode(), 0.0
+        text = f'{{"error": "bad key", "headers": {{"authorization": "{auth}"}}}}'
+        return status, {}, text.encode(), 0.0
+
+    server.respond = respond
+
+
+SECRET = "sk-echoed-secret-0123456789"
+
+
+@pytest.mark.parametrize("status", [401, 500, 503])
+def test_an_error_body_that_echoes_the_key_is_redacted(gpt4o_env, monkeypatch, make_client,
+                                                       status):
+    monkeypatch.setenv("DFGRASP_GPT4O_API_KEY", SECRET)
+    echo_credentials(gpt4o_env, status)
+    with pytest.raises(ModelError) as err:
+        complete(make_client(max_retries=1, breaker_threshold=5))
+    assert gpt4o_env.requests[0]["headers"]["Authorization"] == f"Bearer {SECRET}"
+    assert f"HTTP {status}" in str(err.value) and "[redacted]" in str(err.value)
+    assert SECRET not in str(err.value)
+
+
+def test_a_reply_that_contains_the_key_is_redacted_also_in_the_cache(
+        gpt4o_env, monkeypatch, make_client, tmp_path):
+    monkeypatch.setenv("DFGRASP_GPT4O_API_KEY", SECRET)
+    echo_credentials(gpt4o_env, 200, reply=True)
+    reply = complete(make_client())
+    assert reply.text.startswith('{"friction": 0.5}') and "[redacted]" in reply.text
+    assert SECRET not in reply.text
+    (entry,) = (tmp_path / "cache").rglob("*.json")
+    assert SECRET not in entry.read_text() and "[redacted]" in entry.read_text()
+
+
+def test_credentials_in_the_base_url_stay_out_of_errors(monkeypatch, make_client):
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    monkeypatch.setenv("DFGRASP_QWEN14B_BASE_URL", f"http://me:{SECRET}@127.0.0.1:{port}/v1")
+    with pytest.raises(ModelError) as err:
+        complete(make_client("qwen14b", max_retries=0))
+    assert f"http://[redacted]@127.0.0.1:{port}/v1" in str(err.value)
+    assert SECRET not in str(err.value)
