@@ -97,39 +97,38 @@ def read_rows(run_dir: Path) -> list[dict[str, Any]]:
 def drop_orphan_calls(run_dir: Path, keys: set[str]) -> int:
     """Drop logged calls of episodes that have no row (a kill after the calls were written,
     before the row was), so that a resumed episode's calls are logged once. Returns how many."""
-    path = Path(run_dir) / CALLS_FILE
-    if not path.exists():
-        return 0
-    kept, dropped = [], 0
-    for line in path.read_text().splitlines(keepends=True):
+
+    def orphan(line: str) -> bool:
         try:
             episode = json.loads(line)["episode"]
         except (json.JSONDecodeError, KeyError):  # a torn last line
             episode = None
-        if episode in keys and line.endswith("\n"):
-            kept.append(line)
-        else:
-            dropped += 1
-    if dropped:
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text("".join(kept))
-        tmp.replace(path)
-    return dropped
+        return not (episode in keys and line.endswith("\n"))
+
+    return _drop_lines(Path(run_dir) / CALLS_FILE, orphan)
 
 
 def drop_rows(run_dir: Path, unwanted) -> int:
     """Drop the rows for which ``unwanted(row)`` holds, so that a resume runs them again
     (episodes a dead LLM server never answered). Returns how many."""
-    path = Path(run_dir) / EPISODES_FILE
+
+    def drop(line: str) -> bool:
+        try:
+            return unwanted(json.loads(line))
+        except json.JSONDecodeError:  # a torn last line: _open_append deals with it
+            return False
+
+    return _drop_lines(Path(run_dir) / EPISODES_FILE, drop)
+
+
+def _drop_lines(path: Path, drop) -> int:
+    """Rewrite ``path`` without the lines for which ``drop(line)`` holds, in one rename (a
+    kill leaves the old file or the new). Returns how many were dropped."""
     if not path.exists():
         return 0
     kept, dropped = [], 0
     for line in path.read_text().splitlines(keepends=True):
-        try:
-            drop = unwanted(json.loads(line))
-        except json.JSONDecodeError:  # a torn last line: _open_append deals with it
-            drop = False
-        if drop:
+        if drop(line):
             dropped += 1
         else:
             kept.append(line)
