@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from dfgrasp.errors import DfgraspError
+from dfgrasp.redact import redact
 
 
 def _csv(text: str) -> tuple[str, ...]:
@@ -58,6 +59,19 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--allow-errors", action="store_true",
                      help="exit 0 even when episodes ended as error (default: exit 1)")
     run.add_argument("--no-progress", action="store_true")
+    llm = run.add_argument_group("LLM servers (default: the suite's [llm] table)")
+    llm.add_argument("--llm-timeout", type=float, metavar="S", dest="llm_timeout_s",
+                     help="seconds to wait for one HTTP answer (default 60)")
+    llm.add_argument("--llm-attempts", type=int, metavar="N",
+                     help="HTTP attempts per request, the first included (default 5)")
+    llm.add_argument("--llm-breaker", type=int, metavar="N", dest="llm_breaker_threshold",
+                     help="consecutive transport failures after which a model is given up "
+                          "for the run (default 5)")
+    llm.add_argument("--no-reachability-check", action="store_false", default=None,
+                     dest="llm_check_reachable",
+                     help="do not connect to remote models' servers before the run")
+    llm.add_argument("--allow-endpoint-change", action="store_true",
+                     help="let --resume continue against another base URL, provider or model id")
 
     rep = sub.add_parser("report", help="tables and plots of a run")
     rep.add_argument("run_dir", type=Path)
@@ -106,11 +120,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return commands.dispatch(args)
     except DfgraspError as exc:
-        print(f"bench: error: {exc}", file=sys.stderr)
+        print(f"bench: error: {redact(str(exc))}", file=sys.stderr)
         return getattr(exc, "exit_code", 2)
     except OSError as exc:  # the disk, a permission: not a bug of ours, so no traceback
         where = f" {exc.filename}" if exc.filename else ""
-        print(f"bench: error:{where}: {exc.strerror or exc}", file=sys.stderr)
+        print(f"bench: error:{where}: {redact(exc.strerror or str(exc))}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:  # outside a run's own handling (e.g. while generating assets)
         print("bench: interrupted", file=sys.stderr)

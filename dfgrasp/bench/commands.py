@@ -6,9 +6,11 @@ import argparse
 import contextlib
 from pathlib import Path
 
+from dfgrasp.config import override
 from dfgrasp.errors import ConfigError
 
 ERRORED_EXIT = 1  # `bench run`: the run ended but some episodes have outcome "error"
+EXIT_UNREACHABLE = 3  # a model's server stopped answering and its circuit breaker opened
 
 
 def dispatch(args: argparse.Namespace) -> int:
@@ -29,6 +31,35 @@ def _overrides(args: argparse.Namespace) -> dict:
             if getattr(args, name, None) is not None}
 
 
+def _llm_settings(args: argparse.Namespace, suite):
+    """The suite with the --llm-* flags applied (allowed on --resume: they decide no answer)."""
+    fields = ("timeout_s", "attempts", "breaker_threshold", "check_reachable")
+    changes = {f: getattr(args, f"llm_{f}") for f in fields
+               if getattr(args, f"llm_{f}", None) is not None}
+    if not changes:
+        return suite
+    return suite.replace(llm=override(suite.llm, where="--llm-*", **changes))
+
+
+def _unreachable_exit(result, run_dir: Path) -> int | None:
+    """One line per model whose breaker opened, and the exit status; None if none did."""
+    import sys
+
+    from dfgrasp.bench.results import read_rows
+    from dfgrasp.reasoning.models.breaker import is_unreachable_row
+    from dfgrasp.redact import redact
+
+    if not result.unreachable:
+        return None
+    rows = [r for r in read_rows(run_dir) if is_unreachable_row(r)]
+    for model, reason in result.unreachable.items():
+        count = sum(r["model"] == model for r in rows)
+        line = (f"bench: error: {reason}; {count} episodes of {model} recorded as error; once "
+                f"the server answers, `bench run --resume {run_dir}` runs them again")
+        print(redact(line), file=sys.stderr)
+    return EXIT_UNREACHABLE
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from dfgrasp.bench import runner
     from dfgrasp.bench.report import write_report
@@ -37,7 +68,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides = _overrides(args)
     options = dict(workers=args.workers, limit=args.limit, record=args.record,
                    progress=not args.no_progress, executor=args.executor,
-                   ray_address=args.ray_address)
+                   ray_address=args.ray_address,
+                   allow_endpoint_change=args.allow_endpoint_change)
     if args.resume is not None:
         given = [*("--" + k.replace("_", "-") for k in overrides),
                  *(flag for flag, value in (("--suite", args.suite), ("--out", args.out))
@@ -45,13 +77,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         if given:
             raise ConfigError(f"--resume continues {args.resume} with its own suite and "
                               f"folder; drop {', '.join(given)}")
-        result = runner.run(suite_of_run(args.resume), args.resume, **options)
+        result = runner.run(_llm_settings(args, suite_of_run(args.resume)), args.resume,
+                            **options)
     else:
         suite = load_suite(args.suite or "default")
         if "produce" in overrides:
             overrides.setdefault("categories", ())
         suite = suite.replace(**overrides)
-        result = runner.run(suite, out=args.out or Path("runs"), **options)
+        result = runner.run(_llm_settings(args, suite), out=args.out or Path("runs"),
+                            **options)
     run_dir = result.run_dir
     print(f"{result.written} episodes written, {result.skipped} already done, in {run_dir}")
     if result.interrupted:
@@ -60,6 +94,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     report = write_report(run_dir)
     print(report.summary_text)
     print(f"report: {report.markdown}")
+    status = _unreachable_exit(result, run_dir)
+    if status is not None:
+        return status
     if report.errors and not args.allow_errors:
         print(f"exit status {ERRORED_EXIT}: {report.errors} episode(s) ended as error "
               "(--allow-errors accepts them)")

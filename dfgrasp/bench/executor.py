@@ -19,7 +19,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Protocol
@@ -95,9 +95,11 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watchdog, name="parent-watchdog", daemon=True).start()
 
 
-def _worker(conn: Connection, parent_pid: int) -> None:
+def _worker(conn: Connection, parent_pid: int, setup: Callable[[], object] | None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when workers stop
     _die_with_parent(parent_pid)
+    if setup is not None:
+        setup()
     while True:
         task = conn.recv()
         if task is None:
@@ -118,11 +120,12 @@ class ProcessPool:
     """Up to ``workers`` spawn-ed processes (fresh interpreters: no inherited GL or HTTP state).
 
     A worker that dies mid-task is reported as :class:`TaskFailed` and replaced, so the
-    remaining tasks still run.
+    remaining tasks still run. ``setup`` (picklable) runs in each worker before its first task.
     """
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, setup: Callable[[], object] | None = None) -> None:
         self._size = workers
+        self._setup = setup
         self._ctx = mp.get_context("spawn")
         self._pending: list[InstanceTask] = []
         self._workers: list[_Worker] = []
@@ -132,7 +135,8 @@ class ProcessPool:
 
     def _start(self) -> _Worker:
         parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_worker, args=(child, os.getpid()), daemon=True)
+        proc = self._ctx.Process(target=_worker, args=(child, os.getpid(), self._setup),
+                                 daemon=True)
         # SIGINT blocked while starting: the child inherits the mask, so a Ctrl-C during its
         # start-up cannot print a traceback there; here it is delivered once unblocked.
         old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})

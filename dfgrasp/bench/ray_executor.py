@@ -38,7 +38,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from dfgrasp.bench.episodes import InstanceTask, _Clients
+from dfgrasp.bench.episodes import InstanceTask
 from dfgrasp.bench.executor import TaskFailed, task_results
 from dfgrasp.errors import ConfigError
 from dfgrasp.types import EpisodeResult
@@ -138,12 +138,15 @@ class ServedClient:
 
 
 class ModelServer:
-    """Owns a model's client (cache, concurrency limit, backoff); runs as a Ray actor."""
+    """Owns a model's client (cache, concurrency limit, backoff, circuit breaker); runs as a
+    Ray actor. ``setup`` joins the run's shared breakers where their folder is reachable."""
 
-    def __init__(self, model: str) -> None:
-        from dfgrasp.reasoning.models import get_client
+    def __init__(self, model: str, settings: Any, setup: Callable[[], object] | None) -> None:
+        from dfgrasp.reasoning.models import shared_client
 
-        self._client = get_client(model)
+        if setup is not None:
+            setup()
+        self._client = shared_client(model, settings)
 
     def complete(self, messages, **kwargs):
         return self._client.complete(messages, **kwargs)
@@ -154,7 +157,9 @@ def _run_on_worker(body: Callable[[InstanceTask], Iterable], versions: _Versions
                    target: InstancePack, *distractors: InstancePack) -> Iterator:
     """One instance's rows, from its unpacked folder (a Ray streaming generator's body)."""
     versions.check()
-    _Clients.serve({model: ServedClient(name, actor) for model, (name, actor) in servers.items()})
+    from dfgrasp.reasoning.models import serve_clients
+
+    serve_clients({model: ServedClient(name, actor) for model, (name, actor) in servers.items()})
     local = replace(task, instance_dir=unpack_instance(target),
                     distractor_dirs=tuple(unpack_instance(p) for p in distractors))
     for item in body(local):
@@ -187,9 +192,11 @@ class RayExecutor:
     """
 
     def __init__(self, cluster: RayCluster,
-                 body: Callable[[InstanceTask], Iterable] = task_results) -> None:
+                 body: Callable[[InstanceTask], Iterable] = task_results,
+                 setup: Callable[[], object] | None = None) -> None:
         self._cluster = cluster
         self._body = body
+        self._setup = setup  # for the model actors: the run's shared circuit breakers
         self._pending: list[InstanceTask] = []
         self._running: dict[Any, _Job] = {}  # streaming generator -> its job
 
@@ -201,7 +208,7 @@ class RayExecutor:
         if job.written:  # a retry runs only the episodes the dead worker did not finish
             task = replace(task, specs=tuple(s for s in task.specs if s.key not in job.written))
         refs = [self._cluster.put_instance(d) for d in (task.instance_dir, *task.distractor_dirs)]
-        servers = self._cluster.model_servers(task.suite)
+        servers = self._cluster.model_servers(task.suite, self._setup)
         gen = self._cluster.remote_run.remote(self._body, self._cluster.versions, servers,
                                               task, *refs)
         self._running[gen] = job
@@ -328,7 +335,8 @@ class RayCluster:
             self._packs[directory] = self.ray.put(pack_instance(directory))
         return self._packs[directory]
 
-    def model_servers(self, suite) -> dict[str, tuple[str, Any]]:
+    def model_servers(self, suite, setup: Callable[[], object] | None = None
+                      ) -> dict[str, tuple[str, Any]]:
         """The actor of every remote model the suite asks, made on first need."""
         from dfgrasp.methods import METHODS
         from dfgrasp.reasoning.models.registry import resolve
@@ -339,10 +347,12 @@ class RayCluster:
             endpoint = resolve(model)
             if endpoint.spec.offline or model in self._servers:
                 continue
-            self._servers[model] = (endpoint.name, self._model_actor(model, endpoint))
+            self._servers[model] = (endpoint.name,
+                                    self._model_actor(model, endpoint, suite.llm, setup))
         return {m: self._servers[m] for m in suite.models if m in self._servers}
 
-    def _model_actor(self, model: str, endpoint) -> Any:
+    def _model_actor(self, model: str, endpoint, settings: Any,
+                     setup: Callable[[], object] | None) -> Any:
         from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
         ray = self.ray
@@ -355,10 +365,11 @@ class RayCluster:
         return actor.options(
             runtime_env={"env_vars": env},
             scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=True),
-        ).remote(model)
+        ).remote(model, settings, setup)
 
-    def executor(self, body: Callable[[InstanceTask], Iterable] = task_results) -> RayExecutor:
-        return RayExecutor(self, body)
+    def executor(self, body: Callable[[InstanceTask], Iterable] = task_results,
+                 setup: Callable[[], object] | None = None) -> RayExecutor:
+        return RayExecutor(self, body, setup)
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
         """``fn(item)`` as one Ray task of one CPU per item, results in order (a worker that

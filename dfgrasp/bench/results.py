@@ -22,6 +22,7 @@ from typing import Any
 from dfgrasp.config import load_json
 from dfgrasp.errors import ConfigError
 from dfgrasp.paths import REPO_ROOT
+from dfgrasp.redact import redact_data
 from dfgrasp.types import EpisodeResult
 
 SCHEMA_VERSION = 1
@@ -123,19 +124,41 @@ def read_rows(run_dir: Path) -> list[dict[str, Any]]:
 def drop_orphan_calls(run_dir: Path, keys: set[str]) -> int:
     """Drop logged calls of episodes that have no row (a kill after the calls were written,
     before the row was), so that a resumed episode's calls are logged once. Returns how many."""
-    path = Path(run_dir) / CALLS_FILE
-    if not path.exists():
-        return 0
-    kept, dropped = [], 0
-    for line in path.read_text().splitlines(keepends=True):
+
+    def orphan(line: str) -> bool:
         try:
             episode = json.loads(line)["episode"]
         except (json.JSONDecodeError, KeyError):  # a torn last line
             episode = None
-        if episode in keys and line.endswith("\n"):
-            kept.append(line)
-        else:
+        return not (episode in keys and line.endswith("\n"))
+
+    return _drop_lines(Path(run_dir) / CALLS_FILE, orphan)
+
+
+def drop_rows(run_dir: Path, unwanted) -> int:
+    """Drop the rows for which ``unwanted(row)`` holds, so that a resume runs them again
+    (episodes a dead LLM server never answered). Returns how many."""
+
+    def drop(line: str) -> bool:
+        try:
+            return unwanted(json.loads(line))
+        except json.JSONDecodeError:  # a torn last line: _open_append deals with it
+            return False
+
+    return _drop_lines(Path(run_dir) / EPISODES_FILE, drop)
+
+
+def _drop_lines(path: Path, drop) -> int:
+    """Rewrite ``path`` without the lines for which ``drop(line)`` holds, in one rename (a
+    kill leaves the old file or the new). Returns how many were dropped."""
+    if not path.exists():
+        return 0
+    kept, dropped = [], 0
+    for line in path.read_text().splitlines(keepends=True):
+        if drop(line):
             dropped += 1
+        else:
+            kept.append(line)
     if dropped:
         tmp = path.with_suffix(".tmp")
         tmp.write_text("".join(kept))
@@ -164,10 +187,12 @@ class EpisodeWriter:
         self._calls = _open_append(Path(run_dir) / CALLS_FILE)
 
     def write(self, result: EpisodeResult) -> None:
+        # redact_data: the last line of defence, should a key have slipped past the client
         for call in result.calls:
-            self._calls.write(json.dumps({"episode": result.key, **_plain(call)}) + "\n")
+            line = redact_data({"episode": result.key, **_plain(call)})
+            self._calls.write(json.dumps(line) + "\n")
         self._calls.flush()
-        self._rows.write(json.dumps(row_dict(result), sort_keys=True) + "\n")
+        self._rows.write(json.dumps(redact_data(row_dict(result)), sort_keys=True) + "\n")
         self._rows.flush()
         os.fsync(self._calls.fileno())
         os.fsync(self._rows.fileno())
@@ -215,22 +240,31 @@ def versions() -> dict[str, str]:
 
 
 def _write_json(path: Path, doc: dict[str, Any]) -> None:
+    """Write ``doc`` atomically, credentials redacted (a last line of defence for run.json)."""
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    tmp.write_text(json.dumps(redact_data(doc), indent=2, sort_keys=True) + "\n")
     tmp.replace(path)
 
 
-def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None) -> dict[str, Any]:
-    """Create ``run.json``; on resume keep the original and record the resumption."""
+def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None,
+                   endpoints: dict[str, dict[str, str]] | None = None) -> dict[str, Any]:
+    """Create ``run.json``; on resume keep the original and record the resumption.
+
+    ``endpoints``: each model's provider, base URL (credentials redacted) and model id.
+    """
     path = Path(run_dir) / RUN_FILE
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
     if path.exists():
         meta = read_run_json(run_dir)
         meta.setdefault("resumed", []).append({"at": now, "versions": versions(),
                                                "git_commit": git_commit()})
+        if endpoints is not None:
+            meta["resumed"][-1]["endpoints"] = endpoints
     else:
         meta = {"schema_version": SCHEMA_VERSION, "created": now, "suite": _plain(suite),
                 "versions": versions(), "git_commit": git_commit(), "argv": argv or sys.argv}
+        if endpoints is not None:
+            meta["endpoints"] = endpoints
     _write_json(path, meta)
     return meta
 

@@ -10,16 +10,18 @@ stop the run: the executor is cancelled and the outcome says which signal came.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import signal
 import threading
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager, nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from tqdm import tqdm
 
+from dfgrasp.bench import endpoints
 from dfgrasp.bench.assets import ensure_instances
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
 from dfgrasp.bench.executor import Executor, InProcess, ProcessPool, TaskFailed
@@ -30,7 +32,7 @@ from dfgrasp.bench.suite import ExecutorSettings, Suite
 from dfgrasp.errors import ConfigError, RunStoppedError
 from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance
-from dfgrasp.reasoning.models import check_ready
+from dfgrasp.reasoning.models import breaker, check_ready
 from dfgrasp.reasoning.models.registry import spec_for
 from dfgrasp.types import EpisodeResult, EpisodeSpec, ProduceInstance
 from dfgrasp.viz.view import RECORDINGS_DIR
@@ -44,6 +46,7 @@ class RunOutcome:
     written: int
     skipped: int  # already in episodes.jsonl (resume)
     interrupted: int  # the signal that stopped the run (SIGINT, SIGTERM), 0 if none
+    unreachable: dict[str, str] = field(default_factory=dict)  # model -> why its breaker opened
 
 
 def episode_specs(suite: Suite, instances: list[ProduceInstance]) -> list[EpisodeSpec]:
@@ -124,12 +127,14 @@ def _signals_ignored():
     return _handling(signal.SIG_IGN, keep_ignored=False)
 
 
-def executor_for(workers: int, tasks: int, remote_models: bool) -> Executor:
+def executor_for(workers: int, tasks: int, remote_models: bool,
+                 setup: Callable[[], object] | None = None) -> Executor:
     """Worker processes when there is more than one to use, or when an episode may wait on a
     server: this process then never blocks in an HTTP call and stops at once on Ctrl-C (the
-    estimators' threads would hold it until the call times out)."""
+    estimators' threads would hold it until the call times out). ``setup`` runs in each
+    worker process first."""
     if (workers > 1 and tasks > 1) or (remote_models and tasks > 0):
-        return ProcessPool(workers)
+        return ProcessPool(workers, setup)
     return InProcess()
 
 
@@ -145,9 +150,11 @@ def cluster_for(settings: ExecutorSettings, workers: int):
 def run(suite: Suite, run_dir: Path | None = None, workers: int = 1, limit: int | None = None,
         record: bool = False, progress: bool = True, asset_root: Path | None = None,
         out: Path = Path("runs"), executor: str | None = None,
-        ray_address: str | None = None) -> RunOutcome:
+        ray_address: str | None = None, allow_endpoint_change: bool = False) -> RunOutcome:
     """Run ``suite`` into ``run_dir`` (resumed when it holds a run.json), or into a new folder
-    under ``out``. Nothing is created before the settings and the models' keys are checked.
+    under ``out``. Nothing is created before the settings, the models' keys, their endpoints
+    (a resume against another one is refused unless ``allow_endpoint_change``) and, for remote
+    models, their servers' reachability are checked.
 
     ``executor`` and ``ray_address`` replace the suite's ``[executor]`` settings: where the
     episodes run, not what they are (a resumed run may change them)."""
@@ -158,25 +165,29 @@ def run(suite: Suite, run_dir: Path | None = None, workers: int = 1, limit: int 
                           "this machine (--executor process, or ray without --ray-address)")
     cluster = cluster_for(settings, workers)
     with cluster or nullcontext():
-        return _run(suite, run_dir, workers, limit, record, progress, asset_root, out, cluster)
+        return _run(suite, run_dir, workers, limit, record, progress, asset_root, out, cluster,
+                    allow_endpoint_change)
 
 
 def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, record: bool,
-         progress: bool, asset_root: Path | None, out: Path, cluster) -> RunOutcome:
+         progress: bool, asset_root: Path | None, out: Path, cluster,
+         allow_endpoint_change: bool) -> RunOutcome:
     if workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
     if limit is not None and limit < 0:
         raise ConfigError(f"--limit must be 0 or more episodes, got {limit}")
-    models = [m for m in suite.models
-              if any(METHODS.get(x).uses_model for x in suite.methods)]
+    models = suite.llm_models()
     check_ready(models)  # a missing key fails here, before any work
+    # a changed endpoint on resume or an unreachable server fails here too
+    used_endpoints = endpoints.prepare(suite, run_dir, allow_endpoint_change)
     run_dir = open_run_dir(run_dir) if run_dir is not None else create_run_dir(out, suite.name)
-    write_run_json(run_dir, suite)
+    write_run_json(run_dir, suite, endpoints=used_endpoints)
     instances = ensure_instances(suite.produce_types(), suite.instances, root=asset_root,
                                  workers=workers, progress=progress, cluster=cluster)
     split_of = splits(instances, suite.calibration_fraction)
     specs = episode_specs(suite, instances)
     set_expected(run_dir, len(specs))
+    drop_rows(run_dir, breaker.is_unreachable_row)  # a dead server's episodes run again
     done = {row["key"] for row in read_rows(run_dir)}
     drop_orphan_calls(run_dir, done)  # pending episodes log their calls again
     pending = [s for s in specs if s.key not in done]
@@ -187,15 +198,39 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
         by_instance[spec.instance].append(spec)
     dirs = {i.name: i.directory for i in instances}
     record_dir = run_dir / RECORDINGS_DIR if record else None
-    executor = cluster.executor() if cluster else executor_for(
-        workers, len(by_instance), remote_models=any(not spec_for(m)[0].offline for m in models))
+    # The run's circuit breakers, shared by every process that talks to a model: once one
+    # gives up on a dead server, the others stop sending to it.
+    with breaker.run_scope() as breakers:
+        setup = functools.partial(breaker.join, breakers.folder)
+        executor = cluster.executor(setup=setup) if cluster else executor_for(
+            workers, len(by_instance),
+            remote_models=any(not spec_for(m)[0].offline for m in models), setup=setup)
+        interrupted, written, write_error = _execute(
+            executor, by_instance, dirs, split_of, suite, record_dir, run_dir, len(pending),
+            progress)
+        unreachable = breakers.opened()
+    if write_error is not None:
+        raise RunStoppedError(
+            f"cannot write {run_dir / EPISODES_FILE}: {write_error.strerror or write_error}; "
+            f"the {len(done) + len(written)} episodes written before are kept; make room and "
+            f"continue with: bench run --resume {run_dir}")
+    return RunOutcome(run_dir, len(written), len(done & {s.key for s in specs}), interrupted,
+                      unreachable)
+
+
+def _execute(executor: Executor, by_instance: dict[str, list[EpisodeSpec]],
+             dirs: dict[str, Path], split_of: dict[str, str], suite: Suite,
+             record_dir: Path | None, run_dir: Path, pending: int,
+             progress: bool) -> tuple[int, set[str], OSError | None]:
+    """Submit one task per instance and write each row as it comes back; returns the signal
+    that stopped the run (0 if none), the keys written and the error a full disk raised."""
     for name, group in by_instance.items():
         executor.submit(InstanceTask(dirs[name], split_of[name], tuple(group), suite,
                                      distractor_dirs=tuple(d for n, d in dirs.items() if n != name),
                                      record_dir=record_dir))
     writer = EpisodeWriter(run_dir)
     written: set[str] = set()
-    bar = tqdm(total=len(pending), desc="episodes", unit="ep", disable=not progress)
+    bar = tqdm(total=pending, desc="episodes", unit="ep", disable=not progress)
 
     def sink(row: EpisodeResult) -> None:
         try:
@@ -226,12 +261,7 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
             executor.cancel()
             bar.close()
             writer.close(discard=write_error is not None)
-    if write_error is not None:
-        raise RunStoppedError(
-            f"cannot write {run_dir / EPISODES_FILE}: {write_error.strerror or write_error}; "
-            f"the {len(done) + len(written)} episodes written before are kept; make room and "
-            f"continue with: bench run --resume {run_dir}")
-    return RunOutcome(run_dir, len(written), len(done & {s.key for s in specs}), interrupted)
+    return interrupted, written, write_error
 
 
 class _WriteFailed(Exception):
