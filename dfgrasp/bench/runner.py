@@ -25,7 +25,7 @@ from dfgrasp.bench import endpoints
 from dfgrasp.bench.assets import ensure_instances
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
 from dfgrasp.bench.executor import Executor, InProcess, ProcessPool, TaskFailed
-from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir,
+from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir, drop_rows,
                                    drop_orphan_calls, open_run_dir, read_rows, set_expected,
                                    write_run_json)
 from dfgrasp.bench.suite import ExecutorSettings, Suite
