@@ -51,8 +51,10 @@ def comparison_table(a: RunMetrics, b: RunMetrics) -> Table:
 
 
 def _describe(name: str, rm: RunMetrics) -> str:
+    gaps = rm.gaps()
     return (f"{name}: {rm.run_dir} (suite {rm.suite.name!r}, {len(rm.rows)} episodes, "
-            f"commit {rm.meta.get('git_commit') or 'unknown'})")
+            f"commit {rm.meta.get('git_commit') or 'unknown'})"
+            + (f"\n   INCOMPLETE: {'; '.join(gaps)}" if gaps else ""))
 
 
 def compare_runs(run_a: Path | str, run_b: Path | str) -> str:

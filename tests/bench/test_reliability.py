@@ -107,15 +107,20 @@ def _started_run(assets: Path, tmp_path: Path, suite_text: str, workers: int, **
     return proc, run_dir
 
 
-def test_ctrl_c_on_a_parallel_run_stops_with_130_the_hint_and_no_worker_left(assets, tmp_path):
+@pytest.mark.parametrize(("send", "code"), [
+    (lambda pid: os.killpg(pid, signal.SIGINT), 130),  # Ctrl-C reaches the foreground group
+    (lambda pid: os.kill(pid, signal.SIGTERM), 143),  # `kill PID` reaches bench alone
+], ids=["ctrl-c", "kill"])
+def test_a_stopped_parallel_run_exits_with_the_hint_and_no_worker_left(assets, tmp_path, send,
+                                                                       code):
     proc, run_dir = _started_run(assets, tmp_path, LONG_TOML, workers=2)
     workers = _children(proc.pid)
-    assert len([p for p in workers if _alive(p)]) >= 2  # the two workers (and a resource tracker)
+    assert len([p for p in workers if _alive(p)]) >= 2  # the two workers
     t0 = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole foreground group
+    send(proc.pid)
     out, err = proc.communicate(timeout=30)
     stopped_s = time.monotonic() - t0
-    assert proc.returncode == 130, (out, err)
+    assert proc.returncode == code, (out, err)
     assert stopped_s < 10, stopped_s
     assert f"interrupted; continue with: bench run --resume runs/{run_dir.name}" in out
     assert "Traceback" not in err and "AttributeError" not in err, err
@@ -317,6 +322,8 @@ def test_report_of_a_torn_run_says_what_is_missing_and_unreadable(synthetic_run,
         assert f"continue with `bench run --resume {synthetic_run}`" in text
         assert "REPEATED: line" in text
     assert f"complete: {total} of {total}" not in out
+    assert main(["compare", str(synthetic_run), str(synthetic_run)]) == 0
+    assert f"INCOMPLETE: {total - 3} of {total} expected episodes" in capsys.readouterr().out
 
 
 def test_check_refuses_empty_or_nan_baselines_and_incomplete_runs(synthetic_run, tmp_path, capsys):
