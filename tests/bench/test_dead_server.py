@@ -164,7 +164,9 @@ def test_a_server_that_drops_connections_then_a_resume_against_a_live_one(
         assert f"qwen14b: openai-chat at {dead_url}, model 'Qwen/Qwen2.5-14B-Instruct' before" in err
         assert f"openai-chat at {live.url}" in err and "--allow-endpoint-change" in err
         assert len(read_rows(run_dir)) == EPISODES and not live.requests  # nothing ran
-        assert _run("--resume", str(run_dir), "--workers", "1", "--allow-endpoint-change") == 0
+        # --llm-* flags are allowed on a resume: they decide no answer
+        assert _run("--resume", str(run_dir), "--workers", "1", "--allow-endpoint-change",
+                    "--llm-timeout", "10") == 0
     finally:
         live.close()
     rows = read_rows(run_dir)
