@@ -24,6 +24,13 @@ def _add_selection(p: argparse.ArgumentParser) -> None:
     p.add_argument("--instances", type=int, help="instances per produce type")
 
 
+def _add_names(p: argparse.ArgumentParser) -> None:
+    names = p.add_mutually_exclusive_group()
+    names.add_argument("--instance-names", type=_csv, metavar="NAME,NAME",
+                       help="exactly these instances, generated or imported (`bench list instances`)")
+    names.add_argument("--imported", action="store_true", help="every imported instance")
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="bench", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -34,13 +41,16 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--methods", type=_csv, help="grasp methods, comma-separated")
     run.add_argument("--force-laws", type=_csv, help="force laws to compare, comma-separated")
     _add_selection(run)
+    _add_names(run)
     run.add_argument("--seed", type=int)
     run.add_argument("--scene", help="tabletop or clutter")
     run.add_argument("--deformable", action="store_true", default=None,
                      help="soft produce as MuJoCo flex bodies, crush from deformation")
     run.add_argument("--workers", type=int, default=_default_workers())
     run.add_argument("--record", action="store_true", help="write a rerun .rrd per episode")
-    run.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run folders")
+    run.add_argument("--out", type=Path,
+                     help="parent folder of run folders (default: ./runs in a checkout, else "
+                          "$DFGRASP_RUNS_DIR or ~/.local/share/dfgrasp/runs)")
     run.add_argument("--limit", type=int, help="run at most N (pending) episodes")
     run.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR")
     run.add_argument("--no-progress", action="store_true")
@@ -63,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
 
     lst = sub.add_parser("list", help="list produce, models, methods, suites, force laws")
     lst.add_argument("what", choices=["produce", "models", "methods", "suites", "force-laws",
-                                      "estimators", "detectors"])
+                                      "estimators", "detectors", "instances"])
 
     assets = sub.add_parser("assets", help="produce instances")
     asub = assets.add_subparsers(dest="assets_command", required=True)
@@ -72,15 +82,22 @@ def _parser() -> argparse.ArgumentParser:
     gen.add_argument("--categories", type=_csv)
     gen.add_argument("--instances", type=int, default=3)
     gen.add_argument("--workers", type=int, default=_default_workers())
-    imp = asub.add_parser("import", help="turn a scanned mesh into an instance")
-    imp.add_argument("mesh", type=Path)
-    imp.add_argument("--type", required=True, dest="type_name")
-    imp.add_argument("--mass-g", type=float)
-    imp.add_argument("--name")
+    imp = asub.add_parser("import", help="turn a scanned mesh (OBJ, PLY, STL, GLB), or a folder "
+                                         "of them with --manifest, into instances")
+    imp.add_argument("mesh", type=Path, help="a scan, or a folder of scans with --manifest")
+    imp.add_argument("--type", dest="type_name", help="the produce type (one scan)")
+    imp.add_argument("--mass-g", type=float, help="the weighed mass (one scan)")
+    imp.add_argument("--name", help="instance name (one scan): letters, digits, - and _")
+    imp.add_argument("--manifest", type=Path,
+                     help="CSV of the folder's scans: file, type, mass_g (optional), name (optional)")
+    imp.add_argument("--units", choices=["m", "cm", "mm", "in"],
+                     help="the file's length unit (default: detected from the type's size)")
+    imp.add_argument("--force", action="store_true", help="replace earlier imports of the same name")
 
     per = sub.add_parser("perception", help="volume-estimation report over produce types")
     _add_selection(per)
-    per.add_argument("--out", type=Path, default=Path("runs/perception"))
+    _add_names(per)
+    per.add_argument("--out", type=Path, help="report folder (default: <runs>/perception)")
     return ap
 
 

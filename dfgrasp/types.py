@@ -66,6 +66,7 @@ class VisualPart:
 
     mesh: Path
     rgba: tuple[float, float, float, float]
+    texture: Path | None = None  # a PNG the mesh's texture coordinates index (imported colours)
 
 
 @dataclass(frozen=True)
@@ -440,3 +441,4 @@ class EpisodeResult:
     llm_calls: int = 0
     error: str | None = None
     calls: tuple[LLMCall, ...] = ()  # the exact messages and replies; kept in llm_calls.jsonl
+    source: str = "generated"  # the instance's: "generated" or "imported" (a scan)

@@ -1,13 +1,20 @@
-"""The benchmark's produce set: generate missing instances and measure their reference forces.
+"""The benchmark's produce set: which instances a run uses, made and measured where missing.
 
 Generation is the produce stage's; the reference force is the simulator's. This module is
 where the two meet: each instance's ``meta.json`` gets ``ref_force_n`` (F_min) and the details
 of the search, and instances whose safe window ``[F_min, F_crush]`` is empty are reported.
+
+A run names its instances either by type and count (``<type>-000 ..``, generated on demand)
+or by name (:func:`named_refs`: imported scans and generated instances alike). Selecting is
+cheap (:class:`InstanceRef`, nothing generated); :func:`ensure` then makes and measures only
+the instances given to it, so ``bench run --limit 4`` prepares what its four episodes need.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import re
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,9 +22,12 @@ from pathlib import Path
 import mujoco
 from tqdm import tqdm
 
-from dfgrasp.errors import SimulationError
-from dfgrasp.produce.generate import generate_set
-from dfgrasp.produce.store import load_instance, read_meta, write_meta
+from dfgrasp.errors import ConfigError, SimulationError, UnknownNameError
+from dfgrasp.paths import ASSETS_VAR, produce_dir, writable
+from dfgrasp.produce.catalog import catalog
+from dfgrasp.produce.generate import generate_jobs, instance_name
+from dfgrasp.produce.store import (META_FILE, instance_dir, list_instances, load_instance,
+                                   read_meta, write_meta)
 from dfgrasp.sim.reference import REFERENCE_VERSION, find_reference_force
 from dfgrasp.types import ProduceInstance
 
@@ -63,12 +73,116 @@ def _needs_reference(inst: ProduceInstance) -> bool:
     return stored.get("version") != REFERENCE_VERSION
 
 
-def ensure_instances(types: list[str], count: int, root: Path | None = None, workers: int = 1,
-                     progress: bool = True) -> list[ProduceInstance]:
-    """Instances ``<type>-000 .. <type>-<count-1>`` with reference forces, made where missing."""
-    instances = generate_set(types, list(range(count)), root=root, workers=workers,
-                             progress=progress)
-    todo = [i.directory for i in instances if _needs_reference(i)]
+@dataclass(frozen=True)
+class InstanceRef:
+    """An instance a run uses, before it is generated or loaded."""
+
+    name: str
+    produce: str
+    seed: int | None
+    directory: Path
+    source: str  # "generated" or "imported"
+
+
+_GENERATED = re.compile(r"(?P<type>[a-z0-9-]+?)-(?P<seed>\d{3,})")
+
+
+def generated_name(name: str) -> tuple[str, int] | None:
+    """``(type, seed)`` when ``name`` is a generated instance's (``apple-004``), else None."""
+    match = _GENERATED.fullmatch(name)
+    if match is None or match["type"] not in catalog():
+        return None
+    type_name, seed = catalog().get(match["type"]).name, int(match["seed"])
+    return (type_name, seed) if instance_name(type_name, seed) == name else None
+
+
+def generated_refs(types: list[str], count: int, root: Path | None = None) -> list[InstanceRef]:
+    """``<type>-000 .. <type>-<count-1>`` of each type, whether or not they exist yet."""
+    out = []
+    for type_name in types:
+        canonical = catalog().get(type_name).name
+        for seed in range(count):
+            name = instance_name(canonical, seed)
+            out.append(InstanceRef(name, canonical, seed, instance_dir(name, canonical, root),
+                                   "generated"))
+    return out
+
+
+def stored_refs(root: Path | None = None) -> dict[str, InstanceRef]:
+    """Every instance the store holds, by name."""
+    out = {}
+    for directory in list_instances(root):
+        meta = read_meta(directory)
+        out[directory.name] = InstanceRef(directory.name, meta["produce"], meta.get("seed"),
+                                          directory, meta.get("source", "generated"))
+    return out
+
+
+def imported_names(root: Path | None = None) -> tuple[str, ...]:
+    return tuple(n for n, r in stored_refs(root).items() if r.source == "imported")
+
+
+def named_refs(names: tuple[str, ...] | list[str], root: Path | None = None) -> list[InstanceRef]:
+    """The named instances: any the store holds, or generated names (made on demand).
+
+    An unknown name is an error listing the closest known names.
+    """
+    stored = stored_refs(root)
+    out, unknown = [], []
+    for name in dict.fromkeys(names):
+        if name in stored:
+            out.append(stored[name])
+        elif (parsed := generated_name(name)) is not None:
+            out.append(InstanceRef(name, parsed[0], parsed[1],
+                                   instance_dir(name, parsed[0], root), "generated"))
+        else:
+            unknown.append(name)
+    if unknown:
+        where = root or produce_dir()
+        hints = []
+        for name in unknown:
+            close = difflib.get_close_matches(name, list(stored), n=5, cutoff=0.6)
+            hints.append(f"{name!r}" + (f" (close: {', '.join(close)})" if close else ""))
+        raise UnknownNameError(
+            f"unknown instance name(s) {'; '.join(hints)}: not in {where} ({len(stored)} "
+            "instances; `bench list instances` lists them) and not a generated name like "
+            "apple-004; import a scan with `bench assets import`"
+        )
+    return out
+
+
+def suite_refs(suite, root: Path | None = None) -> list[InstanceRef]:
+    """The instances a suite runs: its ``instance_names``, else ``instances`` per type."""
+    if not suite.instance_names:
+        return generated_refs(suite.produce_types(), suite.instances, root)
+    refs = named_refs(suite.instance_names, root)
+    if suite.deformable:
+        from dfgrasp.sim import deformable
+
+        rigid = [r.name for r in refs if not deformable.supports(r.produce)]
+        if rigid:
+            raise ConfigError(
+                f"a deformable suite needs types with a deformable variant; {', '.join(rigid)} "
+                "ha(s) none (those that do: "
+                + ", ".join(n for n in catalog() if deformable.supports(n)) + ")"
+            )
+    return refs
+
+
+def ensure(refs: list[InstanceRef], root: Path | None = None, workers: int = 1,
+           progress: bool = True, measure: set[str] | None = None) -> list[ProduceInstance]:
+    """The instances of ``refs``, generating those missing and measuring reference forces.
+
+    ``measure``: the names whose F_min is needed (default: all); the others are only made
+    (a clutter scene's distractors).
+    """
+    jobs = [(r.produce, r.seed) for r in refs if r.source == "generated"]
+    if any(not (r.directory / META_FILE).exists() for r in refs if r.source == "generated"):
+        writable(root or produce_dir(), ASSETS_VAR)
+    made = {i.name: i for i in generate_jobs(jobs, root=root, workers=workers, progress=progress)}
+    instances = [made.get(r.name) or load_instance(r.directory) for r in refs]
+    todo = [i.directory for i in instances
+            if (measure is None or i.name in measure) and _needs_reference(i)]
     if todo:
         done: dict[Path, ProduceInstance] = {}
         bar = tqdm(total=len(todo), desc="reference forces", unit="inst", disable=not progress)
@@ -86,14 +200,113 @@ def ensure_instances(types: list[str], count: int, root: Path | None = None, wor
     return instances
 
 
+def ensure_instances(types: list[str], count: int, root: Path | None = None, workers: int = 1,
+                     progress: bool = True) -> list[ProduceInstance]:
+    """Instances ``<type>-000 .. <type>-<count-1>`` with reference forces, made where missing."""
+    return ensure(generated_refs(types, count, root), root, workers, progress)
+
+
 def empty_windows(instances: list[ProduceInstance]) -> list[WindowReport]:
     out = []
     for inst in instances:
         if inst.ref_force_n is None:
-            reason = read_meta(inst.directory).get("reference_force", {}).get("reason", "")
+            stored = read_meta(inst.directory).get("reference_force")
+            if stored is None:  # not measured yet: nothing to say about its window
+                continue
+            reason = stored.get("reason", "")
             out.append(WindowReport(inst.name, None, inst.crush_force_n,
                                     f"no holding force found ({reason})"))
         elif inst.ref_force_n > inst.crush_force_n:
             out.append(WindowReport(inst.name, inst.ref_force_n, inst.crush_force_n,
                                     "F_min exceeds the crush force"))
     return out
+
+
+MANIFEST_COLUMNS = ("file", "type", "mass_g", "name")  # file and type required
+
+
+@dataclass(frozen=True)
+class ManifestRow:
+    line: int  # in the manifest file, for the report
+    file: Path
+    type_name: str
+    mass_g: float | None
+    name: str | None
+
+
+@dataclass(frozen=True)
+class ImportOutcome:
+    row: ManifestRow
+    instance: ProduceInstance | None  # None: refused
+    message: str  # the unit and size line, or why it was refused
+
+
+def read_manifest(manifest: Path, folder: Path) -> list[ManifestRow]:
+    """The rows of a scans manifest (CSV: file, type, mass_g optional, name optional).
+
+    A malformed file (no header, unknown or missing columns) is an error before any import;
+    a bad value in a row is that row's problem, reported when it is imported.
+    """
+    import csv
+
+    try:
+        with Path(manifest).open(newline="") as fh:
+            reader = csv.DictReader(fh)
+            columns = [c.strip() for c in reader.fieldnames or []]
+            raw = [(reader.line_num, {k.strip(): (v or "").strip() for k, v in r.items() if k})
+                   for r in reader]
+    except FileNotFoundError:
+        raise ConfigError(f"manifest {manifest} does not exist") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"manifest {manifest} is not a text CSV file ({exc})") from None
+    unknown = [c for c in columns if c not in MANIFEST_COLUMNS]
+    missing = [c for c in ("file", "type") if c not in columns]
+    if unknown or missing:
+        raise ConfigError(f"manifest {manifest}: columns are {', '.join(MANIFEST_COLUMNS)} "
+                          f"(file and type required); missing: {', '.join(missing) or 'none'}, "
+                          f"unknown: {', '.join(unknown) or 'none'}")
+    rows = []
+    for line, r in raw:
+        mass = r.get("mass_g") or None
+        rows.append(ManifestRow(line, Path(folder) / r["file"], r["type"],
+                                mass if mass is None else _mass(mass), r.get("name") or None))
+    return rows
+
+
+def _mass(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text  # reported as the row's problem when it is imported
+
+
+def import_scan(path: Path, type_name: str, mass_g: float | None = None, name: str | None = None,
+                root: Path | None = None, units: str | None = None,
+                force: bool = False) -> ProduceInstance:
+    """Import one scan and measure its reference force (see ``produce.importer.import_mesh``)."""
+    from dfgrasp.produce.importer import import_mesh
+
+    inst = import_mesh(path, type_name, mass_g=mass_g, name=name, root=root, units=units,
+                       force=force)
+    return measure_reference(inst.directory)
+
+
+def import_manifest(manifest: Path, folder: Path, root: Path | None = None,
+                    units: str | None = None, force: bool = False,
+                    on_row=None) -> list[ImportOutcome]:
+    """Import every row of a manifest, refusing bad rows with the reason and going on."""
+    from dfgrasp.errors import DfgraspError
+
+    outcomes = []
+    for row in read_manifest(manifest, folder):
+        try:
+            if isinstance(row.mass_g, str):
+                raise ConfigError(f"mass_g {row.mass_g!r} is not a number (grams, or empty)")
+            inst = import_scan(row.file, row.type_name, row.mass_g, row.name, root, units, force)
+            outcome = ImportOutcome(row, inst, read_meta(inst.directory)["import"]["size"])
+        except DfgraspError as exc:
+            outcome = ImportOutcome(row, None, str(exc))
+        outcomes.append(outcome)
+        if on_row is not None:
+            on_row(outcome)
+    return outcomes

@@ -26,12 +26,42 @@ def _overrides(args: argparse.Namespace) -> dict:
             if getattr(args, name, None) is not None}
 
 
+def _runs_parent(out: Path | None) -> Path:
+    """``--out``, else the default runs folder; checked writable before any work starts."""
+    from dfgrasp.paths import RUNS_VAR, runs_dir, writable
+
+    return writable(out if out is not None else runs_dir(), RUNS_VAR if out is None else "--out")
+
+
+def _instance_names(args: argparse.Namespace) -> tuple[str, ...] | None:
+    """``--instance-names`` or ``--imported`` as names; None when neither was given."""
+    from dfgrasp.bench.assets import imported_names
+    from dfgrasp.paths import produce_dir
+
+    if not (args.instance_names or args.imported):
+        return None
+    given = [f"--{k}" for k in ("produce", "categories", "instances") if getattr(args, k)]
+    if given:
+        raise ConfigError(f"{'--imported' if args.imported else '--instance-names'} selects the "
+                          f"instances itself; drop {', '.join(given)}")
+    if args.instance_names:
+        return args.instance_names
+    names = imported_names()
+    if not names:
+        raise ConfigError(f"--imported: no imported instance in {produce_dir()}; import scans "
+                          "with `bench assets import`")
+    return names
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from dfgrasp.bench import runner
     from dfgrasp.bench.report import write_report
     from dfgrasp.bench.suite import load_suite, suite_of_run
 
     overrides = _overrides(args)
+    names = _instance_names(args)
+    if names is not None:
+        overrides["instance_names"] = names
     if args.resume is not None:
         if overrides:
             raise ConfigError(
@@ -45,7 +75,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if "produce" in overrides:
             overrides.setdefault("categories", ())
         suite = suite.replace(**overrides)
-        run_dir = runner.new_run_dir(args.out, suite)
+        run_dir = runner.new_run_dir(_runs_parent(args.out), suite)
     result = runner.run(suite, run_dir, workers=args.workers, limit=args.limit,
                         record=args.record, progress=not args.no_progress)
     print(f"{result.written} episodes written, {result.skipped} already done, in {run_dir}")
@@ -115,22 +145,76 @@ def cmd_assets(args: argparse.Namespace) -> int:
             print(f"empty safe window: {p.instance}: {p.problem} "
                   f"(F_min {p.ref_force_n}, F_crush {p.crush_force_n:.2f} N)")
         return 0
-    from dfgrasp.produce.importer import import_mesh
-
-    inst = import_mesh(args.mesh, args.type_name, mass_g=args.mass_g, name=args.name)
-    inst = assets.measure_reference(inst.directory)
+    if args.manifest is not None:
+        return _import_manifest(args)
+    if args.mesh.is_dir():
+        raise ConfigError(f"{args.mesh} is a folder: pass --manifest scans.csv (columns file, type, "
+                          "mass_g, name) to import the scans in it")
+    if args.type_name is None:
+        raise ConfigError("--type is required to import one scan (`bench list produce` lists them)")
+    inst = assets.import_scan(args.mesh, args.type_name, mass_g=args.mass_g, name=args.name,
+                              units=args.units, force=args.force)
+    _print_import(inst)
     print(listing.instance_table([inst]))
     print(inst.name)
     return 0
 
 
+def _print_import(inst) -> None:
+    """The unit assumed and the size, size warnings, and why a safe window is empty."""
+    from dfgrasp.bench import assets
+    from dfgrasp.produce.store import read_meta
+
+    info = read_meta(inst.directory)["import"]
+    print(f"{inst.name}: {info['size']}; colours: {info['colour']}")
+    for warning in info.get("warnings", []):
+        print(f"warning: {inst.name}: {warning}")
+    for p in assets.empty_windows([inst]):
+        print(f"empty safe window: {p.instance}: {p.problem}; F_crush {p.crush_force_n:.2f} N. "
+              "Imported, but no planned force can succeed on it in a run")
+
+
+def _import_manifest(args: argparse.Namespace) -> int:
+    from dfgrasp.bench import assets, listing
+
+    given = [f"--{k.replace('_', '-')}" for k in ("type_name", "mass_g", "name")
+             if getattr(args, k) is not None]
+    if given:
+        raise ConfigError(f"with --manifest each row gives file, type, mass_g and name; drop "
+                          f"{', '.join(given).replace('--type-name', '--type')}")
+    if not args.mesh.is_dir():
+        raise ConfigError(f"{args.mesh} is not a folder; with --manifest pass the scans' folder")
+
+    def report(outcome) -> None:
+        row = outcome.row
+        if outcome.instance is None:
+            print(f"refused: {row.file.name} (line {row.line}): {outcome.message}")
+        else:
+            print(f"imported: {row.file.name} (line {row.line}) as {outcome.instance.name}")
+            _print_import(outcome.instance)
+
+    outcomes = assets.import_manifest(args.manifest, args.mesh, units=args.units,
+                                      force=args.force, on_row=report)
+    done = [o.instance for o in outcomes if o.instance is not None]
+    if done:
+        print(listing.instance_table(done))
+    print(f"{len(done)} imported, {len(outcomes) - len(done)} refused, of {len(outcomes)} rows "
+          f"in {args.manifest}")
+    return 0 if len(done) == len(outcomes) else 1
+
+
 def cmd_perception(args: argparse.Namespace) -> int:
-    from dfgrasp.bench.assets import ensure_instances
+    from dfgrasp.bench.assets import ensure, generated_refs, named_refs
     from dfgrasp.bench.perception_report import perception_report
     from dfgrasp.bench.suite import Suite
 
-    suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
-    instances = ensure_instances(suite.produce_types(), args.instances or 3)
-    table = perception_report(instances, Path(args.out))
+    names = _instance_names(args)
+    if names is None:
+        suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
+        refs = generated_refs(suite.produce_types(), args.instances or 3)
+    else:
+        refs = named_refs(names)
+    out = args.out if args.out is not None else _runs_parent(None) / "perception"
+    table = perception_report(ensure(refs), out)
     print(table)
     return 0

@@ -76,6 +76,7 @@ def episode_seed(suite_seed: int, instance: str, repeat: int) -> int:
 def _base_row(spec: EpisodeSpec, inst: ProduceInstance, split: str) -> dict:
     return dict(
         key=spec.key, instance=inst.name, produce=inst.produce, category=inst.category,
+        source=inst.source,
         model=spec.model, method=spec.method, force_law=spec.force_law, seed=spec.seed,
         repeat=spec.repeat, split=split, deformable=spec.deformable,
         true_volume_m3=inst.volume_m3, true_mass_kg=inst.mass_kg,

@@ -89,10 +89,32 @@ def list_detectors() -> str:
     return "\n".join(DETECTORS.names())
 
 
+def list_instances() -> str:
+    """What the instance store holds, generated and imported, with each safe window."""
+    from dfgrasp.bench.assets import empty_windows
+    from dfgrasp.paths import produce_dir
+    from dfgrasp.produce.store import list_instances as stored, load_instance
+
+    instances = [load_instance(d) for d in stored()]
+    if not instances:
+        return (f"no instances in {produce_dir()}; `bench assets generate` makes them, "
+                "`bench assets import` brings a scan in")
+    why = {p.instance: p.problem for p in empty_windows(instances)}
+    rows = [[i.name, i.produce, i.source, f"{i.volume_m3 * 1e6:.1f}", f"{i.mass_kg * 1000:.1f}",
+             i.ref_force_n, i.crush_force_n,
+             "not measured" if i.ref_force_n is None and i.name not in why
+             else ("empty" if i.name in why else "ok"), why.get(i.name, "")]
+            for i in instances]
+    imported = sum(i.source == "imported" for i in instances)
+    return (table(["instance", "type", "source", "volume cm3", "mass g", "F_min N", "F_crush N",
+                   "window", "why empty"], rows)
+            + f"\n{len(instances)} instances ({imported} imported) in {produce_dir()}")
+
+
 LISTINGS: dict[str, Callable[[], str]] = {
     "produce": list_produce, "models": list_models, "methods": list_methods,
     "suites": list_suites, "force-laws": list_force_laws, "estimators": list_estimators,
-    "detectors": list_detectors,
+    "detectors": list_detectors, "instances": list_instances,
 }
 
 

@@ -37,6 +37,7 @@ class VolumeRow:
     instance: str
     produce: str
     category: str
+    source: str  # "generated" or "imported"
     estimator: str
     true_volume_m3: float
     volume_m3: float
@@ -57,7 +58,7 @@ class SummaryRow:
     occupancy_mean: float | None
     occupancy_min: float | None
     occupancy_max: float | None
-    box_ratio_min: float | None  # box / true box, the DESIGN.md figure
+    box_ratio_min: float | None  # box / true box (docs/perception.md)
     box_ratio_max: float | None
 
 
@@ -90,6 +91,14 @@ class PerceptionReport:
         best = self.best()
         lines.append("")
         lines.append(f"Best over all: {best.estimator}, MAPE {best.mape_pct:.1f}% over {best.n} instances.")
+        imported = [r for r in self.rows if r.source == "imported"]
+        if imported:
+            lines += ["", "Imported instances, each estimator:", "",
+                      "| instance | produce | estimator | true cm^3 | estimate cm^3 | est/true |",
+                      "|---|---|---|---|---|---|"]
+            lines += [f"| {r.instance} (imported) | {r.produce} | {r.estimator} | "
+                      f"{r.true_volume_m3 * 1e6:.1f} | {r.volume_m3 * 1e6:.1f} | {r.ratio:.2f} |"
+                      for r in imported]
         for name, why in self.failures:
             lines.append(f"- {name}: no perception ({why})")
         return "\n".join(lines)
@@ -113,7 +122,7 @@ def measure(inst: ProduceInstance, yaw_rad: float, detector: str, depth_noise: D
         box = est.box.volume_m3 if est.box is not None else None
         rows.append(VolumeRow(
             instance=inst.name, produce=inst.produce, category=inst.category,
-            estimator=est.estimator, true_volume_m3=inst.volume_m3, volume_m3=est.volume_m3,
+            source=inst.source, estimator=est.estimator, true_volume_m3=inst.volume_m3, volume_m3=est.volume_m3,
             ratio=est.volume_m3 / inst.volume_m3,
             occupancy=None if box is None else inst.volume_m3 / box,
             box_to_true_box=None if box is None else box / true_box,

@@ -142,6 +142,19 @@ def outcome_table(rm: RunMetrics) -> Table:
                   "safe window"), tuple(rows))
 
 
+def imported_table(rm: RunMetrics) -> Table | None:
+    """One line per episode on an imported scan (marked), or None when the run has none."""
+    rows = [(f"{r.instance} (imported)", r.produce, r.split, r.model, r.method,
+             _law(r.force_law or "-"), r.outcome, num(r.predicted_force_n), num(r.ref_force_n),
+             num(r.crush_force_n, 1), num(None if r.est_mass_kg is None else r.est_mass_kg * 1e3, 1),
+             num(r.true_mass_kg * 1e3, 1))
+            for r in rm.rows if r.source == "imported"]
+    if not rows:
+        return None
+    return Table(("instance", "produce", "split", "model", "method", "force law", "outcome",
+                  "planned N", "F_min N", "F_crush N", "est. mass g", "mass g"), tuple(rows))
+
+
 def law_table(rm: RunMetrics) -> Table | None:
     """The same method and model under each force law, on executed outcomes."""
     laws: dict[tuple[str, str], list[str]] = {}
@@ -221,6 +234,12 @@ def sections(rm: RunMetrics) -> list[Section]:
         out.append(Section("Force laws compared on executed outcomes", "force_laws",
                            "Each method and model that ran under more than one force law, "
                            "side by side per category.", laws))
+    imported = imported_table(rm)
+    if imported is not None:
+        out.append(Section("Imported instances", "imported",
+                           "Every episode on a scan brought in with `bench assets import` "
+                           "(marked `(imported)`); they are pooled with the generated instances "
+                           "of their category in the tables above.", imported))
     if rm.volumes:
         out.append(Section("Volume estimation", "volumes", "Each perception volume estimator "
                            "against the true volume, one estimate per instance.",

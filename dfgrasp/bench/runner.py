@@ -18,14 +18,15 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from dfgrasp.bench.assets import ensure_instances
+from dfgrasp.bench.assets import InstanceRef, ensure, suite_refs
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row, iter_instance
 from dfgrasp.bench.results import EpisodeWriter, drop_orphan_calls, read_rows, write_run_json
 from dfgrasp.bench.suite import Suite
 from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models import check_ready
-from dfgrasp.types import EpisodeSpec, ProduceInstance
+from dfgrasp.sim.scene import SCENES
+from dfgrasp.types import EpisodeSpec
 from dfgrasp.viz.view import RECORDINGS_DIR
 
 NO_MODEL = "-"  # the model column of methods that ask no LLM
@@ -39,7 +40,7 @@ class RunOutcome:
     interrupted: bool
 
 
-def episode_specs(suite: Suite, instances: list[ProduceInstance]) -> list[EpisodeSpec]:
+def episode_specs(suite: Suite, instances: list[InstanceRef]) -> list[EpisodeSpec]:
     """Every episode of the suite, in a stable order."""
     specs = []
     for inst in instances:
@@ -61,13 +62,13 @@ def episode_specs(suite: Suite, instances: list[ProduceInstance]) -> list[Episod
     return specs
 
 
-def splits(instances: list[ProduceInstance], fraction: float) -> dict[str, str]:
+def splits(instances: list[InstanceRef], fraction: float) -> dict[str, str]:
     """Per type, the first round(fraction * n) instances (by seed) fit calibration factors.
 
     At least one when the fraction is positive, and always at least one test instance when
     the type has two or more (0.34 of 3 is one calibration instance, not two).
     """
-    by_type: dict[str, list[ProduceInstance]] = defaultdict(list)
+    by_type: dict[str, list[InstanceRef]] = defaultdict(list)
     for inst in instances:
         by_type[inst.produce].append(inst)
     out = {}
@@ -127,6 +128,18 @@ def _parallel(tasks: list[InstanceTask], workers: int, sink) -> None:
         raise
 
 
+def _prepare(refs: list[InstanceRef], targets: set[str], suite: Suite, root: Path | None,
+             workers: int, progress: bool) -> None:
+    """Make and measure the pending episodes' instances, and no others (``--limit``, resume).
+
+    A scene with distractors draws them from every instance of the run, so those are made
+    too (without a reference force, which only a target needs).
+    """
+    needed = refs if SCENES.get(suite.scene).distractors else [r for r in refs if r.name in targets]
+    if needed:
+        ensure(needed, root, workers, progress, measure=targets)
+
+
 def new_run_dir(base: Path, suite: Suite) -> Path:
     stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
     return base / f"{stamp}-{suite.name}"
@@ -137,12 +150,11 @@ def run(suite: Suite, run_dir: Path, workers: int = 1, limit: int | None = None,
     models = [m for m in suite.models
               if any(METHODS.get(x).uses_model for x in suite.methods)]
     check_ready(models)  # a missing key fails here, before any work
+    refs = suite_refs(suite, asset_root)  # an unknown instance name too
     run_dir.mkdir(parents=True, exist_ok=True)
     write_run_json(run_dir, suite)
-    instances = ensure_instances(suite.produce_types(), suite.instances, root=asset_root,
-                                 workers=workers, progress=progress)
-    split_of = splits(instances, suite.calibration_fraction)
-    specs = episode_specs(suite, instances)
+    split_of = splits(refs, suite.calibration_fraction)
+    specs = episode_specs(suite, refs)
     done = {row["key"] for row in read_rows(run_dir)}
     drop_orphan_calls(run_dir, done)  # pending episodes log their calls again
     pending = [s for s in specs if s.key not in done]
@@ -151,7 +163,8 @@ def run(suite: Suite, run_dir: Path, workers: int = 1, limit: int | None = None,
     by_instance: dict[str, list[EpisodeSpec]] = defaultdict(list)
     for spec in pending:
         by_instance[spec.instance].append(spec)
-    dirs = {i.name: i.directory for i in instances}
+    dirs = {r.name: r.directory for r in refs}
+    _prepare(refs, set(by_instance), suite, asset_root, workers, progress)
     record_dir = run_dir / RECORDINGS_DIR if record else None
     tasks = [
         InstanceTask(dirs[name], split_of[name], tuple(group), suite,

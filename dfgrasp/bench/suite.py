@@ -1,4 +1,4 @@
-"""Benchmark suites: TOML files in ``benchmarks/suites/`` over defaults defined here.
+"""Benchmark suites: TOML files in ``dfgrasp/bench/suites/`` over defaults defined here.
 
 A suite names the produce, instances per type, models, methods, force laws, the calibration
 split, the per-category hit-rate tolerances and the episode phases. Unknown keys are errors.
@@ -13,7 +13,7 @@ from pathlib import Path
 from dfgrasp.config import build, load_toml
 from dfgrasp.errors import ConfigError, UnknownNameError
 from dfgrasp.methods import METHODS, MethodSettings
-from dfgrasp.paths import benchmarks_dir
+from dfgrasp.paths import suites_dir
 from dfgrasp.produce.catalog import CATEGORIES, catalog
 from dfgrasp.reasoning.force_laws import FORCE_LAWS
 from dfgrasp.sim import deformable
@@ -60,6 +60,8 @@ class Suite:
     produce: tuple[str, ...] = ()  # empty: every catalog type (or those of `categories`)
     categories: tuple[str, ...] = ()
     instances: int = 3  # per type, instance seeds 0 .. instances - 1
+    # these instances (generated or imported, by name) instead of produce x instances
+    instance_names: tuple[str, ...] = ()
     models: tuple[str, ...] = ("table",)
     methods: tuple[str, ...] = ALL_METHODS
     force_laws: tuple[str, ...] = ()  # empty: each method's own law
@@ -113,16 +115,12 @@ class Suite:
         return dataclasses.replace(self, **changes).validate()
 
 
-def suites_dir() -> Path:
-    return benchmarks_dir() / "suites"
-
-
 def suite_names() -> list[str]:
     return sorted(p.stem for p in suites_dir().glob("*.toml"))
 
 
 def load_suite(name_or_path: str) -> Suite:
-    """A suite by name (``benchmarks/suites/<name>.toml``) or by path to a TOML file."""
+    """A suite by name (``dfgrasp/bench/suites/<name>.toml``) or by path to a TOML file."""
     path = Path(name_or_path)
     if path.suffix != ".toml":
         path = suites_dir() / f"{name_or_path}.toml"

@@ -9,20 +9,23 @@ atomically (a half-written instance never looks complete to a resuming run).
 from __future__ import annotations
 
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import trimesh
+from PIL import Image
+from scipy.cluster.vq import kmeans2
+from scipy.spatial import cKDTree
 
 from dfgrasp.produce import store
 from dfgrasp.produce.decompose import COACD_PARAMS, convex_parts
 from dfgrasp.produce.massprops import centre_of_mass, mass_properties
-from dfgrasp.produce.objio import rounded, write_obj
+from dfgrasp.produce.objio import rounded, write_obj, write_textured_obj
 from dfgrasp.produce.pose import rest_transform
 from dfgrasp.produce.shapes.mesh import check_solid, drop_degenerate_faces
-from dfgrasp.produce.shapes.parts import Shape
+from dfgrasp.produce.shapes.parts import Colours, Part, Shape
 from dfgrasp.types import ProduceInstance, ProduceType, VisualPart
 
 # Bump when any change alters generated files: instances of another version are regenerated.
@@ -43,7 +46,49 @@ def settle(shape: Shape, keep_design: bool) -> tuple[Shape, dict[str, Any]]:
     com = centre_of_mass(shape.body, shape.cavity)
     transform, info = rest_transform(shape.body, com, np.asarray(shape.down) if keep_design else None)
     moved = [drop_degenerate_faces(rounded(m.copy().apply_transform(transform))) for m in shape.meshes()]
-    return shape.with_meshes(moved), info
+    shape = shape.with_meshes(moved)
+    visuals = tuple(p if p.colours is None else replace(p, colours=p.colours.moved(transform))
+                    for p in shape.visuals)
+    return replace(shape, visuals=visuals), info
+
+
+PALETTE_SIDE = 16  # texture palette: up to 16 x 16 colours
+TEXEL_BLOCK = 4  # each colour a 4 x 4 block, so filtering at its centre reads it exactly
+
+
+def palette_texture(mesh: trimesh.Trimesh, colours: Colours) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-face colours as a palette texture: (uv (K, 2), face_uv (F,), RGBA image uint8).
+
+    Each vertex takes its nearest colour sample, each face the mean of its three vertices'; the
+    face colours are reduced to at most 256 (k-means, seeded) and each face's three corners
+    address the centre of its colour's block, so a face is drawn in one flat colour.
+    """
+    _, nearest = cKDTree(colours.points).query(mesh.vertices)
+    face_rgba = colours.rgba[nearest][np.asarray(mesh.faces)].mean(axis=1)
+    exact, inverse = np.unique(np.round(face_rgba * 255), axis=0, return_inverse=True)
+    if len(exact) <= PALETTE_SIDE**2:
+        palette, face_uv = exact / 255, inverse.ravel()
+    else:
+        palette, face_uv = kmeans2(face_rgba, PALETTE_SIDE**2, seed=0, minit="++")
+    side = PALETTE_SIDE * TEXEL_BLOCK
+    image = np.zeros((side, side, 4), np.uint8)
+    k = np.arange(len(palette))
+    row, col = k // PALETTE_SIDE, k % PALETTE_SIDE
+    for i in k:
+        image[row[i] * TEXEL_BLOCK:(row[i] + 1) * TEXEL_BLOCK,
+              col[i] * TEXEL_BLOCK:(col[i] + 1) * TEXEL_BLOCK] = np.clip(palette[i] * 255, 0, 255)
+    centre = (np.column_stack([col, row]) + 0.5) * TEXEL_BLOCK / side
+    uv = np.column_stack([centre[:, 0], 1 - centre[:, 1]])  # OBJ's v runs up the image
+    return uv, np.asarray(face_uv, np.int64), image
+
+
+def _write_textured(directory: Path, part: Part, comment: str) -> tuple[str, str]:
+    """``<part>.obj`` with texture coordinates and ``<part>.png`` beside it."""
+    uv, face_uv, image = palette_texture(part.mesh, part.colours)
+    obj, png = f"{part.name}.obj", f"{part.name}.png"
+    write_textured_obj(directory / obj, part.mesh, uv, face_uv, comment)
+    Image.fromarray(image, "RGBA").save(directory / png)
+    return obj, png
 
 
 def _hull(points: np.ndarray) -> trimesh.Trimesh:
@@ -87,7 +132,8 @@ def write_instance(
     mass = mass_properties(shape.body, physical.density_kg_m3 * volume, shape.cavity)
     hull_ratio = float(shape.body.convex_hull.volume / volume)
     files = {"body.obj": shape.body}
-    visual_files = [_file_for(p.mesh, f"{p.name}.obj", files) for p in shape.visuals]
+    plain = [p for p in shape.visuals if p.colours is None]
+    visual_files = {p.name: _file_for(p.mesh, f"{p.name}.obj", files) for p in plain}
     if shape.cavity is not None:  # kept so the wall inertia in meta.json can be recomputed from files
         files["cavity.obj"] = shape.cavity
     if shape.convex_parts:
@@ -112,6 +158,11 @@ def write_instance(
     partial.mkdir(parents=True)
     for name, mesh in files.items():
         write_obj(partial / name, mesh, f"dfgrasp {ptype.name} {directory.name}: {name[:-4]}, metres")
+    textures: dict[str, str] = {}
+    for p in shape.visuals:
+        if p.colours is not None:
+            visual_files[p.name], textures[p.name] = _write_textured(
+                partial, p, f"dfgrasp {ptype.name} {directory.name}: {p.name}, metres, textured")
     inst = ProduceInstance(
         name=directory.name,
         produce=ptype.name,
@@ -121,7 +172,9 @@ def write_instance(
         directory=partial,
         body_mesh=partial / "body.obj",
         visual_parts=tuple(
-            VisualPart(partial / f, p.rgba) for f, p in zip(visual_files, shape.visuals, strict=True)
+            VisualPart(partial / visual_files[p.name], p.rgba,
+                       partial / textures[p.name] if p.name in textures else None)
+            for p in shape.visuals
         ),
         collision_meshes=tuple(partial / name for name in collision),
         volume_m3=volume,

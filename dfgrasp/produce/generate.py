@@ -169,10 +169,16 @@ def generate_set(
     type_names: list[str], seeds: list[int], root: Path | None = None, workers: int = 1, progress: bool = True
 ) -> list[ProduceInstance]:
     """Every (type, seed) pair, skipping instances already present from this generator version."""
+    names = [produce_type(t).name for t in type_names]
+    return generate_jobs([(t, s) for t in names for s in seeds], root, workers, progress)
+
+
+def generate_jobs(
+    jobs: list[tuple[str, int]], root: Path | None = None, workers: int = 1, progress: bool = True
+) -> list[ProduceInstance]:
+    """The (type, seed) instances in ``jobs``, generating those missing or from another version."""
     from tqdm import tqdm
 
-    names = [produce_type(t).name for t in type_names]
-    jobs = [(t, s) for t in names for s in seeds]
     dirs = {job: store.instance_dir(instance_name(*job), job[0], root) for job in jobs}
     todo = [(t, s, root) for (t, s) in jobs if not _current(dirs[(t, s)])]
     bar = tqdm(

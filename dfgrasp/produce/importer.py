@@ -1,33 +1,45 @@
-"""Bring your own produce: turn an OBJ, STL or PLY scan into an instance.
+"""Bring your own produce: turn an OBJ, PLY, STL or GLB scan into an instance.
 
 Scans are rarely simulation-ready. Vertices split at texture seams are merged; degenerate and
 duplicate faces and loose debris are dropped; small holes are closed with a fan from their
 centroid; winding is made consistent and outward; dense scans are decimated to the simulation
 budget; the units are taken from the catalog's nominal size (metres, centimetres or
-millimetres, whichever makes the item closest to it); and the item is put in the resting pose
-convention (its lowest-energy stable pose). What cannot be repaired is refused with a
-:class:`MeshImportError` saying why. The result goes through the same instance builder as
-generated produce (:func:`dfgrasp.produce.build.write_instance`).
+millimetres, whichever makes the item closest to it, unless ``units`` is given) and a size
+more than :data:`SIZE_EDGE` times off the nominal is warned about; and the item is put in the
+resting pose convention (its lowest-energy stable pose). A scan's vertex colours or texture are
+sampled onto its surface and drawn (:class:`~dfgrasp.produce.shapes.parts.Colours`). What cannot
+be repaired is refused with a :class:`MeshImportError` saying why. The result goes through the
+same instance builder as generated produce (:func:`dfgrasp.produce.build.write_instance`).
+
+Names are single path components (:data:`NAME_PATTERN`); the ``<type>-<NNN>`` names of
+generated instances are reserved, and an earlier import is replaced only with ``force``.
 """
 
 from __future__ import annotations
 
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 
 from dfgrasp.errors import MeshImportError
+from dfgrasp.paths import ASSETS_VAR, produce_dir, writable
 from dfgrasp.produce import store
 from dfgrasp.produce.build import Physical, write_instance
 from dfgrasp.produce.catalog import produce_type
+from dfgrasp.produce.generate import instance_name
 from dfgrasp.produce.shapes import shape_spec
-from dfgrasp.produce.shapes.parts import Part, Shape
+from dfgrasp.produce.shapes.parts import Colours, Part, Shape
 from dfgrasp.types import ProduceInstance, ProduceType
 
-UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}  # detected from the size
+GIVEN_UNITS = {**UNITS, "in": 0.0254}  # may be named with ``units``
 SIZE_TOLERANCE = 3.0  # the largest extent may be this many times off the catalog's nominal
+SIZE_EDGE = 1.5  # further off than this is accepted with a warning (inches read as cm: 0.39x)
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
 MAX_VERTICES = 12_000  # decimation target ceiling: dense enough for pads, fast enough to simulate
 DECIMATE_TO = 10_000
 MAX_HOLE_FRACTION = 0.10  # holes may add at most this share of the surface when closed
@@ -42,7 +54,7 @@ def _load(path: Path) -> trimesh.Trimesh:
     try:
         loaded = trimesh.load(path, process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
-        raise MeshImportError(f"{path} could not be read as a mesh (OBJ, STL or PLY): {exc}") from exc
+        raise MeshImportError(f"{path} could not be read as a mesh (OBJ, PLY, STL or GLB): {exc}") from exc
     if isinstance(loaded, trimesh.PointCloud):
         raise MeshImportError(
             f"{path} is a point cloud ({len(loaded.vertices)} points, no faces); "
@@ -55,18 +67,39 @@ def _load(path: Path) -> trimesh.Trimesh:
     return loaded
 
 
-def _units(mesh: trimesh.Trimesh, ptype: ProduceType) -> tuple[str, float]:
-    """The unit that brings the largest extent closest to the type's nominal largest dimension."""
-    extent, nominal = float(np.ptp(mesh.vertices, axis=0).max()), max(ptype.dims_m)
-    unit = min(UNITS, key=lambda u: abs(np.log(extent * UNITS[u] / nominal)))
-    ratio = extent * UNITS[unit] / nominal
+def _units(mesh: trimesh.Trimesh, ptype: ProduceType,
+           given: str | None = None) -> tuple[str, float, str, list[str]]:
+    """The unit (given, else the one that brings the largest extent closest to the type's
+    nominal largest dimension), its scale, a line saying what was assumed and the size it
+    gives, and warnings when that size is at the edge of the plausible range."""
+    extents = np.ptp(mesh.vertices, axis=0)
+    extent, nominal = float(extents.max()), max(ptype.dims_m)
+    if given is not None:
+        if given not in GIVEN_UNITS:
+            raise MeshImportError(f"unknown units {given!r}; valid: {', '.join(GIVEN_UNITS)}")
+        unit = given
+    else:
+        unit = min(UNITS, key=lambda u: abs(np.log(extent * UNITS[u] / nominal)))
+    scale = GIVEN_UNITS[unit]
+    ratio = extent * scale / nominal
     if not 1 / SIZE_TOLERANCE <= ratio <= SIZE_TOLERANCE:
-        sizes = ", ".join(f"{extent * s:.3g} m in {u}" for u, s in UNITS.items())
+        sizes = ", ".join(f"{extent * s:.3g} m in {u}" for u, s in GIVEN_UNITS.items())
         raise MeshImportError(
             f"size implausible for {ptype.name}: largest extent {extent:.4g} file units ({sizes}); "
             f"the catalog's nominal is {nominal:.3g} m and up to {SIZE_TOLERANCE:g}x off is accepted"
         )
-    return unit, UNITS[unit]
+    how = "given" if given is not None else "assumed, closest to the catalog's nominal size"
+    line = (f"units: {unit} ({how}); size {' x '.join(f'{e * scale * 1e3:.1f}' for e in extents)} mm, "
+            f"largest {extent * scale * 1e3:.1f} mm = {ratio:.2f}x the nominal {ptype.name} "
+            f"({nominal * 1e3:.0f} mm)")
+    warnings = []
+    if not 1 / SIZE_EDGE <= ratio <= SIZE_EDGE:
+        warnings.append(
+            f"size at the edge of the plausible range: read as {unit}, the item is {ratio:.2f}x "
+            f"the nominal {ptype.name} (accepted up to {SIZE_TOLERANCE:g}x); if the file is in "
+            f"other units, import it again with --units ({', '.join(GIVEN_UNITS)}) and --force"
+        )
+    return unit, scale, line, warnings
 
 
 def _boundary_loops(mesh: trimesh.Trimesh) -> list[list[int]]:
@@ -164,11 +197,47 @@ def _decimate(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, list[str]]:
     return small, [f"decimated from {len(mesh.vertices)} to {len(small.vertices)} vertices"]
 
 
-def _colour(loaded: trimesh.Trimesh, default) -> tuple[tuple[float, ...], str]:
-    if loaded.visual.kind == "vertex":
-        rgba = np.asarray(loaded.visual.vertex_colors, float).mean(axis=0) / 255
-        return tuple(round(float(c), 4) for c in rgba), "mean vertex colour of the scan"
-    return default, "the type's default colour (the scan has no vertex colours)"
+def _scan_colours(loaded: trimesh.Trimesh, scale: float) -> tuple[Colours | None, str]:
+    """The scan's colours at its vertices (a texture sampled at their UVs), in metres."""
+    kind = loaded.visual.kind
+    if kind not in ("vertex", "texture"):
+        return None, "the type's default colour (the scan has neither vertex colours nor a texture)"
+    try:
+        rgba = np.asarray(loaded.visual.to_color().vertex_colors if kind == "texture"
+                          else loaded.visual.vertex_colors, float) / 255
+    except Exception as exc:  # a texture trimesh cannot sample (no image, odd material)
+        return None, f"the type's default colour (the scan's texture could not be read: {exc})"
+    if rgba.shape != (len(loaded.vertices), 4):
+        return None, "the type's default colour (the scan's colours do not match its vertices)"
+    what = "texture sampled at the vertices" if kind == "texture" else "vertex colours"
+    return Colours(np.asarray(loaded.vertices, float) * scale, rgba), f"the scan's {what}"
+
+
+def _surface_colours(colours: Colours, mesh: trimesh.Trimesh) -> Colours:
+    """The scan's colours carried onto the repaired mesh: each vertex takes its nearest scan point's."""
+    _, nearest = cKDTree(colours.points).query(mesh.vertices)
+    return Colours(np.asarray(mesh.vertices, float), colours.rgba[nearest])
+
+
+def check_name(name: str) -> str:
+    """``name`` if it is a valid import name, else a :class:`MeshImportError` saying why."""
+    if not NAME_PATTERN.fullmatch(name):
+        raise MeshImportError(
+            f"invalid instance name {name!r}: one path component of 1 to 64 letters, digits, "
+            "'-' and '_', starting with a letter or digit (no '/', '..' or spaces)"
+        )
+    match = re.fullmatch(r"(.+)-(\d{3,})", name)
+    if match and instance_name(match[1], int(match[2])) == name:
+        raise MeshImportError(
+            f"invalid instance name {name!r}: <type>-<number> names are reserved for generated "
+            f"instances; add a word (e.g. {match[1]}-scan-{match[2]})"
+        )
+    return name
+
+
+def default_name(path: Path, type_name: str) -> str:
+    slug = re.sub(r"[^a-z0-9]+", "-", path.stem.lower()).strip("-") or "scan"
+    return f"{type_name}-import-{slug}"[:64].rstrip("-")
 
 
 def import_mesh(
@@ -177,19 +246,33 @@ def import_mesh(
     mass_g: float | None = None,
     name: str | None = None,
     root: Path | None = None,
+    units: str | None = None,
+    force: bool = False,
 ) -> ProduceInstance:
-    """Import a scan of one ``type_name`` item; ``mass_g`` (weighed) sets the density, else the catalog's."""
+    """Import a scan of one ``type_name`` item; ``mass_g`` (weighed) sets the density, else the catalog's.
+
+    ``units`` (m, cm, mm, in) overrides the detected unit; ``force`` replaces an earlier import
+    of the same name. The unit line and any size warnings are in ``meta.json`` under ``import``.
+    """
     path = Path(path)
     ptype = produce_type(type_name)
     spec = shape_spec(ptype.name)
-    name = name or f"{ptype.name}-import-{re.sub(r'[^a-z0-9]+', '-', path.stem.lower()).strip('-')}"
+    name = check_name(name or default_name(path, ptype.name))
     existing = {d.name: d for d in store.list_instances(root)}
-    if name in existing:
-        raise MeshImportError(
-            f"an instance named {name!r} already exists ({existing[name]}); pass another name"
-        )
+    previous = existing.get(name)
+    if previous is not None:
+        if not force:
+            raise MeshImportError(
+                f"an instance named {name!r} already exists ({previous}); pass another name, "
+                "or --force to replace it"
+            )
+        if store.read_meta(previous).get("source") != "imported":
+            raise MeshImportError(f"{name!r} is a generated instance ({previous}); --force "
+                                  "replaces imports only, pass another name")
     loaded = _load(path)
-    unit, scale = _units(loaded, ptype)
+    unit, scale, unit_line, warnings = _units(loaded, ptype, units)
+    scan_colours, colour_note = _scan_colours(loaded, scale)
+    writable(root or produce_dir(), ASSETS_VAR)
     mesh = trimesh.Trimesh(loaded.vertices * scale, loaded.faces, process=False)
     mesh, repairs = _repair(mesh)
     mesh, decimated = _decimate(mesh)
@@ -207,26 +290,33 @@ def import_mesh(
                 f"{mass_g:g} g over {volume * 1e6:.4g} cm^3 is {density:.4g} kg/m^3, implausible for "
                 f"{ptype.name} (catalog {low:g}-{high:g}); check the mass and the mesh's units (read as {unit})"
             )
-    rgba, colour_note = _colour(loaded, spec.rgba)
+    colours = None if scan_colours is None else _surface_colours(scan_colours, mesh)
+    rgba = spec.rgba if colours is None else tuple(round(float(c), 4) for c in colours.rgba.mean(axis=0))
     hull_ratio = float(mesh.convex_hull.volume / volume)
     notes = (
-        f"units assumed {unit} (largest extent closest to the catalog's nominal {max(ptype.dims_m):g} m)",
+        unit_line,
+        *warnings,
         *repairs,
         *decimated,
         f"density: {density_note}",
     )
     if len(mesh.vertices) < 2500:
         notes += (f"only {len(mesh.vertices)} vertices: faceting will raise the simulated holding force",)
-    return write_instance(
-        store.instance_dir(name, ptype.name, root),
+    target = store.instance_dir(name, ptype.name, root)
+    inst = write_instance(
+        target,
         ptype=ptype,
         source="imported",
         seed=None,
-        shape=Shape(mesh, (Part("skin", mesh, rgba),)),
+        shape=Shape(mesh, (Part("skin", mesh, rgba, colours),)),
         decompose=spec.decompose or hull_ratio > HULL_RATIO_DECOMPOSE,
         physical=Physical(density, ptype.friction.nominal, ptype.crush_force_n.nominal),
         coacd_seed=0,
         keep_design_pose=False,
         notes=notes,
-        extra={"import": {"file": path.name, "units": unit, "colour": colour_note, "mass_g": mass_g}},
+        extra={"import": {"file": path.name, "units": unit, "size": unit_line,
+                          "warnings": warnings, "colour": colour_note, "mass_g": mass_g}},
     )
+    if previous is not None and previous != target:  # forced over an import of another type
+        shutil.rmtree(previous)
+    return inst

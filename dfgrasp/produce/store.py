@@ -30,6 +30,13 @@ def _round(value: Any) -> Any:
     return value
 
 
+def _visual_meta(part: VisualPart) -> dict[str, Any]:
+    meta = {"mesh": part.mesh.name, "rgba": list(part.rgba)}
+    if part.texture is not None:
+        meta["texture"] = part.texture.name
+    return meta
+
+
 def to_meta(inst: ProduceInstance, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     meta = {
         "schema_version": META_SCHEMA_VERSION,
@@ -39,7 +46,7 @@ def to_meta(inst: ProduceInstance, extra: dict[str, Any] | None = None) -> dict[
         "source": inst.source,
         "seed": inst.seed,
         "body_mesh": inst.body_mesh.name,
-        "visual_parts": [{"mesh": v.mesh.name, "rgba": list(v.rgba)} for v in inst.visual_parts],
+        "visual_parts": [_visual_meta(v) for v in inst.visual_parts],
         "collision_meshes": [p.name for p in inst.collision_meshes],
         "volume_m3": inst.volume_m3,
         "density_kg_m3": inst.density_kg_m3,
@@ -100,7 +107,9 @@ def load_instance(directory: Path) -> ProduceInstance:
             directory=directory,
             body_mesh=directory / meta["body_mesh"],
             visual_parts=tuple(
-                VisualPart(directory / v["mesh"], tuple(v["rgba"])) for v in meta["visual_parts"]
+                VisualPart(directory / v["mesh"], tuple(v["rgba"]),
+                           directory / v["texture"] if v.get("texture") else None)
+                for v in meta["visual_parts"]
             ),
             collision_meshes=tuple(directory / p for p in meta["collision_meshes"]),
             volume_m3=meta["volume_m3"],
@@ -117,7 +126,9 @@ def load_instance(directory: Path) -> ProduceInstance:
         )
     except KeyError as exc:
         raise AssetError(f"{directory / META_FILE} lacks key {exc}; regenerate the instance")
-    for mesh in (inst.body_mesh, *(v.mesh for v in inst.visual_parts), *inst.collision_meshes):
+    textures = [v.texture for v in inst.visual_parts if v.texture is not None]
+    for mesh in (inst.body_mesh, *(v.mesh for v in inst.visual_parts), *textures,
+                 *inst.collision_meshes):
         if not mesh.exists():
             raise AssetError(f"{mesh} named in {directory / META_FILE} does not exist")
     return inst

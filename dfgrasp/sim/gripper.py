@@ -1,5 +1,5 @@
 """The gripper's numbers in one place: what a method may know about it and what the
-controller needs. tests/sim/test_gripper.py checks them against assets/gripper_mjcf/gripper.xml."""
+controller needs. tests/sim/test_gripper.py checks them against dfgrasp/mjcf/gripper/gripper.xml."""
 
 from __future__ import annotations
 

@@ -8,6 +8,7 @@ visual geoms from its coloured parts. A scene compiles once; episodes restore it
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -123,10 +124,21 @@ def _add_visuals(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str,
         # Visual parts may be thin (calyx leaves): shell inertia keeps the compiler from
         # rejecting them; they carry no mass anyway.
         spec.add_mesh(name=mesh, file=str(part.mesh), inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
-        body.add_geom(
+        geom = body.add_geom(
             name=f"{name}_vis{k}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh,
             group=2, contype=0, conaffinity=0, density=0, rgba=list(part.rgba),
         )
+        if part.texture is not None:  # an imported scan's colours
+            _add_texture(spec, geom, mesh, part.texture)
+
+
+def _add_texture(spec: mujoco.MjSpec, geom: mujoco.MjsGeom, name: str, png: Path) -> None:
+    """Draw ``geom`` with the texture ``png`` through its mesh's texture coordinates."""
+    spec.add_texture(name=name, type=mujoco.mjtTexture.mjTEXTURE_2D, file=str(png))
+    material = spec.add_material(name=name)
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = name
+    geom.material = name
+    geom.rgba = [1.0, 1.0, 1.0, 1.0]  # the material's colour, not a tint over it
 
 
 class Scene:

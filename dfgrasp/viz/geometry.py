@@ -14,10 +14,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import trimesh
+from PIL import Image
 
+from dfgrasp.produce.objio import read_textured_obj
 from dfgrasp.sim import names
 from dfgrasp.sim.scene import Scene
-from dfgrasp.types import ProduceInstance
+from dfgrasp.types import ProduceInstance, VisualPart
 
 VISUAL_GROUP = 2  # gripper.xml's `visual` class; pads are collision-only and drawn too
 MAX_MESH_FACES = 2500  # per produce part: the shape reads clearly, and the recording stays small
@@ -29,6 +31,7 @@ class Mesh:
     faces: np.ndarray  # (F, 3) uint32
     normals: np.ndarray  # (V, 3) float32
     rgba: tuple[float, float, float, float]
+    vertex_rgba: np.ndarray | None = None  # (V, 4) float32: an imported scan's colours
 
 
 @dataclass(frozen=True)
@@ -86,6 +89,25 @@ def load_mesh(path: Path, rgba: tuple[float, float, float, float]) -> Mesh:
                 mesh.vertex_normals.astype(np.float32), tuple(rgba))
 
 
+def load_textured_mesh(path: Path, png: Path) -> Mesh:
+    """A mesh written with a palette texture (an imported scan), each face in its own colour."""
+    mesh, uv, face_uv = read_textured_obj(path)
+    image = np.asarray(Image.open(png).convert("RGBA"))
+    h, w = image.shape[:2]
+    col = np.clip((uv[:, 0] * w).astype(int), 0, w - 1)
+    row = np.clip(((1 - uv[:, 1]) * h).astype(int), 0, h - 1)
+    face_rgba = image[row, col][face_uv].astype(np.float32) / 255
+    corners = mesh.vertices[mesh.faces].reshape(-1, 3)  # faces unshared: one colour each
+    return Mesh(corners.astype(np.float32), np.arange(len(corners), dtype=np.uint32).reshape(-1, 3),
+                np.repeat(mesh.face_normals, 3, axis=0).astype(np.float32),
+                tuple(float(c) for c in face_rgba.mean(axis=0)), np.repeat(face_rgba, 3, axis=0))
+
+
+def load_part(part: VisualPart) -> Mesh:
+    return load_mesh(part.mesh, part.rgba) if part.texture is None else \
+        load_textured_mesh(part.mesh, part.texture)
+
+
 def _rgba(model: mujoco.MjModel, geom: int) -> np.ndarray:
     mat = model.geom_matid[geom]
     return model.mat_rgba[mat].copy() if mat >= 0 else model.geom_rgba[geom].copy()
@@ -126,7 +148,7 @@ def _finger(model: mujoco.MjModel, body: int, joint: str, pads: set[int]) -> Fin
 
 def _item(scene: Scene, index: int, inst: ProduceInstance) -> Item:
     pos, quat = scene.item_pose(index)
-    return Item(tuple(load_mesh(p.mesh, p.rgba) for p in inst.visual_parts), pos, xyzw(quat))
+    return Item(tuple(load_part(p) for p in inst.visual_parts), pos, xyzw(quat))
 
 
 def scene_geometry(scene: Scene, target: ProduceInstance) -> SceneGeometry:

@@ -79,9 +79,10 @@ def blueprint(focus_m: np.ndarray, size_m: float) -> rrb.Blueprint:
 
 
 def _log_mesh(rec: rr.RecordingStream, path: str, mesh: geo.Mesh) -> None:
+    colours = {"albedo_factor": np.array(mesh.rgba, np.float32)} if mesh.vertex_rgba is None \
+        else {"vertex_colors": mesh.vertex_rgba}  # an imported scan's own colours
     rec.log(path, rr.Mesh3D(vertex_positions=mesh.vertices_m, triangle_indices=mesh.faces,
-                            vertex_normals=mesh.normals,
-                            albedo_factor=np.array(mesh.rgba, np.float32)), static=True)
+                            vertex_normals=mesh.normals, **colours), static=True)
 
 
 def _log_boxes(rec: rr.RecordingStream, path: str, boxes: geo.Boxes) -> None:

@@ -114,7 +114,8 @@ def test_assets_import_of_a_small_obj_makes_a_loadable_instance(capsys, tmp_path
     assert inst.mass_kg == pytest.approx(0.120, rel=1e-5)  # mass from the rounded vertices
     assert inst.volume_m3 == pytest.approx(mesh.volume * 1e-9, rel=1e-3)  # mm^3 -> m^3
     assert inst.ref_force_n is not None and inst.ref_force_n > 0  # measured on import
-    assert name in _rows(out) and "units assumed mm" in " ".join(inst.notes)
+    assert name in _rows(out) and "units: mm (assumed" in " ".join(inst.notes)
+    assert "units: mm (assumed, closest to the catalog's nominal size); size 66.0 x 62.0 x 58.0 mm" in out
 
 
 @pytest.mark.parametrize("episode", [None, "strawberry"], ids=["no-episode", "a-key"])

@@ -47,7 +47,7 @@ def test_repairs_and_imports_a_messy_scan(apple, tmp_path):
     assert inst.volume_m3 == pytest.approx(body.volume, rel=1e-3)
     assert inst.mass_kg == pytest.approx(0.180, rel=1e-6)
     notes = " ".join(inst.notes)
-    assert "units assumed mm" in notes and "merged" in notes and "closed 1 hole" in notes
+    assert "units: mm (assumed" in notes and "merged" in notes and "closed 1 hole" in notes
     lo, hi = read_obj(inst.body_mesh).bounds
     assert lo[2] == pytest.approx(0.0, abs=1e-9) and np.abs(lo[:2] + hi[:2]).max() <= 2e-6
     with pytest.raises(MeshImportError, match="already exists"):

@@ -9,18 +9,32 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
 import trimesh
 
 RGBA = tuple[float, float, float, float]
 
 
+@dataclass(frozen=True, eq=False)
+class Colours:
+    """Colours sampled on a part's surface (a scan's vertex colours or texture)."""
+
+    points: np.ndarray  # (N, 3) in the part's frame
+    rgba: np.ndarray  # (N, 4) in [0, 1]
+
+    def moved(self, transform: np.ndarray) -> Colours:
+        return Colours(trimesh.transform_points(self.points, transform), self.rgba)
+
+
 @dataclass(frozen=True)
 class Part:
-    """A rendered piece (skin, calyx, stem ...): a closed mesh and its colour."""
+    """A rendered piece (skin, calyx, stem ...): a closed mesh and its colour, or the colours
+    sampled on its surface (drawn through a texture; ``rgba`` is then their mean)."""
 
     name: str
     mesh: trimesh.Trimesh
     rgba: RGBA
+    colours: Colours | None = None
 
 
 @dataclass(frozen=True)
@@ -53,6 +67,6 @@ class Shape:
         """The same shape with every mesh replaced, in :meth:`meshes` order (e.g. after a transform)."""
         rest = list(meshes)
         body = rest.pop(0)
-        visuals = tuple(Part(p.name, rest.pop(0), p.rgba) for p in self.visuals)
+        visuals = tuple(replace(p, mesh=rest.pop(0)) for p in self.visuals)
         cavity = rest.pop(0) if self.cavity is not None else None
         return replace(self, body=body, visuals=visuals, cavity=cavity, convex_parts=tuple(rest))

@@ -4,7 +4,7 @@
   measured recipe; see the comments on each unusual number.
 -->
 <mujoco model="dfgrasp_tabletop">
-  <include file="../assets/gripper_mjcf/gripper.xml"/>
+  <include file="../gripper/gripper.xml"/>
 
   <!-- elliptic cone + impratio 10: a pinch holds at the Coulomb force (pyramidal cones and
        impratio 1 let produce creep through the pads at ~3 mm/s); noslip removes the last creep.
