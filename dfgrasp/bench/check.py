@@ -10,6 +10,7 @@ Baseline file (JSON)::
       "suite": "smoke",                  # the suite the baseline was written from
       "source_run": "20261214-...-smoke", # informational: the run folder's name
       "git_commit": "0e7ea7a...",        # and the commit it ran
+      "mujoco": "4.1.0",                 # the MuJoCo release the run was made with
       "default_tolerance": 0.1,          # largest allowed drop, absolute (rates are 0..1)
       "entries": [
         {"model": "table", "method": "paper", "force_law": "paper", "category": "berries",
@@ -24,6 +25,12 @@ or the method's own force; category "all" pools the series). ``hit_rate`` is the
 test-split hit rate (Table 3), ``success_rate`` the executed success share; ``null`` means the
 rate is undefined and is not checked. ``tolerance`` overrides the default for that entry.
 Rewriting a baseline keeps the tolerances already set in it. Improvements never fail.
+
+Contact physics differ between MuJoCo releases, so rates are compared only when the run was
+made with the baseline's release. When they differ, `bench check` prints one line saying so,
+reports no regression and exits with status 3 (``NOT_COMPARABLE``): rerun on the baseline's
+release, or accept the new one with ``--write``. Exit status: 0 passed, 1 a rate dropped or
+an entry is missing, 2 bad input, 3 not comparable (another MuJoCo).
 """
 
 from __future__ import annotations
@@ -43,6 +50,7 @@ METRICS = ("hit_rate", "success_rate")
 KEY_FIELDS = ("model", "method", "force_law", "category")
 ENTRY_FIELDS = {*KEY_FIELDS, *METRICS, "tolerance"}
 EPS = 1e-9  # a drop exactly at the tolerance passes despite float rounding
+NOT_COMPARABLE = 3  # `bench check`'s exit status when the baseline's MuJoCo is not the run's
 
 
 @dataclass(frozen=True)
@@ -60,6 +68,7 @@ class CheckResult:
     text: str
     drops: tuple[Drop, ...]
     missing: tuple[Key, ...]  # baseline entries the run does not have
+    comparable: bool = True  # False: the run's MuJoCo release is not the baseline's (not checked)
 
 
 def _rates(rm: RunMetrics, key: Key) -> dict[str, float | None]:
@@ -106,6 +115,7 @@ def write_baseline(run_dir: Path | str, baseline_path: Path | str) -> Path:
         entries.append(entry)
     doc = {"schema_version": BASELINE_SCHEMA, "suite": rm.suite.name,
            "source_run": rm.run_dir.name, "git_commit": rm.meta.get("git_commit"),
+           "mujoco": run_mujoco(rm),
            "default_tolerance": old.get("default_tolerance", DEFAULT_TOLERANCE),
            "entries": entries}
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -133,9 +143,23 @@ def _compare(rm: RunMetrics, doc: dict) -> tuple[list[Drop], list[Key], int]:
     return drops, missing, checked
 
 
+def run_mujoco(rm: RunMetrics) -> str | None:
+    """The MuJoCo release a run was made with (the latest, when it was resumed)."""
+    made = [rm.meta.get("versions", {}), *(r.get("versions", {}) for r in rm.meta.get("resumed", []))]
+    releases = [v["mujoco"] for v in made if v.get("mujoco")]
+    return releases[-1] if releases else None
+
+
 def check_run(run_dir: Path | str, baseline_path: Path | str) -> CheckResult:
     rm = load_run(run_dir)
     doc = read_baseline(Path(baseline_path))
+    want, got = doc.get("mujoco"), run_mujoco(rm)
+    if want and got and want != got:
+        return CheckResult(False, (
+            f"check {rm.run_dir} against {baseline_path}: NOT COMPARABLE, no regression "
+            f"reported: the baseline was made with MuJoCo {want}, this run with MuJoCo {got}, "
+            "and contact physics differ between releases; rerun with MuJoCo "
+            f"{want}, or accept this release with --write"), (), (), comparable=False)
     drops, missing, checked = _compare(rm, doc)
     passed = not drops and not missing
     lines = [f"check {rm.run_dir} against {baseline_path}: "

@@ -105,7 +105,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from dfgrasp.bench.check import check_run, write_baseline
+    from dfgrasp.bench.check import NOT_COMPARABLE, check_run, write_baseline
 
     if args.write:
         write_baseline(args.run_dir, args.baseline)
@@ -113,6 +113,8 @@ def cmd_check(args: argparse.Namespace) -> int:
         return 0
     result = check_run(args.run_dir, args.baseline)
     print(result.text)
+    if not result.comparable:
+        return NOT_COMPARABLE
     return 0 if result.passed else 1
 
 

@@ -71,3 +71,23 @@ def test_bad_baselines_are_config_errors(synthetic_run, tmp_path):
     bad.write_text(json.dumps({"schema_version": 1, "entries": [{"model": "x", "speed": 1}]}))
     with pytest.raises(ConfigError, match="unknown: speed"):
         check_run(synthetic_run, bad)
+
+
+def test_baseline_records_the_mujoco_release_and_another_release_is_not_a_regression(
+        synthetic_run, baseline, tmp_path, capsys):
+    import mujoco
+
+    from dfgrasp.cli import main
+
+    doc = json.loads(baseline.read_text())
+    assert doc["mujoco"] == mujoco.__version__  # the release the run was made with
+    worse = write_run(tmp_path / "worse", _crush_berries(synthetic_rows()))
+    assert not check_run(worse, baseline).passed  # same release: the drop is a regression
+    doc["mujoco"] = "3.9.9"
+    baseline.write_text(json.dumps(doc))
+    result = check_run(worse, baseline)
+    assert not result.comparable and not result.drops and not result.missing
+    assert "NOT COMPARABLE" in result.text and "MuJoCo 3.9.9" in result.text
+    assert f"MuJoCo {mujoco.__version__}" in result.text and "regression" in result.text
+    assert main(["check", str(worse), "--baseline", str(baseline)]) == 3
+    assert "NOT COMPARABLE" in capsys.readouterr().out
