@@ -257,7 +257,7 @@ def import_mesh(
     path = Path(path)
     ptype = produce_type(type_name)
     spec = shape_spec(ptype.name)
-    name = check_name(name or default_name(path, ptype.name))
+    name = check_name(default_name(path, ptype.name) if name is None else name)
     existing = {d.name: d for d in store.list_instances(root)}
     previous = existing.get(name)
     if previous is not None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import trimesh
@@ -94,3 +96,44 @@ def test_decimates_a_dense_scan(apple, tmp_path):
     inst = import_mesh(tmp_path / "dense.obj", "apple", root=tmp_path / "root")
     assert len(read_obj(inst.body_mesh).vertices) <= 12_000
     assert any("decimated" in n for n in inst.notes)
+
+
+@pytest.mark.parametrize("bad", ["../../x", "sub/dir", "..", ".hidden", "a b", "", "x" * 65])
+def test_names_are_single_safe_path_components(apple, tmp_path, bad):
+    path = write_obj(tmp_path / "scan.obj", read_obj(apple.body_mesh))
+    with pytest.raises(MeshImportError, match="invalid instance name"):
+        import_mesh(path, "apple", name=bad, root=tmp_path / "root")
+    assert not (tmp_path / "x").exists() and not (tmp_path / "root").exists()
+
+
+def test_generated_names_are_reserved(apple, tmp_path):
+    path = write_obj(tmp_path / "scan.obj", read_obj(apple.body_mesh))
+    with pytest.raises(MeshImportError, match="reserved for generated instances"):
+        import_mesh(path, "apple", name="apple-007", root=tmp_path / "root")
+
+
+def test_an_earlier_import_is_replaced_only_with_force(apple, tmp_path):
+    body = read_obj(apple.body_mesh)
+    path = write_obj(tmp_path / "scan.obj", body)
+    first = import_mesh(path, "apple", name="mine", root=tmp_path / "root")
+    with pytest.raises(MeshImportError, match="already exists.*--force"):
+        import_mesh(path, "apple", name="mine", root=tmp_path / "root")
+    assert store.load_instance(first.directory) == first  # untouched
+    pear = import_mesh(path, "nectarine", name="mine", root=tmp_path / "root", force=True)
+    assert [d.name for d in store.list_instances(tmp_path / "root")] == ["mine"]
+    assert pear.produce == "nectarine" and not first.directory.exists()
+
+
+def test_inches_read_as_centimetres_are_warned_and_units_can_be_given(apple, tmp_path):
+    body = read_obj(apple.body_mesh)
+    inches = write_obj(tmp_path / "inches.obj",
+                       trimesh.Trimesh(body.vertices / 0.0254, body.faces, process=False))
+    guessed = import_mesh(inches, "apple", root=tmp_path / "root")
+    info = store.read_meta(guessed.directory)["import"]
+    assert info["units"] == "cm" and re.search(r"= 0\.3\dx the nominal apple", info["size"])
+    assert len(info["warnings"]) == 1 and "edge of the plausible range" in info["warnings"][0]
+    assert "--units" in info["warnings"][0]
+    given = import_mesh(inches, "apple", root=tmp_path / "root", units="in", force=True)
+    info = store.read_meta(given.directory)["import"]
+    assert info["units"] == "in" and "(given)" in info["size"] and info["warnings"] == []
+    assert given.volume_m3 == pytest.approx(body.volume, rel=1e-3)
