@@ -16,8 +16,8 @@ import trimesh
 
 from dfgrasp.produce.objio import round_points
 
-# threshold 0.05 (coacd's concavity measure): banana 4 parts in 5 s, mushroom 3 in 2 s (DESIGN.md);
-# the cap on the part count bounds simulation cost for scans with many small concavities
+# threshold 0.05 (coacd's concavity measure): banana 3 parts, broccoli 16 (the cap), figures and
+# times in docs/physics_recipe.md; the cap bounds simulation cost for scans with many concavities
 COACD_PARAMS = {"threshold": 0.05, "max_convex_hull": 16, "preprocess_mode": "auto", "mcts_iterations": 60}
 COARSE_VERTICES = 800
 

@@ -301,7 +301,7 @@ def import_mesh(
         f"density: {density_note}",
     )
     if len(mesh.vertices) < 2500:
-        notes += (f"only {len(mesh.vertices)} vertices: faceting will raise the simulated holding force",)
+        notes += (f"only {len(mesh.vertices)} vertices (generated produce has at least 2,500)",)
     target = store.instance_dir(name, ptype.name, root)
     inst = write_instance(
         target,

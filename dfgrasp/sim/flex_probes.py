@@ -27,7 +27,7 @@ SHAPES = ("ellipsoid", "box", "mushroom")
 # close, ramp to the force and settle there; no lift: the deformation of a squeeze is the topic
 SQUEEZE = ExecutionConfig(release=False, lift_m=0.0, lift_s=0.0, hold_s=0.0, shake_cycles=0)
 MAX_OPENING_M = GRIPPER.max_opening_m
-_SUBDIVISIONS = 4  # icosphere of 2562 vertices: the vertex count DESIGN.md asks for at the pads
+_SUBDIVISIONS = 4  # icosphere of 2562 vertices: enough at the pads (docs/physics_recipe.md, faceting)
 
 
 def _solid(shape: str, dims_m: np.ndarray) -> trimesh.Trimesh:

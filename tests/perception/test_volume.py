@@ -68,7 +68,7 @@ def test_single_view_box_sees_a_fraction_and_carving_the_whole(sphere_scene):
     scene, obs = sphere_scene
     p = perceive(obs)
     true_box = SPHERE_DIAMETER_M**3
-    assert 0.25 < p.volume("obb").volume_m3 / true_box < 0.5  # DESIGN.md: 0.31 to 0.48
+    assert 0.25 < p.volume("obb").volume_m3 / true_box < 0.5  # docs/perception.md: 0.35 to 0.37
     assert p.volume("carved").volume_m3 == pytest.approx(scene.target.volume_m3, rel=0.08)
     assert p.volume("hull-fused").volume_m3 > scene.target.volume_m3  # the skirt under the sphere
     assert p.box is not None and p.volume("obb").box.volume_m3 == pytest.approx(p.box.volume_m3)

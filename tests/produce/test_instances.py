@@ -14,7 +14,7 @@ from dfgrasp.produce.shapes.mesh import check_solid
 from tests.conftest import TYPES
 
 MAX_VERTICES = 15_000
-MIN_CONTACT_VERTICES = 2_500  # faceting where pads touch (DESIGN.md: 642 vertices need 1.175x Coulomb)
+MIN_CONTACT_VERTICES = 2_500  # shape detail for cameras and pads (docs/physics_recipe.md, faceting)
 
 
 def test_every_catalog_type_has_a_shape():

@@ -22,7 +22,7 @@
       </default>
       <!-- Soft silicone pad. condim 4 adds torsional friction: at condim 3 a pinched strawberry
            rotates about the pinch axis and needs 3.5x the Coulomb force. solref/solimp give a
-           stiff but smooth contact (DESIGN.md physics recipe). priority 0: the produce geom has
+           stiff but smooth contact (docs/physics_recipe.md). priority 0: the produce geom has
            priority 1, so the catalog's produce-pad friction governs the contact. -->
       <default class="pad">
         <geom type="box" group="3" condim="4" priority="0" friction="1 0.005 0.0001"

@@ -1,7 +1,7 @@
 <!--
   Benchmark tabletop: a table whose top is the plane z = 0, three RGB-D cameras and the gripper.
-  Produce is inserted at run time (dfgrasp.sim.scene). Physics options follow DESIGN.md's
-  measured recipe; see the comments on each unusual number.
+  Produce is inserted at run time (dfgrasp.sim.scene). Physics options follow the measured
+  recipe in docs/physics_recipe.md; see the comments on each unusual number.
 -->
 <mujoco model="dfgrasp_tabletop">
   <include file="../gripper/gripper.xml"/>
