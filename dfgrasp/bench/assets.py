@@ -179,7 +179,9 @@ def ensure(refs: list[InstanceRef], root: Path | None = None, workers: int = 1,
     jobs = [(r.produce, r.seed) for r in refs if r.source == "generated"]
     if any(not (r.directory / META_FILE).exists() for r in refs if r.source == "generated"):
         writable(root or produce_dir(), ASSETS_VAR)
-    made = {i.name: i for i in generate_jobs(jobs, root=root, workers=workers, progress=progress)}
+    made = {}
+    if jobs:
+        made = {i.name: i for i in generate_jobs(jobs, root, workers, progress)}
     instances = [made.get(r.name) or load_instance(r.directory) for r in refs]
     todo = [i.directory for i in instances
             if (measure is None or i.name in measure) and _needs_reference(i)]

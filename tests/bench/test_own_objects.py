@@ -163,9 +163,11 @@ def test_run_by_name_mixes_imported_and_generated_and_marks_imported_rows(
         capsys, imported, tmp_path):
     code, out, err = _bench(capsys, "run", "--instance-names", "my-plum,cherry-001",
                             "--methods", "oracle", "--no-progress", "--workers", "1",
-                            "--out", str(tmp_path / "runs"))
+                            "--record", "--out", str(tmp_path / "runs"))
     assert code == 0, err
     run_dir = next((tmp_path / "runs").iterdir())
+    recorded = {p.name for p in (run_dir / "recordings").glob("*.rrd")}
+    assert any("my-plum" in n for n in recorded) and any("cherry-001" in n for n in recorded)
     rows = read_results(run_dir)
     assert {(r.instance, r.source) for r in rows} == {("my-plum", "imported"),
                                                       ("cherry-001", "generated")}
