@@ -22,7 +22,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from dfgrasp.bench import endpoints
-from dfgrasp.bench.assets import ensure_instances
+from dfgrasp.bench.assets import InstanceRef, ensure, suite_refs
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
 from dfgrasp.bench.executor import Executor, InProcess, ProcessPool, TaskFailed
 from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir, drop_rows,
@@ -34,7 +34,8 @@ from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models import breaker, check_ready
 from dfgrasp.reasoning.models.registry import spec_for
-from dfgrasp.types import EpisodeResult, EpisodeSpec, ProduceInstance
+from dfgrasp.sim.scene import SCENES
+from dfgrasp.types import EpisodeResult, EpisodeSpec
 from dfgrasp.viz.view import RECORDINGS_DIR
 
 NO_MODEL = "-"  # the model column of methods that ask no LLM
@@ -49,7 +50,7 @@ class RunOutcome:
     unreachable: dict[str, str] = field(default_factory=dict)  # model -> why its breaker opened
 
 
-def episode_specs(suite: Suite, instances: list[ProduceInstance]) -> list[EpisodeSpec]:
+def episode_specs(suite: Suite, instances: list[InstanceRef]) -> list[EpisodeSpec]:
     """Every episode of the suite, in a stable order."""
     specs = []
     for inst in instances:
@@ -71,13 +72,13 @@ def episode_specs(suite: Suite, instances: list[ProduceInstance]) -> list[Episod
     return specs
 
 
-def splits(instances: list[ProduceInstance], fraction: float) -> dict[str, str]:
+def splits(instances: list[InstanceRef], fraction: float) -> dict[str, str]:
     """Per type, the first round(fraction * n) instances (by seed) fit calibration factors.
 
     At least one when the fraction is positive, and always at least one test instance when
     the type has two or more (0.34 of 3 is one calibration instance, not two).
     """
-    by_type: dict[str, list[ProduceInstance]] = defaultdict(list)
+    by_type: dict[str, list[InstanceRef]] = defaultdict(list)
     for inst in instances:
         by_type[inst.produce].append(inst)
     out = {}
@@ -120,6 +121,18 @@ def _stop_on_signals() -> Iterator[dict]:
 
     with _handling(stop, keep_ignored=True):
         yield got
+
+
+def _prepare(refs: list[InstanceRef], targets: set[str], suite: Suite, root: Path | None,
+             workers: int, progress: bool, cluster) -> None:
+    """Make and measure the pending episodes' instances, and no others (``--limit``, resume).
+
+    A scene with distractors draws them from every instance of the run, so those are made
+    too (without a reference force, which only a target needs).
+    """
+    needed = refs if SCENES.get(suite.scene).distractors else [r for r in refs if r.name in targets]
+    if needed:
+        ensure(needed, root, workers, progress, measure=targets, cluster=cluster)
 
 
 def _signals_ignored():
@@ -180,12 +193,11 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
     check_ready(models)  # a missing key fails here, before any work
     # a changed endpoint on resume or an unreachable server fails here too
     used_endpoints = endpoints.prepare(suite, run_dir, allow_endpoint_change)
+    refs = suite_refs(suite, asset_root)  # an unknown instance name too
     run_dir = open_run_dir(run_dir) if run_dir is not None else create_run_dir(out, suite.name)
     write_run_json(run_dir, suite, endpoints=used_endpoints)
-    instances = ensure_instances(suite.produce_types(), suite.instances, root=asset_root,
-                                 workers=workers, progress=progress, cluster=cluster)
-    split_of = splits(instances, suite.calibration_fraction)
-    specs = episode_specs(suite, instances)
+    split_of = splits(refs, suite.calibration_fraction)
+    specs = episode_specs(suite, refs)
     set_expected(run_dir, len(specs))
     drop_rows(run_dir, breaker.is_unreachable_row)  # a dead server's episodes run again
     done = {row["key"] for row in read_rows(run_dir)}
@@ -196,7 +208,8 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
     by_instance: dict[str, list[EpisodeSpec]] = defaultdict(list)
     for spec in pending:
         by_instance[spec.instance].append(spec)
-    dirs = {i.name: i.directory for i in instances}
+    dirs = {r.name: r.directory for r in refs}
+    _prepare(refs, set(by_instance), suite, asset_root, workers, progress, cluster)
     record_dir = run_dir / RECORDINGS_DIR if record else None
     # The run's circuit breakers, shared by every process that talks to a model: once one
     # gives up on a dead server, the others stop sending to it.
