@@ -13,7 +13,7 @@ from PIL import Image
 
 from dfgrasp.bench import runner
 from dfgrasp.bench.assets import named_refs
-from dfgrasp.bench.results import read_results
+from dfgrasp.bench.results import read_rows
 from dfgrasp.bench.suite import Suite, load_suite
 from dfgrasp.cli import main
 from dfgrasp.errors import UnknownNameError
@@ -168,8 +168,8 @@ def test_run_by_name_mixes_imported_and_generated_and_marks_imported_rows(
     run_dir = next((tmp_path / "runs").iterdir())
     recorded = {p.name for p in (run_dir / "recordings").glob("*.rrd")}
     assert any("my-plum" in n for n in recorded) and any("cherry-001" in n for n in recorded)
-    rows = read_results(run_dir)
-    assert {(r.instance, r.source) for r in rows} == {("my-plum", "imported"),
+    rows = read_rows(run_dir)
+    assert {(r["instance"], r["source"]) for r in rows} == {("my-plum", "imported"),
                                                       ("cherry-001", "generated")}
     summary = (run_dir / "report" / "summary.md").read_text()
     assert "## Imported instances" in summary and "| my-plum (imported) | nectarine |" in summary
@@ -181,7 +181,7 @@ def test_run_by_name_mixes_imported_and_generated_and_marks_imported_rows(
                           "--workers", "1", "--out", str(tmp_path / "runs2"))
     assert code == 0
     run2 = next((tmp_path / "runs2").iterdir())
-    assert {r.instance for r in read_results(run2)} == {"my-plum"}
+    assert {r["instance"] for r in read_rows(run2)} == {"my-plum"}
     code, out, _ = _bench(capsys, "compare", str(run_dir), str(run2))
     assert code == 0 and "oracle" in out
     baseline = tmp_path / "imported.json"
@@ -235,4 +235,4 @@ def test_limit_and_resume_prepare_only_the_instances_they_run(tmp_path):
     again = runner.run(suite, run_dir, limit=1, progress=False, asset_root=root)
     assert again.written == 1 and again.skipped == 2
     assert [d.name for d in list_instances(root)] == ["grape-000", "grape-001", "grape-002"]
-    assert {r.instance for r in read_results(run_dir)} == {"grape-000", "grape-001", "grape-002"}
+    assert {r["instance"] for r in read_rows(run_dir)} == {"grape-000", "grape-001", "grape-002"}
