@@ -33,6 +33,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--models", type=_csv, help="LLMs, comma-separated (default: offline `table`)")
     run.add_argument("--methods", type=_csv, help="grasp methods, comma-separated")
     run.add_argument("--force-laws", type=_csv, help="force laws to compare, comma-separated")
+    run.add_argument("--policy", action="append", metavar="MODULE:FUNCTION",
+                     help="a user policy factory make_policy(label, perception) -> policy "
+                          "(also path/to/file.py:FUNCTION; repeatable); runs beside --methods, "
+                          "alone without it")
     _add_selection(run)
     run.add_argument("--seed", type=int)
     run.add_argument("--scene", help="tabletop or clutter")

@@ -22,8 +22,13 @@ def _overrides(args: argparse.Namespace) -> dict:
         "produce": "produce", "categories": "categories", "instances": "instances",
         "seed": "seed", "scene": "scene", "deformable": "deformable",
     }
-    return {field: getattr(args, name) for name, field in mapping.items()
-            if getattr(args, name, None) is not None}
+    out = {field: getattr(args, name) for name, field in mapping.items()
+           if getattr(args, name, None) is not None}
+    if getattr(args, "policy", None):  # user policies run as methods named policy:PATH
+        from dfgrasp.methods.base import POLICY_PREFIX
+
+        out["methods"] = (*out.get("methods", ()), *(POLICY_PREFIX + p for p in args.policy))
+    return out
 
 
 def cmd_run(args: argparse.Namespace) -> int:

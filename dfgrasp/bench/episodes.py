@@ -17,22 +17,16 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.bench.suite import Suite
+from dfgrasp.env import EpisodeSetup, GraspEnvironment, prepare_scene, run_policy
 from dfgrasp.errors import DfgraspError, NoGraspError, ReplyParseError
 from dfgrasp.methods import METHODS, MethodContext
 from dfgrasp.paths import cache_dir
 from dfgrasp.perception import perceive
-from dfgrasp.produce.catalog import label
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models import LLMClient, get_client
 from dfgrasp.reasoning.models.registry import resolve
 from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
-from dfgrasp.sim.camera import Cameras
-from dfgrasp.sim.depth_noise import D435
-from dfgrasp.sim.episode import execute
-from dfgrasp.sim.observe import observe
-from dfgrasp.sim.placement import place
-from dfgrasp.sim.scene import Scene
 from dfgrasp.types import (EpisodeResult, EpisodeSpec, ExecutionTrace, GraspPlan, Observation,
                            Outcome, ProduceInstance)
 
@@ -116,9 +110,8 @@ def _trace_fields(trace: ExecutionTrace, executed_n: float) -> dict:
     return out
 
 
-def run_episode(spec: EpisodeSpec, inst: ProduceInstance, split: str, scene: Scene,
-                start_state: np.ndarray, obs: Observation, perceive_once, suite: Suite,
-                recorder=None) -> EpisodeResult:
+def run_episode(spec: EpisodeSpec, inst: ProduceInstance, split: str, env: GraspEnvironment,
+                obs: Observation, perceive_once, suite: Suite, recorder=None) -> EpisodeResult:
     row = _base_row(spec, inst, split)
     timings: dict[str, float] = {}
     plan = trace = None
@@ -133,13 +126,18 @@ def run_episode(spec: EpisodeSpec, inst: ProduceInstance, split: str, scene: Sce
         plan = method.run(obs, ctx)
         timings["plan_s"] = time.perf_counter() - t0
         row.update(_plan_fields(plan))
-        executed = min(plan.force_n, obs.gripper.max_force_n)
-        scene.restore(start_state)
-        trace = execute(scene, plan.pose, executed, suite.execution, plan.adaptive)
+        env.aim(plan.pose)
+        trace = run_policy(env, method.policy(plan, obs.gripper))
         timings["execute_s"] = trace.wall_s
+        planned = plan.force_n
+        if np.isfinite(planned):
+            executed = min(planned, obs.gripper.max_force_n)
+        else:  # a user policy plans no force: its rows carry the grip it ended with
+            planned = executed = trace.final_force_n
+            row["predicted_force_n"] = planned
         row.update(_trace_fields(trace, executed))
-        limits = limits_for(inst) if scene.flex is not None else None
-        score = score_episode(trace, inst, plan.force_n, suite.execution.slip_tolerance_m, limits)
+        limits = limits_for(inst) if env.setup.scene.flex is not None else None
+        score = score_episode(trace, inst, planned, suite.execution.slip_tolerance_m, limits)
         row.update(outcome=score.outcome.value, reason=score.reason,
                    in_safe_window=score.in_safe_window,
                    crushed_by_force=score.crushed_by_force,
@@ -175,15 +173,9 @@ def iter_instance(task: InstanceTask) -> Iterator[EpisodeResult]:
         seed = episode_seed(suite.seed, inst.name, 0)
         rng = np.random.default_rng(seed)
         distractors = [load_instance(d) for d in task.distractor_dirs]
-        scene = Scene(suite.scene, place(suite.scene, inst, distractors, rng),
-                      deformable=suite.deformable)
-        scene.settle()
-        start = scene.state()
-        labels = tuple(sorted({label(p.instance.produce) for p in scene.placements}))
-        noise = D435 if suite.perception.noise else None
-        with Cameras(scene, suite.perception.width, suite.perception.height) as cams:
-            obs = observe(scene, cams, labels, depth_noise=noise, rng=rng)
-        scene.restore(start)
+        p = suite.perception
+        scene, start, obs = prepare_scene(inst, suite.scene, distractors, rng, suite.deformable,
+                                          p.width, p.height, p.noise)
         setup_s = time.perf_counter() - t0
     except Exception as exc:  # the instance cannot be set up: every episode records why
         reason = f"scene setup failed: {type(exc).__name__}: {exc}"
@@ -205,9 +197,12 @@ def iter_instance(task: InstanceTask) -> Iterator[EpisodeResult]:
         from dfgrasp.viz.recording import episode_recorder
 
         recorder = episode_recorder(task.record_dir, scene, inst)
+    # One environment per scene, aimed at each plan's grasp; the perceived summary stays out
+    # of its observations (a user policy is handed the perception itself).
+    env = GraspEnvironment(EpisodeSetup(scene, start, None, obs.target_label, inst),
+                           suite.execution, perceived=False)
     for spec in task.specs:
-        result = run_episode(spec, inst, task.split, scene, start, obs, perceive_once, suite,
-                             recorder)
+        result = run_episode(spec, inst, task.split, env, obs, perceive_once, suite, recorder)
         timings = {**result.timings_s, "setup_s": setup_s, "perceive_s": cache.get("t", 0.0)}
         yield replace(result, timings_s=timings)
 

@@ -2,7 +2,11 @@
 
 A method is a function ``(Observation, MethodContext) -> GraspPlan``. Its context carries the
 LLM client, the perception call and the force law; only a method registered with
-``needs_truth=True`` (the oracle) is handed the instance's ground truth.
+``needs_truth=True`` (the oracle) is handed the instance's ground truth. Every plan executes
+as a policy over the grasp environment (`dfgrasp.env.policies.plan_policy` unless the method
+names its own). A method name ``policy:MODULE:FUNCTION`` (``bench run --policy``) registers a
+user's policy factory on first use: the episode's grasp is the perceived one, its force is
+whatever the policy commands.
 """
 
 from __future__ import annotations
@@ -11,10 +15,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from dfgrasp.env.policies import Policy, load_policy_factory, plan_policy
 from dfgrasp.errors import NoGraspError
 from dfgrasp.reasoning.force_laws import force_for
 from dfgrasp.registry import Registry
-from dfgrasp.types import GraspPlan, GraspPose, Observation, Perception, ProduceInstance
+from dfgrasp.types import (GraspPlan, GraspPose, GripperSpec, Observation, Perception,
+                           ProduceInstance)
+
+POLICY_PREFIX = "policy:"
 
 
 @dataclass(frozen=True)
@@ -51,9 +59,35 @@ class Method:
     needs_truth: bool = False
     own_law: bool = False  # the law is part of the method (DeliGrasp): suites cannot swap it
     description: str = ""
+    policy: Callable[[GraspPlan, GripperSpec], Policy] = plan_policy
 
 
-METHODS: Registry[Method] = Registry("method")
+class MethodRegistry(Registry[Method]):
+    """The registry of methods, which also resolves ``policy:MODULE:FUNCTION`` names."""
+
+    def canonical(self, name: str) -> str:
+        if name.startswith(POLICY_PREFIX) and name not in self:
+            self.add(name, user_method(name))
+        return super().canonical(name)
+
+
+def user_method(name: str) -> Method:
+    """A user's policy factory ``make_policy(label, perception) -> policy`` as a method."""
+    factory = load_policy_factory(name[len(POLICY_PREFIX):])
+
+    def run(obs: Observation, ctx: MethodContext) -> GraspPlan:
+        perception = ctx.perceive(obs)
+        # The policy decides the force as it goes: the plan has none (NaN) of its own.
+        return GraspPlan(name, float("nan"), grasp_pose(perception), None, perception=perception)
+
+    def policy(plan: GraspPlan, gripper: GripperSpec) -> Policy:
+        return factory(plan.perception.label, plan.perception)
+
+    return Method(name, run, False, None, description=f"user policy {name[len(POLICY_PREFIX):]}",
+                  policy=policy)
+
+
+METHODS: MethodRegistry = MethodRegistry("method")
 
 
 def law_force(ctx: MethodContext, mass_kg: float, friction: float) -> float:

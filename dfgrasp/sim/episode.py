@@ -1,24 +1,32 @@
-"""One grasp episode: approach, guarded close with a force ramp, lift, hold, shake, release.
+"""The one grasp episode: approach, guarded close with a force ramp, lift, hold, shake, release.
 
-The controller runs at every physics step (2 ms) so the pad forces can be read at every step:
-the recorded peak is the true peak, not a control-rate sample. Series for plots and
-recordings are kept every ``record_every`` steps.
+`GraspEpisode` is a schedule that advances by itself, one control step at a time; what a
+policy chooses at each control step is the grip-force command (and, with ``palm_control``,
+the palm's vertical speed). `dfgrasp.env` wraps it as a dm_control environment; every episode
+of the benchmark, the reference-force search and the examples run through it.
+
+Pad forces are read at every physics step (2 ms), so the recorded peak is the true peak, not a
+control-rate sample. The open-loop phases (ramp, settle, lift, hold, shake, release) run their
+physics steps in `mujoco.rollout`, which returns the sensor data of every substep; only the
+guarded approach (a finger servo and a strike check at every step) and the guarded close (a
+contact check at every step) step in Python. Slip, drops and the recorded series are sampled at
+control steps (10 ms by default: slip is millimetres over tenths of a second).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from mujoco import rollout
 
 from dfgrasp.errors import SimulationError
 from dfgrasp.geometry import wrap_half_turn
-from dfgrasp.sim.gripper import FINGER_DAMPING, PAD_FACE_OPEN_M
 from dfgrasp.sim.flex_measure import DeformationTracker
+from dfgrasp.sim.gripper import FINGER_DAMPING, PAD_FACE_OPEN_M
 from dfgrasp.sim.scene import Scene, check_stable
-from dfgrasp.types import AdaptiveForce, ExecutionConfig, ExecutionTrace, GraspPose
+from dfgrasp.types import ExecutionConfig, ExecutionTrace, GraspPose
 
 APPROACH_HEIGHT_M = 0.04  # the palm descends this far onto the grasp pose
 APPROACH_S = 0.25
@@ -32,17 +40,18 @@ CLOSE_TIMEOUT_S = 2.5
 MIN_CLOSE_FORCE_N = 0.02
 RELEASE_S = 0.3
 RELEASE_FORCE_N = -5.0  # finger command that opens the gripper
-ADAPT_COOLDOWN_S = 0.1  # DeliGrasp steps the force at most this often
 DROP_DISTANCE_M = 0.03  # object this far from where the pads held it: dropped, episode ends
-
-
 APPROACH_CONTACT_N = 0.2  # a pad reading this during the descent struck something: stop
 APPROACH_ATTEMPTS = 2
 RETRY_WIDEN_M = 0.015  # per side, for the second descent (a perceived broccoli missed its
 # dome hull by up to 15 mm a side)
+CONTROL_TIMESTEP_S = 0.01  # default control step: 5 physics steps of 2 ms
+MAX_PALM_SPEED_M_S = 0.2  # bound of the palm's vertical speed under ``palm_control``
 
-
-SLIP_EVERY = 5  # steps between slip samples (10 ms)
+# Phases in order; "done" once the episode has ended. A policy sees the phase of the last
+# physics step of the control step.
+PHASES = ("approach", "close", "ramp", "settle", "lift", "hold", "shake", "release", "done")
+HOLDING = frozenset(("lift", "hold", "shake"))  # slip is tracked (and may drop the item)
 
 
 def _contiguous(indices: np.ndarray, what: str) -> slice:
@@ -53,17 +62,9 @@ def _contiguous(indices: np.ndarray, what: str) -> slice:
     return slice(first, first + len(indices))
 
 
-class _Dropped(Exception):
-    """The object left the pads; the rest of the episode would measure nothing."""
-
-
-class _Blocked(Exception):
-    """A pad struck something on the way down: a guarded descent stops there."""
-
-
-def min_jerk(s: float) -> float:
+def min_jerk(s: np.ndarray | float) -> np.ndarray | float:
     """0..1 -> 0..1 with zero velocity and acceleration at both ends."""
-    s = min(max(s, 0.0), 1.0)
+    s = np.clip(s, 0.0, 1.0)
     return s * s * s * (10 - 15 * s + 6 * s * s)
 
 
@@ -72,74 +73,87 @@ def finger_travel_for(opening_m: float) -> float:
     return float(np.clip(PAD_FACE_OPEN_M - opening_m / 2, 0.0, PAD_FACE_OPEN_M))
 
 
-@dataclass
-class _Recorder:
-    every: int
-    time: list
-    force: list
-    command: list
-    obj_pos: list
-    obj_quat: list
-    palm_pos: list
-    fingers: list
-
-    @classmethod
-    def new(cls, every: int) -> _Recorder:
-        return cls(every, [], [], [], [], [], [], [])
-
-    def add(self, scene: Scene, t: float, pads: np.ndarray, command: float) -> None:
-        d = scene.data
-        self.time.append(t)
-        self.force.append(pads.copy())
-        self.command.append(command)
-        pos, quat = scene.item_pose(1)
-        self.obj_pos.append(pos)
-        self.obj_quat.append(quat)
-        self.palm_pos.append(d.site_xpos[scene.ids.grasp_site].copy())
-        self.fingers.append(d.qpos[scene.ids.finger_qpos].copy())
+def substeps_for(control_timestep_s: float, physics_timestep_s: float) -> int:
+    """Physics steps per control step; the control step must be a whole multiple of them."""
+    n = control_timestep_s / physics_timestep_s
+    if not np.isfinite(n) or n < 1 or abs(n - round(n)) > 1e-6:
+        raise SimulationError(
+            f"control timestep {control_timestep_s} s must be a whole multiple (1, 2, ...) of "
+            f"the physics timestep {physics_timestep_s} s")
+    return int(round(n))
 
 
-class _Episode:
-    """State of one running episode; `run` drives the phases in order."""
+class GraspEpisode:
+    """One running episode from the scene's current state (restore a settled state first).
 
-    def __init__(self, scene: Scene, pose: GraspPose, force_n: float, cfg: ExecutionConfig,
-                 adaptive: AdaptiveForce | None, record_every: int) -> None:
+    Call `advance` once per control step with the command; `done` tells when the schedule
+    has ended (released, dropped, blocked on the way down, never in contact, or unstable) and
+    `trace` returns what happened. ``record`` keeps the series of each control step (plots,
+    recordings); peaks use every physics step either way.
+    """
+
+    def __init__(self, scene: Scene, pose: GraspPose, cfg: ExecutionConfig | None = None,
+                 control_timestep_s: float = CONTROL_TIMESTEP_S, record: bool = True,
+                 palm_control: bool = False) -> None:
+        self.cfg = cfg = cfg or ExecutionConfig()
+        scene.model.opt.timestep = cfg.timestep_s
         self.s, self.m, self.d = scene, scene.model, scene.data
-        self.ids = scene.ids
-        self.pose, self.cfg, self.adaptive = pose, cfg, adaptive
-        self.force = float(force_n)
-        self.command = 0.0
-        self.rec = _Recorder.new(record_every)
+        self.ids = ids = scene.ids
+        self.pose = pose
+        self.dt = self.m.opt.timestep
+        self.substeps = substeps_for(control_timestep_s, self.dt)
+        self.record, self.palm_control = record, palm_control
+        self.series: dict[str, list] = {k: [] for k in (
+            "time", "force", "command", "obj_pos", "obj_quat", "palm_pos", "fingers")}
+        self.command = 0.0  # grip force the policy asked for at this control step
+        self.finger_ctrl = 0.0  # what the fingers were last driven with
         self.step_count = 0
-        self.peak = 0.0
-        self.peak_closing = 0.0
+        self.pads = np.zeros(2)
+        self.peak = self.peak_closing = 0.0
         # Peaks (force, deformation) are scored up to the release: opening the fingers on a
         # flex gave one-step pad impulses of 7x the held force (4.7 N on a 0.62 N hold).
         self.scoring = True
         self.phases: list[tuple[str, float]] = []
+        self.phase = self.last_phase = "approach"
+        self.index = 0  # steps done in the current phase
+        self.attempt = 0
+        self.opening = pose.opening_m
         self.rel_ref: np.ndarray | None = None
-        self.slip = 0.0
-        self.force_steps = 0
-        self.last_adapt = -np.inf
         self.prev_rel: np.ndarray | None = None
+        self.slip = 0.0
+        self.slip_speed = 0.0  # pad-relative item speed over the last control step
+        self.force_steps = 0
+        self.contact = self.blocked = self.dropped = False
+        self.error: str | None = None
+        self.lift_height = self.final_height = 0.0
+        self.palm_z_offset = 0.0  # ``palm_control``: the policy's lift so far
         # The fingers travel along the palm's y axis, so the palm yaw is the pinch-axis angle
         # less 90 degrees; the shake moves along the palm's x axis, across the pinch axis.
         self.palm_yaw = wrap_half_turn(pose.yaw_rad - np.pi / 2)
         self.across = np.array([np.cos(self.palm_yaw), np.sin(self.palm_yaw), 0.0])
-        self.dt = self.m.opt.timestep
-        # A flex target's deformation is judged at every physics step, like the pad forces.
-        self.tracker = (DeformationTracker(scene.flex, scene.model, scene.ids.pad_sites)
+        # A flex target's deformation is judged at every physics step, like the pad forces;
+        # it steps in Python (a flex episode runs ~190 steps/s, the loop costs nothing there).
+        self.tracker = (DeformationTracker(scene.flex, scene.model, ids.pad_sites)
                         if scene.flex is not None else None)
         self.t_start = float(self.d.time)  # trace times count from the episode's start
+        self.z_ref = float(scene.target_com()[2])
+        self.wall_s = 0.0
+        self.palm_xyz = _contiguous(ids.palm_ctrl[:3], "palm x, y, z actuators")
+        self.fingers = _contiguous(ids.finger_ctrl, "finger actuators")
+        self.left_adr, self.right_adr = (int(a) for a in ids.pad_sensor_adr)
+        self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self._state = np.empty((1, mujoco.mj_stateSize(self.m, self._state_spec)))
+        self._roller = rollout.Rollout(nthread=0)
+        self._mark("approach")
 
-        # The loop below runs every 2 ms step: index with ints and slices, not index arrays.
-        self.palm_xyz = _contiguous(self.ids.palm_ctrl[:3], "palm x, y, z actuators")
-        self.fingers = _contiguous(self.ids.finger_ctrl, "finger actuators")
-        self.left_adr, self.right_adr = (int(a) for a in self.ids.pad_sensor_adr)
+    # ------------------------------------------------------------------ sensing
+    @property
+    def done(self) -> bool:
+        return self.phase == "done"
 
-    # ------------------------------------------------------------------ helpers
-    def set_palm(self, xyz: np.ndarray) -> None:
-        self.d.ctrl[self.palm_xyz] = xyz
+    @property
+    def elapsed_s(self) -> float:
+        return float(self.d.time - self.t_start)
 
     def rel_pos(self) -> np.ndarray:
         """Target's centre of mass in the grasp-centre frame (follows the palm)."""
@@ -147,196 +161,300 @@ class _Episode:
         rot = self.d.site_xmat[site].reshape(3, 3)
         return rot.T @ (self.s.target_com() - self.d.site_xpos[site])
 
-    def step(self, finger_ctrl: np.ndarray | float) -> tuple[float, float]:
-        """One physics step; returns the (left, right) pad forces after it."""
+    def finger_gap_m(self) -> float:
+        return float(2 * PAD_FACE_OPEN_M - self.d.qpos[self.ids.finger_qpos].sum())
+
+    # ------------------------------------------------------------------ stepping
+    def _mark(self, name: str, shown: str | None = None) -> None:
+        """Enter phase ``name`` (listed in the trace as ``shown``, e.g. "approach-retry")."""
+        self.phase, self.index = name, 0
+        self.phases.append((shown or name, self.elapsed_s))
+
+    def _end(self) -> None:
+        self.phase, self.index = "done", 0
+
+    def _one_step(self, finger_ctrl) -> float:
+        """One physics step in Python; returns the smaller pad force after it."""
         d = self.d
         d.ctrl[self.fingers] = finger_ctrl
         mujoco.mj_step(self.m, d)
         self.step_count += 1
+        self.last_phase = self.phase
         left, right = float(d.sensordata[self.left_adr]), float(d.sensordata[self.right_adr])
+        self.pads[:] = left, right
         if self.scoring:
             if self.tracker is not None:
                 self.tracker.update(d)
             top = left if left > right else right
             if top > self.peak:
                 self.peak = top
-        if self.step_count % self.rec.every == 0:
-            self.rec.add(self.s, d.time - self.t_start, np.array([left, right]),
-                         float(np.mean(finger_ctrl)))
-        return left, right
+        return left if left < right else right
 
-    def phase(self, name: str) -> None:
-        self.phases.append((name, float(self.d.time - self.t_start)))
+    def _open_loop(self, ctrl: np.ndarray) -> None:
+        """Physics steps with these controls (n, nu), in one `mujoco.rollout` call."""
+        m, d = self.m, self.d
+        n = len(ctrl)
+        if self.tracker is not None:
+            for row in ctrl:
+                d.ctrl[:] = row
+                self._one_step(row[self.fingers])
+        else:
+            mujoco.mj_getState(m, d, self._state[0], self._state_spec)
+            states = np.empty((1, n, self._state.shape[1]))
+            sensors = np.empty((1, n, m.nsensordata))
+            self._roller.rollout([m], [d], self._state, ctrl[None], skip_checks=True, nstep=n,
+                                 initial_warmstart=d.qacc_warmstart[None].copy(),
+                                 state=states, sensordata=sensors)
+            pads = sensors[0][:, (self.left_adr, self.right_adr)]
+            self.pads[:] = pads[-1]
+            if self.scoring:
+                self.peak = max(self.peak, float(pads.max()))
+            self.step_count += n
+            self.last_phase = self.phase
+        self.index += n
+        self.finger_ctrl = float(np.mean(ctrl[-1, self.fingers]))
 
-    def track_slip(self) -> None:
-        """Every ``SLIP_EVERY`` steps: slip is millimetres over tenths of a second, so a 10 ms
-        sample loses nothing, and the per-step loop stays cheap."""
-        if self.step_count % SLIP_EVERY:
+    def _controls(self, n: int, fingers: np.ndarray | float, palm: np.ndarray | None = None
+                  ) -> np.ndarray:
+        ctrl = np.repeat(self.d.ctrl[None], n, axis=0)
+        ctrl[:, self.fingers] = np.asarray(fingers).reshape(-1, 1) if np.ndim(fingers) else fingers
+        if palm is not None:
+            ctrl[:, self.palm_xyz] = palm
+        return ctrl
+
+    def advance(self, command_n: float, palm_speed_m_s: float = 0.0) -> None:
+        """One control step: the schedule runs ``substeps`` physics steps (fewer if it ends)."""
+        if self.done:
+            raise SimulationError("the episode has ended; start a new one")
+        t0 = time.perf_counter()
+        if self.last_phase in HOLDING and command_n > self.command:
+            self.force_steps += 1  # the policy raised its grip while holding
+        self.command = float(command_n)
+        if self.palm_control and self.phase in HOLDING:
+            self.palm_z_offset += float(palm_speed_m_s) * self.substeps * self.dt
+        left, idle = self.substeps, 0
+        try:
+            while left and not self.done:
+                ran = self._segment(left)
+                left -= ran
+                idle = 0 if ran else idle + 1
+                if idle > len(PHASES):  # only zero-length phases pass without a step
+                    raise SimulationError(f"the schedule made no progress in {self.phase!r}")
+        except SimulationError as exc:
+            self.error = str(exc)
+            self._end()
+        if self.record and self.step_count % self.substeps == 0:
+            self._record()
+        self.wall_s += time.perf_counter() - t0
+
+    def _segment(self, budget: int) -> int:
+        """Up to ``budget`` physics steps of the current phase; returns how many ran."""
+        phase, cfg, dt = self.phase, self.cfg, self.dt
+        if phase == "approach":
+            return self._approach(budget)
+        if phase == "close":
+            return self._close(budget)
+        before = self.step_count
+        if phase in HOLDING:
+            self._holding(phase, budget)
+            return self.step_count - before
+        if phase == "ramp":
+            n = max(1, int(round(cfg.ramp_s / dt)))
+            k = min(budget, n - self.index)
+            i = self.index + 1 + np.arange(k)
+            self._open_loop(self._controls(k, self.gentle + (self.command - self.gentle) * i / n))
+            if self.index >= n:
+                self._mark("settle")
+        elif phase == "settle":
+            n = int(round(cfg.settle_s / dt))
+            k = min(budget, n - self.index)
+            if k > 0:
+                self._open_loop(self._controls(k, self.command))
+            if self.index >= n:
+                self.peak_closing = self.peak
+                self.rel_ref = self.rel_pos()
+                check_stable(self.d, "close")
+                self.z_ref = float(self.s.target_com()[2])
+                self.lift_start = self.d.ctrl[self.palm_xyz].copy()
+                self.lift_top = self.lift_start + [0.0, 0.0, cfg.lift_m]
+                self._mark("lift")
+        elif phase == "release":
+            n = int(round(RELEASE_S / dt))
+            k = min(budget, n - self.index)
+            self._open_loop(self._controls(k, RELEASE_FORCE_N))
+            if self.index >= n:
+                self._end()
+        return self.step_count - before
+
+    def _holding(self, phase: str, budget: int) -> None:
+        """Lift, hold and shake; the slip is sampled where a control step ends, before the
+        phase moves on."""
+        cfg, dt = self.cfg, self.dt
+        if phase == "lift":
+            n = int(round(cfg.lift_s / dt))
+            k = min(budget, n - self.index)
+            if k > 0:
+                self._open_loop(self._controls(k, self.command, self._lift_palm(k, n)))
+        elif phase == "hold":
+            n = int(round(cfg.hold_s / dt))
+            k = min(budget, n - self.index)
+            if k > 0:  # the palm stays where the lift left it
+                self._open_loop(self._controls(
+                    k, self.command, self._hold_palm(k) if self.palm_control else None))
+        else:
+            period = cfg.shake_cycles / cfg.shake_hz
+            n = int(round(period / dt))
+            k = min(budget, n - self.index)
+            t = (self.index + 1 + np.arange(k)) * dt
+            envelope = np.sin(np.pi * t / period) ** 2  # smooth start and stop
+            offset = cfg.shake_amplitude_m * envelope * np.sin(2 * np.pi * cfg.shake_hz * t)
+            self._open_loop(self._controls(k, self.command, self._hold_palm(k)
+                                           + offset[:, None] * self.across))
+        if k > 0 and self.step_count % self.substeps == 0:
+            self._track_slip()
+        if self.done or self.index < n:
             return
-        rel = self.rel_pos()
-        self.slip = max(self.slip, float(np.linalg.norm(rel - self.rel_ref)))
-        if self.slip > DROP_DISTANCE_M:
-            raise _Dropped
-        if self.adaptive is not None and self.prev_rel is not None:
-            speed = np.linalg.norm(rel - self.prev_rel) / (SLIP_EVERY * self.dt)
-            if (speed > self.adaptive.slip_speed_m_s and self.force < self.adaptive.max_force_n
-                    and self.d.time - self.last_adapt >= ADAPT_COOLDOWN_S):
-                self.force = min(self.force + self.adaptive.step_n, self.adaptive.max_force_n)
-                self.force_steps += 1
-                self.last_adapt = self.d.time
-        self.prev_rel = rel
+        if phase == "lift":
+            self._mark("hold")
+        elif phase == "hold":
+            self.lift_height = float(self.s.target_com()[2] - self.z_ref)
+            self._mark("shake") if cfg.shake_cycles > 0 else self._after_shake()
+        else:
+            self._after_shake()
 
-    # ------------------------------------------------------------------ phases
-    def approach(self) -> None:
+    def _lift_palm(self, k: int, n: int) -> np.ndarray:
+        if self.palm_control:  # the policy lifts: the schedule holds the palm where it is
+            return self._hold_palm(k) - [0.0, 0.0, self.cfg.lift_m]
+        s = min_jerk((self.index + 1 + np.arange(k)) / n)
+        return self.lift_start + (self.lift_top - self.lift_start) * s[:, None]
+
+    def _hold_palm(self, k: int) -> np.ndarray:
+        top = self.lift_top + [0.0, 0.0, self.palm_z_offset] if self.palm_control else self.lift_top
+        return np.repeat(top[None], k, axis=0)
+
+    def _after_shake(self) -> None:
+        self.final_height = float(self.s.target_com()[2] - self.z_ref)
+        check_stable(self.d, "lift")
+        if self.cfg.release:
+            self.scoring = False
+            self._mark("release")
+        else:
+            self._end()
+
+    def _approach(self, budget: int) -> int:
         """Guarded descent onto the grasp pose with the fingers held open.
 
         A pad that strikes something on the way down stops the descent; the gripper rises,
         opens ``RETRY_WIDEN_M`` wider on each side and tries once more (what a perceived width
         that missed a bulge needs), then gives up (``approach_blocked``).
         """
-        opening = self.pose.opening_m
-        for attempt in range(APPROACH_ATTEMPTS):
-            self.phase("approach" if attempt == 0 else "approach-retry")
-            if self._descend(finger_travel_for(opening)):
-                return
-            opening = min(opening + 2 * RETRY_WIDEN_M, 2 * PAD_FACE_OPEN_M)
-        raise _Blocked
-
-    def _descend(self, travel: float) -> bool:
-        """One descent from above the grasp pose; False when a pad struck something."""
+        ids, d = self.ids, self.d
         goal = np.asarray(self.pose.position_m, dtype=float)
         start = goal + [0.0, 0.0, APPROACH_HEIGHT_M]
-        ids, d = self.ids, self.d
-        # The palm is placed above the item directly: in free space the transfer from the
-        # parked pose would only cost steps.
-        d.qpos[ids.palm_qpos] = [*start, self.palm_yaw]
-        d.qvel[ids.palm_dof] = 0
-        d.qpos[ids.finger_qpos] = travel
-        d.qvel[ids.finger_dof] = 0
-        d.ctrl[ids.palm_ctrl] = [*start, self.palm_yaw]
-        mujoco.mj_forward(self.m, d)
+        travel = finger_travel_for(self.opening)
+        if self.index == 0:
+            # The palm is placed above the item directly: in free space the transfer from the
+            # parked pose would only cost steps.
+            d.qpos[ids.palm_qpos] = [*start, self.palm_yaw]
+            d.qvel[ids.palm_dof] = 0
+            d.qpos[ids.finger_qpos] = travel
+            d.qvel[ids.finger_dof] = 0
+            d.ctrl[ids.palm_ctrl] = [*start, self.palm_yaw]
+            mujoco.mj_forward(self.m, d)
         n = int(round(APPROACH_S / self.dt))
-        for i in range(n):
-            self.set_palm(start + (goal - start) * min_jerk((i + 1) / n))
+        for done in range(1, budget + 1):
+            i = self.index
+            d.ctrl[self.palm_xyz] = start + (goal - start) * min_jerk((i + 1) / n)
             q = d.qpos[ids.finger_qpos]
-            hold = FINGER_KP * (travel - q) - FINGER_DAMPING * d.qvel[ids.finger_dof]
-            if max(self.step(np.clip(hold, -20.0, 20.0))) > APPROACH_CONTACT_N:
-                return False
-        return True
+            hold = np.clip(FINGER_KP * (travel - q) - FINGER_DAMPING * d.qvel[ids.finger_dof],
+                           -20.0, 20.0)
+            self.finger_ctrl = float(np.mean(hold))
+            self._one_step(hold)
+            self.index += 1
+            if self.pads.max() > APPROACH_CONTACT_N:
+                self.attempt += 1
+                if self.attempt >= APPROACH_ATTEMPTS:
+                    self.blocked = True
+                    self._end()
+                else:
+                    self.opening = min(self.opening + 2 * RETRY_WIDEN_M, 2 * PAD_FACE_OPEN_M)
+                    self._mark("approach", "approach-retry")
+                return done
+            if self.index >= n:
+                check_stable(d, "approach")
+                self._mark("close")
+                return done
+        return budget
 
-    def close(self) -> bool:
+    def _close(self, budget: int) -> int:
         """Guarded close: push gently until both pads touch, then ramp to the command."""
-        self.phase("close")
-        gentle = float(np.clip(self.cfg.close_force_fraction * self.force, MIN_CLOSE_FORCE_N,
-                               MAX_CLOSE_FORCE_N))
-        threshold = CONTACT_FRACTION * gentle
-        for _ in range(int(round(CLOSE_TIMEOUT_S / self.dt))):
-            if min(self.step(gentle)) > threshold:
-                break
-        else:
-            return False
-        self.phase("ramp")
-        n = max(1, int(round(self.cfg.ramp_s / self.dt)))
-        for i in range(n):
-            self.command = gentle + (self.force - gentle) * (i + 1) / n
-            self.step(self.command)
-        self.phase("settle")
-        for _ in range(int(round(self.cfg.settle_s / self.dt))):
-            self.step(self.force)
-        self.peak_closing = self.peak
-        self.rel_ref = self.rel_pos()
-        return True
+        if self.index == 0:
+            self.gentle = float(np.clip(self.cfg.close_force_fraction * self.command,
+                                        MIN_CLOSE_FORCE_N, MAX_CLOSE_FORCE_N))
+        threshold = CONTACT_FRACTION * self.gentle
+        n = int(round(CLOSE_TIMEOUT_S / self.dt))
+        self.finger_ctrl = self.gentle
+        for done in range(1, budget + 1):
+            touching = self._one_step(self.gentle) > threshold
+            self.index += 1
+            if touching:
+                self.contact = True
+                self._mark("ramp")
+                return done
+            if self.index >= n:
+                check_stable(self.d, "close")
+                self._end()
+                return done
+        return budget
 
-    def lift_hold_shake(self) -> None:
-        start = self.d.ctrl[self.ids.palm_ctrl[:3]].copy()
-        top = start + [0.0, 0.0, self.cfg.lift_m]
-        self.phase("lift")
-        n = int(round(self.cfg.lift_s / self.dt))
-        for i in range(n):
-            self.set_palm(start + (top - start) * min_jerk((i + 1) / n))
-            self.step(self.force)
-            self.track_slip()
-        self.phase("hold")
-        for _ in range(int(round(self.cfg.hold_s / self.dt))):
-            self.step(self.force)
-            self.track_slip()
-        self.lift_height = float(self.s.target_com()[2] - self.z_ref)
-        if self.cfg.shake_cycles > 0:
-            self.phase("shake")
-            period = self.cfg.shake_cycles / self.cfg.shake_hz
-            n = int(round(period / self.dt))
-            for i in range(n):
-                t = (i + 1) * self.dt
-                envelope = np.sin(np.pi * t / period) ** 2  # smooth start and stop
-                offset = self.cfg.shake_amplitude_m * envelope * np.sin(2 * np.pi * self.cfg.shake_hz * t)
-                self.set_palm(top + offset * self.across)
-                self.step(self.force)
-                self.track_slip()
-        self.final_height = float(self.s.target_com()[2] - self.z_ref)
+    def _track_slip(self) -> None:
+        """At the end of a control step in lift, hold or shake: the slip so far, the
+        pad-relative speed over the step (what a tactile slip sensor reads) and drops."""
+        rel = self.rel_pos()
+        self.slip = max(self.slip, float(np.linalg.norm(rel - self.rel_ref)))
+        self.slip_speed = (0.0 if self.prev_rel is None else
+                           float(np.linalg.norm(rel - self.prev_rel)) / (self.substeps * self.dt))
+        self.prev_rel = rel
+        if self.slip > DROP_DISTANCE_M:
+            self.dropped = True
+            self._end()
 
-    def release(self) -> None:
-        self.phase("release")
-        self.scoring = False
-        for _ in range(int(round(RELEASE_S / self.dt))):
-            self.step(RELEASE_FORCE_N)
+    def _record(self) -> None:
+        s, d, out = self.s, self.d, self.series
+        out["time"].append(d.time - self.t_start)
+        out["force"].append(self.pads.copy())
+        out["command"].append(self.finger_ctrl)
+        pos, quat = s.item_pose(1)
+        out["obj_pos"].append(pos)
+        out["obj_quat"].append(quat)
+        out["palm_pos"].append(d.site_xpos[self.ids.grasp_site].copy())
+        out["fingers"].append(d.qpos[self.ids.finger_qpos].copy())
 
-    # ------------------------------------------------------------------ driver
-    def run(self) -> ExecutionTrace:
-        t0 = time.perf_counter()
-        self.z_ref = float(self.s.target_com()[2])
-        self.lift_height = self.final_height = 0.0
-        error = None
-        contact = dropped = blocked = False
-        try:
-            self.approach()
-            check_stable(self.d, "approach")
-            contact = self.close()
-            check_stable(self.d, "close")
-            if contact:
-                self.z_ref = float(self.s.target_com()[2])
-                self.lift_hold_shake()
-                check_stable(self.d, "lift")
-                if self.cfg.release:
-                    self.release()
-        except _Blocked:
-            blocked = True
-        except _Dropped:
-            dropped = True
-        except SimulationError as exc:
-            error = str(exc)
-        dropped = dropped or (contact and self.final_height < 0.5 * self.cfg.lift_m)
-        rec = self.rec
+    # ------------------------------------------------------------------ result
+    def trace(self) -> ExecutionTrace:
+        rec = self.series
         return ExecutionTrace(
-            time_s=np.array(rec.time),
-            pad_force_n=np.array(rec.force).reshape(-1, 2),
-            command_n=np.array(rec.command),
-            object_pos_m=np.array(rec.obj_pos).reshape(-1, 3),
-            object_quat_wxyz=np.array(rec.obj_quat).reshape(-1, 4),
-            palm_pos_m=np.array(rec.palm_pos).reshape(-1, 3),
-            finger_travel_m=np.array(rec.fingers).reshape(-1, 2),
+            time_s=np.array(rec["time"]),
+            pad_force_n=np.array(rec["force"]).reshape(-1, 2),
+            command_n=np.array(rec["command"]),
+            object_pos_m=np.array(rec["obj_pos"]).reshape(-1, 3),
+            object_quat_wxyz=np.array(rec["obj_quat"]).reshape(-1, 4),
+            palm_pos_m=np.array(rec["palm_pos"]).reshape(-1, 3),
+            finger_travel_m=np.array(rec["fingers"]).reshape(-1, 2),
             palm_yaw_rad=self.palm_yaw,
             phases=tuple(self.phases),
             peak_force_n=self.peak,
             peak_force_closing_n=self.peak_closing,
-            contact=contact,
-            approach_blocked=blocked,
+            contact=self.contact,
+            approach_blocked=self.blocked,
             lift_height_m=self.lift_height,
             slip_m=self.slip,
-            dropped=bool(dropped),
-            final_force_n=self.force,
+            dropped=bool(self.dropped or (self.contact
+                                          and self.final_height < 0.5 * self.cfg.lift_m)),
+            final_force_n=self.command,
             force_steps=self.force_steps,
             deformation=None if self.tracker is None else self.tracker.record(),
-            error=error,
+            error=self.error,
             steps=self.step_count,
-            wall_s=time.perf_counter() - t0,
+            wall_s=self.wall_s,
         )
-
-
-def execute(scene: Scene, pose: GraspPose, force_n: float, cfg: ExecutionConfig | None = None,
-            adaptive: AdaptiveForce | None = None, record_every: int = 5) -> ExecutionTrace:
-    """Run one grasp from the scene's current state (restore a settled state first)."""
-    if not np.isfinite(force_n) or force_n <= 0:
-        raise SimulationError(f"grip force must be a positive number of newtons, got {force_n!r}")
-    cfg = cfg or ExecutionConfig()
-    scene.model.opt.timestep = cfg.timestep_s
-    return _Episode(scene, pose, force_n, cfg, adaptive, record_every).run()

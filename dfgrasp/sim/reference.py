@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from dfgrasp.env import EpisodeSetup, GraspEnvironment, HoldForce, run_policy
 from dfgrasp.errors import SimulationError
 from dfgrasp.geometry import plan_pinch
-from dfgrasp.sim.episode import execute
+from dfgrasp.produce.catalog import label
 from dfgrasp.sim.gripper import GRIPPER, MAX_FORCE_N, PAD_HALF_HEIGHT_M, PAD_HALF_WIDTH_M
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig, ExecutionTrace, GraspPose, ProduceInstance
@@ -116,12 +117,13 @@ def find_reference_force(instance: ProduceInstance, cfg: ExecutionConfig | None 
     pose = reference_pose(scene, cfg.approach_clearance_m, max_opening_m)
     coulomb = coulomb_force(instance.mass_kg, instance.friction)
     count = 0
+    env = GraspEnvironment(EpisodeSetup(scene, start, pose, label(instance.produce), instance),
+                           cfg, record=False)
 
     def trial(force: float) -> bool:
         nonlocal count
         count += 1
-        scene.restore(start)
-        return holds(execute(scene, pose, force, cfg, record_every=10**9), cfg)
+        return holds(run_policy(env, HoldForce(force)), cfg)
 
     lo, hi = 0.0, None
     probe = min(coulomb, MAX_FORCE_N)

@@ -1,0 +1,55 @@
+"""Gymnasium adapter of the grasp environment: ``gymnasium.make("dfgrasp/Grasp-v0", ...)``.
+
+The keyword arguments are `dfgrasp.env.make`'s. Spaces follow the dm_env specs: a ``Box`` per
+float observation and for the action, ``Discrete`` for the phase and the label. ``reset(seed=s)``
+with a new seed places the item anew (``make(..., seed=s)``); the same seed gives the same
+episode. ``info`` carries the ground truth and the outcome (`GraspEnvironment.extras`), never
+the observation.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from dfgrasp.env.setup import make
+
+
+def _space(spec) -> spaces.Space:
+    if np.issubdtype(spec.dtype, np.integer) and spec.shape == ():
+        return spaces.Discrete(int(spec.maximum) - int(spec.minimum) + 1,
+                               start=int(spec.minimum))
+    return spaces.Box(np.broadcast_to(spec.minimum, spec.shape).astype(spec.dtype),
+                      np.broadcast_to(spec.maximum, spec.shape).astype(spec.dtype),
+                      spec.shape, spec.dtype)
+
+
+class GraspGymEnv(gymnasium.Env):
+    metadata = {"render_modes": []}
+
+    def __init__(self, produce: str = "apple", instance: int = 0, seed: int = 0, **kwargs) -> None:
+        self._kwargs = dict(produce=produce, instance=instance, **kwargs)
+        self._seed = seed
+        self.env = make(seed=seed, **self._kwargs)
+        self.observation_space = spaces.Dict(OrderedDict(
+            (name, _space(spec)) for name, spec in self.env.observation_spec().items()))
+        self.action_space = _space(self.env.action_spec())
+
+    def _obs(self, observation) -> OrderedDict:
+        return OrderedDict((k, int(v) if np.ndim(v) == 0 else v) for k, v in observation.items())
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None and seed != self._seed:
+            self.env = make(seed=seed, **self._kwargs)
+            self._seed = seed
+        step = self.env.reset()
+        return self._obs(step.observation), self.env.extras()
+
+    def step(self, action):
+        step = self.env.step(action)
+        return (self._obs(step.observation), float(step.reward or 0.0), step.last(), False,
+                self.env.extras())
