@@ -28,7 +28,7 @@ from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
 from dfgrasp.scoring.damage import hertz_pinch
 from dfgrasp.sim.deformable import CONVERGED_RESOLUTION, RESOLUTION
-from dfgrasp.sim.episode import execute
+from dfgrasp.env import hold
 from dfgrasp.sim.flex_probes import probe_instance, squeeze
 from dfgrasp.sim.reference import reference_pose
 from dfgrasp.sim.scene import Placement, Scene
@@ -52,7 +52,7 @@ def speed(root: Path) -> None:
         scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], **kwargs)
         scene.settle()
         pose = reference_pose(scene)
-        trace = execute(scene, pose, force, ExecutionConfig(), record_every=10**9)
+        trace = hold(scene, pose, force, ExecutionConfig(), record=False)
         dfm = trace.deformation
         print(f"{'rigid' if resolution is None else f'flex {resolution}':>8} {trace.steps:>6} "
               f"{trace.steps / trace.wall_s:>8.0f} {trace.wall_s:>10.2f} "

@@ -16,7 +16,7 @@ from __future__ import annotations
 import gymnasium
 
 from dfgrasp.env.environment import (LABELS, OBSERVATIONS, PERCEIVED, EpisodeSetup,
-                                     GraspEnvironment, run_policy)
+                                     GraspEnvironment, hold, run_policy)
 from dfgrasp.env.policies import HoldForce, SlipStepForce, load_policy_factory, plan_policy
 from dfgrasp.env.setup import make, prepare_scene
 

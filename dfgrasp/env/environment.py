@@ -39,7 +39,7 @@ from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim.episode import (CONTROL_TIMESTEP_S, MAX_PALM_SPEED_M_S, PHASES, GraspEpisode,
                                  substeps_for)
-from dfgrasp.sim.gripper import GRIPPER, PAD_FACE_OPEN_M
+from dfgrasp.sim.gripper import GRIPPER
 from dfgrasp.sim.scene import Scene
 from dfgrasp.types import (EpisodeScore, ExecutionConfig, ExecutionTrace, GraspPose, Outcome,
                            Perception, ProduceInstance)
@@ -51,7 +51,8 @@ OUTCOME_REWARD = {Outcome.SUCCESS: 1.0, Outcome.CRUSH: -1.0}
 # name: (shape, dtype, low, high, what it is)
 OBSERVATIONS = {
     "pad_force": ((2,), np.float64, 0.0, np.inf, "normal force on the left, right pad (N)"),
-    "finger_gap": ((1,), np.float64, 0.0, 2 * PAD_FACE_OPEN_M, "between the pad faces (m)"),
+    "finger_gap": ((1,), np.float64, 0.0, np.inf,
+                   "between the pad faces (m); 0.2 open, a little more against the stops"),
     "finger_velocity": ((2,), np.float64, -np.inf, np.inf, "left, right finger (m/s)"),
     "palm_height": ((1,), np.float64, -np.inf, np.inf, "grasp centre above the world (m)"),
     "phase": ((), np.int64, 0, len(PHASES) - 1, "index into dfgrasp.sim.episode.PHASES"),
@@ -150,7 +151,7 @@ class GraspTask(base.Task):
     def before_step(self, action, physics: GraspPhysics) -> None:
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         spec = self._action
-        if a.shape != spec.shape or not np.isfinite(a).all():
+        if a.shape != spec.shape or not np.isfinite(a).all():  # NaN fails the bounds too
             raise ConfigError(f"action must be {spec.shape[0]} finite number(s) "
                               f"({spec.name}), got {action!r}")
         if self.clip:
@@ -178,12 +179,12 @@ class GraspTask(base.Task):
 
     def get_observation(self, physics: GraspPhysics) -> OrderedDict:
         ep = physics.episode
-        d, ids = ep.d, ep.ids
+        d = ep.d
         obs = OrderedDict(
             pad_force=ep.pads.copy(),
             finger_gap=np.array([ep.finger_gap_m()]),
-            finger_velocity=d.qvel[ids.finger_dof].copy(),
-            palm_height=np.array([d.site_xpos[ids.grasp_site][2]]),
+            finger_velocity=d.qvel[ep.finger_v].copy(),
+            palm_height=np.array([d.site_xpos[ep.ids.grasp_site, 2]]),
             phase=self._phase[ep.last_phase],
             time=np.array([ep.elapsed_s]),
             slip_speed=np.array([ep.slip_speed]),
@@ -264,6 +265,15 @@ class GraspEnvironment(control.Environment):
         if score is not None:
             out.update(outcome=score.outcome.value, reason=score.reason)
         return out
+
+
+def hold(scene: Scene, pose: GraspPose, force_n: float, cfg: ExecutionConfig | None = None,
+         record: bool = True) -> ExecutionTrace:
+    """One episode that holds ``force_n`` from the scene's current (settled) state."""
+    from dfgrasp.env.policies import HoldForce
+
+    setup = EpisodeSetup(scene, scene.state(), pose, label(scene.target.produce), scene.target)
+    return run_policy(GraspEnvironment(setup, cfg, record=record), HoldForce(force_n))
 
 
 def run_policy(env: GraspEnvironment, policy) -> ExecutionTrace:

@@ -141,8 +141,14 @@ class GraspEpisode:
         self.palm_xyz = _contiguous(ids.palm_ctrl[:3], "palm x, y, z actuators")
         self.fingers = _contiguous(ids.finger_ctrl, "finger actuators")
         self.left_adr, self.right_adr = (int(a) for a in ids.pad_sensor_adr)
+        self.finger_q = _contiguous(ids.finger_qpos, "finger joints")
+        self.finger_v = _contiguous(ids.finger_dof, "finger dofs")
         self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        self._state = np.empty((1, mujoco.mj_stateSize(self.m, self._state_spec)))
+        nstate = mujoco.mj_stateSize(self.m, self._state_spec)
+        self._state = np.empty((1, nstate))
+        self._warm = np.empty((1, self.m.nv))
+        # rollout's outputs, one pair per segment length (at most ``substeps`` of them)
+        self._out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._roller = rollout.Rollout(nthread=0)
         self._mark("approach")
 
@@ -162,7 +168,8 @@ class GraspEpisode:
         return rot.T @ (self.s.target_com() - self.d.site_xpos[site])
 
     def finger_gap_m(self) -> float:
-        return float(2 * PAD_FACE_OPEN_M - self.d.qpos[self.ids.finger_qpos].sum())
+        q = self.d.qpos[self.finger_q]
+        return float(2 * PAD_FACE_OPEN_M - q[0] - q[1])
 
     # ------------------------------------------------------------------ stepping
     def _mark(self, name: str, shown: str | None = None) -> None:
@@ -200,19 +207,25 @@ class GraspEpisode:
                 self._one_step(row[self.fingers])
         else:
             mujoco.mj_getState(m, d, self._state[0], self._state_spec)
-            states = np.empty((1, n, self._state.shape[1]))
-            sensors = np.empty((1, n, m.nsensordata))
+            self._warm[0] = d.qacc_warmstart
+            out = self._out.get(n)
+            if out is None:
+                out = self._out[n] = (np.empty((1, n, self._state.shape[1])),
+                                      np.empty((1, n, m.nsensordata)))
             self._roller.rollout([m], [d], self._state, ctrl[None], skip_checks=True, nstep=n,
-                                 initial_warmstart=d.qacc_warmstart[None].copy(),
-                                 state=states, sensordata=sensors)
-            pads = sensors[0][:, (self.left_adr, self.right_adr)]
-            self.pads[:] = pads[-1]
+                                 initial_warmstart=self._warm, state=out[0], sensordata=out[1])
+            sensors = out[1][0]
+            self.pads[0] = sensors[-1, self.left_adr]
+            self.pads[1] = sensors[-1, self.right_adr]
             if self.scoring:
-                self.peak = max(self.peak, float(pads.max()))
+                top = max(sensors[:, self.left_adr].max(), sensors[:, self.right_adr].max())
+                if top > self.peak:
+                    self.peak = float(top)
             self.step_count += n
             self.last_phase = self.phase
         self.index += n
-        self.finger_ctrl = float(np.mean(ctrl[-1, self.fingers]))
+        last = ctrl[-1, self.fingers]
+        self.finger_ctrl = float((last[0] + last[1]) / 2)
 
     def _controls(self, n: int, fingers: np.ndarray | float, palm: np.ndarray | None = None
                   ) -> np.ndarray:

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from dfgrasp.env import EpisodeSetup, GraspEnvironment, HoldForce, run_policy
+from dfgrasp.env import hold
 from dfgrasp.produce import store
-from dfgrasp.produce.catalog import label, produce_type
+from dfgrasp.produce.catalog import produce_type
 from dfgrasp.sim.observe import GRIPPER
 from dfgrasp.sim.reference import reference_pose
 from dfgrasp.sim.scene import Placement, Scene
@@ -94,5 +94,4 @@ def squeeze(instance: ProduceInstance, force_n: float, resolution: int | None = 
         diagonal = float(np.hypot(*instance.dims_m[:2])) + 2 * cfg.approach_clearance_m
         pose = replace(pose, yaw_rad=pose.yaw_rad + yaw_offset_rad,
                        opening_m=min(max(pose.opening_m, diagonal), MAX_OPENING_M))
-    setup = EpisodeSetup(scene, scene.state(), pose, label(instance.produce), instance)
-    return run_policy(GraspEnvironment(setup, cfg, record=False), HoldForce(force_n))
+    return hold(scene, pose, force_n, cfg, record=False)

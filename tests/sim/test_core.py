@@ -9,10 +9,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from dfgrasp.env import hold
 from dfgrasp.paths import gripper_dir
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim.contacts import pad_contacts
-from dfgrasp.sim.episode import execute
 from dfgrasp.sim.placement import place
 from dfgrasp.sim.reference import G, coulomb_force, find_reference_force, reference_pose
 from dfgrasp.sim.scene import PATCH_RADIUS_M, SCENES, Placement, Scene, check_stable
@@ -81,7 +81,7 @@ def test_banana_reference_force_matches_moment_corrected_statics(generated):
     scene = Scene("tabletop", [Placement(banana, (0.0, 0.0), 0.0)])
     scene.settle()
     pose = reference_pose(scene)
-    execute(scene, pose, 1.05 * ref.force_n, cfg)  # ends holding the banana, after the hold
+    hold(scene, pose, 1.05 * ref.force_n, cfg)  # ends holding the banana, after the hold
     expected = minimal_grip_force(
         pad_contacts(scene), scene.data.xipos[scene.target_body], banana.mass_kg,
         banana.friction, banana.friction * 2 / 3 * PATCH_RADIUS_M)
@@ -102,7 +102,7 @@ def test_grasp_outcome_around_the_reference_force(apple_with_reference, factor, 
     scene.settle()
     pose = reference_pose(scene)
     force = factor * apple.ref_force_n
-    trace = execute(scene, pose, force, NO_RELEASE)
+    trace = hold(scene, pose, force, NO_RELEASE)
     score = score_episode(trace, apple, force, NO_RELEASE.slip_tolerance_m)
     assert score.outcome is expected, score.reason
 
@@ -113,7 +113,7 @@ def test_grasp_above_the_crush_force_crushes(apple_with_reference):
     scene.settle()
     pose = reference_pose(scene)
     force = 1.2 * apple.crush_force_n
-    trace = execute(scene, pose, force, NO_RELEASE)
+    trace = hold(scene, pose, force, NO_RELEASE)
     score = score_episode(trace, apple, force, NO_RELEASE.slip_tolerance_m)
     assert score.outcome is Outcome.CRUSH and score.crushed_by_force
 
@@ -124,7 +124,7 @@ def test_guarded_close_overshoots_less_than_ten_percent(generated, produce, forc
     scene = Scene("tabletop", [Placement(generated[produce], (0.0, 0.0), 0.0)])
     scene.settle()
     pose = reference_pose(scene)
-    trace = execute(scene, pose, force_n, dataclasses.replace(NO_RELEASE, lift_m=0.0,
+    trace = hold(scene, pose, force_n, dataclasses.replace(NO_RELEASE, lift_m=0.0,
                                                                shake_cycles=0))
     assert trace.contact
     assert trace.peak_force_closing_n <= 1.10 * force_n
@@ -138,7 +138,7 @@ def test_same_spec_same_trace(generated):
     runs = []
     for _ in range(2):
         scene.restore(start)
-        runs.append(execute(scene, pose, 3.0, NO_RELEASE))
+        runs.append(hold(scene, pose, 3.0, NO_RELEASE))
     np.testing.assert_array_equal(runs[0].pad_force_n, runs[1].pad_force_n)
     np.testing.assert_array_equal(runs[0].object_pos_m, runs[1].object_pos_m)
 
@@ -151,7 +151,7 @@ def test_the_release_is_recorded_but_not_scored(generated, monkeypatch):
     apple = generated["apple"]
     scene = Scene("tabletop", [Placement(apple, (0.0, 0.0), 0.0)])
     scene.settle()
-    trace = execute(scene, reference_pose(scene), 3.0, ExecutionConfig(shake_cycles=0))
+    trace = hold(scene, reference_pose(scene), 3.0, ExecutionConfig(shake_cycles=0))
     release = dict(trace.phases)["release"]
     assert trace.pad_force_n[trace.time_s > release + 0.1].max() > 15.0
     assert trace.peak_force_n < 1.1 * 3.0

@@ -1,0 +1,121 @@
+"""The dm_control environment: specs, the control step, determinism, rewards, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dm_env import StepType, specs
+
+from dfgrasp.env import (LABELS, OBSERVATIONS, PERCEIVED, GraspEnvironment, HoldForce, make,
+                         run_policy)
+from dfgrasp.errors import ConfigError, SimulationError, UnknownNameError
+from dfgrasp.sim.episode import PHASES
+
+
+@pytest.fixture(scope="module")
+def apple(assets):
+    return make("apple", root=assets)
+
+
+def _episode(env, policy):
+    """Every TimeStep of one episode."""
+    steps = [env.reset()]
+    while not steps[-1].last():
+        steps.append(env.step(policy(steps[-1].observation)))
+    return steps
+
+
+def test_specs_and_every_observation_within_them(apple):
+    action = apple.action_spec()
+    assert isinstance(action, specs.BoundedArray) and action.shape == (1,)
+    assert action.minimum[0] == 0.0 and action.maximum[0] == 100.0
+    spec = apple.observation_spec()
+    assert list(spec) == [*OBSERVATIONS, *PERCEIVED]
+    assert all(isinstance(s, specs.BoundedArray) for s in spec.values())
+    assert apple.control_timestep() == pytest.approx(0.01)
+    assert apple.physics.timestep() == pytest.approx(0.002)
+    steps = _episode(apple, HoldForce(3.0))
+    for step in steps:
+        for name, value in step.observation.items():
+            spec[name].validate(value)
+    assert steps[0].step_type is StepType.FIRST and steps[-1].step_type is StepType.LAST
+    phases = [PHASES[int(s.observation["phase"])] for s in steps]
+    assert [p for i, p in enumerate(phases) if i == 0 or p != phases[i - 1]] == \
+        ["approach", "close", "ramp", "settle", "lift", "hold", "shake", "release"]
+    assert LABELS[int(steps[0].observation["label"])] == "apple"
+    assert [s.reward for s in steps[1:-1]] == [0.0] * (len(steps) - 2)
+    assert steps[-1].reward == 1.0 and steps[-1].discount == 0.0  # held: success
+    assert apple.extras()["outcome"] == "success"
+    # the trace's series are the control steps', its peak every physics step's
+    trace = apple.trace()
+    assert len(trace.time_s) == len(steps) - 1
+    assert trace.peak_force_n >= trace.pad_force_n.max()
+
+
+def test_the_control_step_must_be_a_whole_number_of_physics_steps(apple):
+    with pytest.raises(SimulationError, match="whole multiple"):
+        GraspEnvironment(apple.setup, control_timestep=0.003)
+    coarse = GraspEnvironment(apple.setup, control_timestep=0.02)
+    steps = _episode(coarse, HoldForce(3.0))
+    assert np.diff([s.observation["time"][0] for s in steps[1:-1]]) == pytest.approx(0.02)
+
+
+def test_seeded_resets_reproduce_episodes_bit_for_bit(apple, assets):
+    first = _episode(apple, HoldForce(2.5))
+    trace = apple.trace()
+    again = _episode(apple, HoldForce(2.5))
+    for a, b in zip(first, again, strict=True):
+        for name in a.observation:
+            np.testing.assert_array_equal(a.observation[name], b.observation[name])
+    np.testing.assert_array_equal(trace.object_pos_m, apple.trace().object_pos_m)
+    assert trace.peak_force_n == apple.trace().peak_force_n
+    same_seed = make("apple", root=assets, seed=0)
+    np.testing.assert_array_equal(trace.object_pos_m,
+                                  run_policy(same_seed, HoldForce(2.5)).object_pos_m)
+    other = make("apple", root=assets, seed=1)  # placed elsewhere
+    assert other.setup.pose.position_m != apple.setup.pose.position_m
+
+
+def test_a_crush_pays_minus_one_and_shaped_rewards_pay_as_it_happens(assets):
+    strawberry = make("strawberry", root=assets, reward="shaped")
+    steps = _episode(strawberry, HoldForce(60.0))
+    assert strawberry.extras()["outcome"] == "crush"
+    shaped = [s.reward for s in steps[1:]]
+    assert min(shaped[:-1]) < 0  # squeezing past the crush force cost as it happened
+    crush = strawberry.setup.truth.crush_force_n
+    total_peak = strawberry.trace().peak_force_n / crush
+    assert sum(shaped) == pytest.approx(-1.0 - total_peak
+                                        - strawberry.trace().slip_m / 0.01, rel=1e-9)
+
+
+def test_palm_control_hands_the_lift_to_the_policy(assets):
+    env = make("lemon", root=assets, palm_control=True)
+    assert env.action_spec().shape == (2,)
+    lift = PHASES.index("lift")  # 0.1 m over the lift phase's 1.5 s, as the schedule would
+    lifted = run_policy(env, lambda obs: np.array([3.0, 0.1 / 1.5 * (obs["phase"] == lift)]))
+    assert env.extras()["outcome"] == "success" and lifted.lift_height_m > 0.09
+    stay = run_policy(env, lambda obs: np.array([3.0, 0.0]))
+    assert abs(stay.lift_height_m) < 0.01 and env.extras()["outcome"] == "slip"
+
+
+def test_bad_input_gets_errors_that_name_what_is_valid(apple, assets):
+    with pytest.raises(UnknownNameError, match="unknown produce type 'appel'; known: .*apple"):
+        make("appel", root=assets)
+    with pytest.raises(ConfigError, match="instance must be"):
+        make("apple", instance=-1, root=assets)
+    fresh = GraspEnvironment(apple.setup)
+    with pytest.raises(SimulationError, match="call reset"):
+        fresh.step([1.0])
+    apple.reset()
+    for bad in ([150.0], [-1.0], [float("nan")], [1.0, 2.0]):
+        with pytest.raises(ConfigError, match="grip_force"):
+            apple.step(bad)
+    _episode(apple, HoldForce(3.0))
+    with pytest.raises(SimulationError, match="episode has ended"):
+        apple.step([3.0])
+    clipping = GraspEnvironment(apple.setup, clip_actions=True)
+    clipping.reset()
+    clipping.step([500.0])
+    assert clipping.episode.command == 100.0
+    with pytest.raises(ConfigError, match="unknown reward 'dense'; known: outcome, shaped"):
+        GraspEnvironment(apple.setup, reward="dense")
