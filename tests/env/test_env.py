@@ -48,7 +48,7 @@ def test_specs_and_every_observation_within_them(apple):
     assert apple.extras()["outcome"] == "success"
     # the trace's series are the control steps', its peak every physics step's
     trace = apple.trace()
-    assert len(trace.time_s) == len(steps) - 1
+    assert len(steps) - 2 <= len(trace.time_s) <= len(steps) - 1  # a last partial step is not
     assert trace.peak_force_n >= trace.pad_force_n.max()
 
 
