@@ -81,6 +81,26 @@ class EpisodeSetup:
     frames: tuple[np.ndarray, np.ndarray] | None = None  # (rgb, depth) of the primary view
 
 
+def action_spec(palm_control: bool = False) -> specs.BoundedArray:
+    low = [0.0] + ([-MAX_PALM_SPEED_M_S] if palm_control else [])
+    high = [GRIPPER.max_force_n] + ([MAX_PALM_SPEED_M_S] if palm_control else [])
+    return specs.BoundedArray((len(low),), np.float64, low, high,
+                              name="grip_force" + ("_palm_speed" * palm_control))
+
+
+def observation_spec(perceived: bool = True, frame_shape: tuple[int, int] | None = None
+                     ) -> OrderedDict:
+    """The observation specs; ``frame_shape`` (height, width) adds the RGB-D frames."""
+    out = OrderedDict(
+        (name, specs.BoundedArray(shape, dtype, low, high, name=name))
+        for name, (shape, dtype, low, high, _) in
+        {**OBSERVATIONS, **(PERCEIVED if perceived else {})}.items())
+    if frame_shape is not None:
+        out["rgb"] = specs.BoundedArray((*frame_shape, 3), np.uint8, 0, 255, name="rgb")
+        out["depth"] = specs.BoundedArray(frame_shape, np.float32, 0.0, np.inf, name="depth")
+    return out
+
+
 class GraspPhysics(dm_mujoco.Physics):
     """dm_control physics over a Scene's MjData; one `step` is one control step of the
     schedule (the substeps run inside it, in `mujoco.rollout` where they are open-loop)."""
@@ -110,25 +130,13 @@ class GraspTask(base.Task):
         self.setup, self.cfg, self.control_timestep_s = setup, cfg, control_timestep_s
         self.reward_mode, self.palm_control, self.clip = reward, palm_control, clip_actions
         self.perceived, self.record = perceived and setup.perception is not None, record
-        low = [0.0] + ([-MAX_PALM_SPEED_M_S] if palm_control else [])
-        high = [GRIPPER.max_force_n] + ([MAX_PALM_SPEED_M_S] if palm_control else [])
-        self._action = specs.BoundedArray((len(low),), np.float64, low, high,
-                                          name="grip_force" + ("_palm_speed" * palm_control))
-        self._obs_spec = OrderedDict(
-            (name, specs.BoundedArray(shape, dtype, low, high, name=name))
-            for name, (shape, dtype, low, high, _) in self._observations().items())
-        if setup.frames is not None:
-            rgb, depth = setup.frames
-            self._obs_spec["rgb"] = specs.BoundedArray(rgb.shape, np.uint8, 0, 255, name="rgb")
-            self._obs_spec["depth"] = specs.BoundedArray(depth.shape, np.float32, 0.0, np.inf,
-                                                         name="depth")
+        self._action = action_spec(palm_control)
+        self._obs_spec = observation_spec(
+            self.perceived, None if setup.frames is None else setup.frames[1].shape)
         self._label = np.int64(LABELS.index(setup.label))
         self._phase = {name: np.int64(i) for i, name in enumerate(PHASES)}
         self.score: EpisodeScore | None = None
         self._reward = 0.0
-
-    def _observations(self) -> dict:
-        return {**OBSERVATIONS, **(PERCEIVED if self.perceived else {})}
 
     # ---------------------------------------------------------------- dm_control Task
     def action_spec(self, physics) -> specs.BoundedArray:

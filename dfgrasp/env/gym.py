@@ -15,7 +15,9 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from dfgrasp.env.environment import action_spec, observation_spec
 from dfgrasp.env.setup import make
+from dfgrasp.errors import SimulationError
 
 
 def _space(spec) -> spaces.Space:
@@ -33,23 +35,31 @@ class GraspGymEnv(gymnasium.Env):
     def __init__(self, produce: str = "apple", instance: int = 0, seed: int = 0, **kwargs) -> None:
         self._kwargs = dict(produce=produce, instance=instance, **kwargs)
         self._seed = seed
-        self.env = make(seed=seed, **self._kwargs)
+        # The scene is built at the first reset, not here: a vector env makes one of these in
+        # its own process for the spaces, then forks its workers, and a process that has
+        # rendered (EGL) or run perception (OpenMP) before forking hangs its children.
+        self.env = None
+        frames = kwargs.get("frames", False)
+        shape = (kwargs.get("height", 480), kwargs.get("width", 640)) if frames else None
         self.observation_space = spaces.Dict(OrderedDict(
-            (name, _space(spec)) for name, spec in self.env.observation_spec().items()))
-        self.action_space = _space(self.env.action_spec())
+            (name, _space(spec)) for name, spec in
+            observation_spec(kwargs.get("perceived", True), shape).items()))
+        self.action_space = _space(action_spec(kwargs.get("palm_control", False)))
 
     def _obs(self, observation) -> OrderedDict:
         return OrderedDict((k, int(v) if np.ndim(v) == 0 else v) for k, v in observation.items())
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        if seed is not None and seed != self._seed:
-            self.env = make(seed=seed, **self._kwargs)
-            self._seed = seed
+        if self.env is None or (seed is not None and seed != self._seed):
+            self._seed = self._seed if seed is None else seed
+            self.env = make(seed=self._seed, **self._kwargs)
         step = self.env.reset()
         return self._obs(step.observation), self.env.extras()
 
     def step(self, action):
+        if self.env is None:
+            raise SimulationError("reset() the environment before step()")
         step = self.env.step(action)
         return (self._obs(step.observation), float(step.reward or 0.0), step.last(), False,
                 self.env.extras())

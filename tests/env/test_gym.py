@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import gymnasium
 import numpy as np
 from gymnasium.utils.env_checker import check_env
 
 import dfgrasp.env  # noqa: F401  (registers dfgrasp/Grasp-v0)
+from dfgrasp.paths import REPO_ROOT
 
 
 def test_registered_env_passes_the_gymnasium_checker(assets, monkeypatch):
@@ -23,19 +27,29 @@ def test_registered_env_passes_the_gymnasium_checker(assets, monkeypatch):
     env.close()
 
 
+VECTOR_SCRIPT = """
+import gymnasium, numpy as np
+import dfgrasp.env
+vec = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=2, vectorization_mode="async",
+                         produce="lemon", record=False)
+obs, _ = vec.reset(seed=[0, 1])
+assert obs["pad_force"].shape == (2, 2)
+ended = np.zeros(2, dtype=bool)
+for _ in range(400):
+    obs, reward, terminated, _, info = vec.step(np.array([[3.0], [0.2]]))
+    ended |= terminated
+    if ended.all():
+        break
+vec.close()
+print("ended", ended.tolist())
+"""
+
+
 def test_async_vector_env_runs_two_episodes_side_by_side(assets, monkeypatch):
+    """As a program would: a fresh interpreter (the vector env forks its workers)."""
     monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
-    vec = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=2, vectorization_mode="async",
-                             produce="lemon", record=False)
-    try:
-        obs, _ = vec.reset(seed=[0, 1])
-        assert obs["pad_force"].shape == (2, 2)
-        ended = np.zeros(2, dtype=bool)
-        for _ in range(400):
-            obs, reward, terminated, _, info = vec.step(np.array([[3.0], [0.2]]))
-            ended |= terminated
-            if ended.all():
-                break
-        assert ended.all()  # both episodes reached their end
-    finally:
-        vec.close()
+    monkeypatch.setenv("PYTHONPATH", str(REPO_ROOT))
+    done = subprocess.run([sys.executable, "-c", VECTOR_SCRIPT], capture_output=True, text=True,
+                          timeout=900, cwd=REPO_ROOT)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "ended [True, True]" in done.stdout  # both episodes reached their end
