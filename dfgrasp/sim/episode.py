@@ -337,12 +337,13 @@ class GraspEpisode:
 
     def _lift_palm(self, k: int, n: int) -> np.ndarray:
         if self.palm_control:  # the policy lifts: the schedule holds the palm where it is
-            return self._hold_palm(k) - [0.0, 0.0, self.cfg.lift_m]
+            return self._hold_palm(k)
         s = min_jerk((self.index + 1 + np.arange(k)) / n)
         return self.lift_start + (self.lift_top - self.lift_start) * s[:, None]
 
     def _hold_palm(self, k: int) -> np.ndarray:
-        top = self.lift_top + [0.0, 0.0, self.palm_z_offset] if self.palm_control else self.lift_top
+        top = (self.lift_start + [0.0, 0.0, self.palm_z_offset] if self.palm_control
+               else self.lift_top)
         return np.repeat(top[None], k, axis=0)
 
     def _after_shake(self) -> None:
