@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from dfgrasp.errors import ConfigError, NoGraspError
+from dfgrasp.paths import produce_dir
 from dfgrasp.produce.catalog import label, produce_type
 from dfgrasp.sim.camera import Cameras
 from dfgrasp.sim.depth_noise import D435
@@ -31,6 +35,19 @@ def prepare_scene(inst: ProduceInstance, scene: str, distractors: list[ProduceIn
     return built, start, obs
 
 
+@contextlib.contextmanager
+def _store_lock(root: Path) -> Iterator[None]:
+    """One process at a time makes instances under ``root`` (a vector env's workers all ask
+    for the same one at once)."""
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root / ".make.lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def make(produce: str = "apple", instance: int = 0, seed: int = 0, deformable: bool = False,
          scene: str = "tabletop", *, distractors: tuple[str, ...] = ("tomato", "lemon", "banana"),
          detector: str = "segmentation", noise: bool = True, width: int = 640,
@@ -52,9 +69,10 @@ def make(produce: str = "apple", instance: int = 0, seed: int = 0, deformable: b
         raise ConfigError(f"instance must be a whole number >= 0, got {instance!r}")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
         raise ConfigError(f"seed must be an integer, got {seed!r}")
-    target = ensure_instances([produce], instance + 1, root=root, progress=False)[instance]
-    others = ([] if SCENES.get(scene).distractors == 0 else
-              [ensure_instances([t], 1, root=root, progress=False)[0] for t in distractors])
+    with _store_lock(root or produce_dir()):
+        target = ensure_instances([produce], instance + 1, root=root, progress=False)[instance]
+        others = ([] if SCENES.get(scene).distractors == 0 else
+                  [ensure_instances([t], 1, root=root, progress=False)[0] for t in distractors])
     built, start, obs = prepare_scene(target, scene, others, np.random.default_rng(seed),
                                       deformable, width, height, noise)
     perception = perceive(obs, detector=detector)
