@@ -35,7 +35,7 @@ vec = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=2, vectorization_mode="asy
 obs, _ = vec.reset(seed=[0, 1])
 assert obs["pad_force"].shape == (2, 2)
 ended = np.zeros(2, dtype=bool)
-for _ in range(400):
+for _ in range(700):  # an episode is ~630 control steps of 10 ms
     obs, reward, terminated, _, info = vec.step(np.array([[3.0], [0.2]]))
     ended |= terminated
     if ended.all():
