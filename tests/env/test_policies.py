@@ -98,11 +98,12 @@ def test_the_tuning_example_runs_end_to_end_at_a_tiny_size(tmp_path, monkeypatch
     from examples import tune_grasp_policy as example
 
     monkeypatch.setenv("PYTHONPATH", str(REPO_ROOT))
+    out = tmp_path / "runs"
     code = example.main(["--produce", "apple", "--iterations", "1", "--population", "2",
-                         "--out", str(tmp_path)])
+                         "--out", str(out)])
     assert code == 0
-    tuned = json.loads((tmp_path / "tuned_policy.json").read_text())
+    tuned = json.loads((out / "tuned_policy.json").read_text())
     assert set(tuned) == {"a", "b"} and tuned["a"] > 0
-    rows = read_rows(next(p for p in tmp_path.iterdir() if p.is_dir()))
+    rows = read_rows(next(p for p in out.iterdir() if p.is_dir()))
     assert rows and all(r["method"].startswith("policy:") for r in rows)
     assert "iteration 1: best reward" in capsys.readouterr().out
