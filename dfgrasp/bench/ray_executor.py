@@ -101,21 +101,30 @@ class _Versions:
     dfgrasp: str
     mujoco: str
     numpy: str
+    commit: str | None = None  # of the dfgrasp checkout; None where it is not a git checkout
 
     @classmethod
+    @functools.cache
     def here(cls) -> _Versions:
         import mujoco
         import numpy
 
         import dfgrasp
+        from dfgrasp.bench.results import git_commit
 
-        return cls(dfgrasp.__version__, mujoco.__version__, numpy.__version__)
+        commit = git_commit()
+        return cls(dfgrasp.__version__, mujoco.__version__, numpy.__version__,
+                   commit.removesuffix("-dirty") if commit else None)
 
     def __str__(self) -> str:
-        return f"dfgrasp {self.dfgrasp}, mujoco {self.mujoco}, numpy {self.numpy}"
+        return (f"dfgrasp {self.dfgrasp} (commit {self.commit or 'unknown'}), "
+                f"mujoco {self.mujoco}, numpy {self.numpy}")
 
     def check(self) -> None:
         mine = self.here()
+        commits = (mine.commit, self.commit)
+        if None in commits:  # a copy that is not a git checkout: its versions must do
+            mine = replace(mine, commit=self.commit)
         if mine != self:
             raise ConfigError(f"this Ray worker has {mine}, the driver {self}: install the "
                               "driver's versions on every node")
@@ -221,11 +230,7 @@ class RayExecutor:
                 except StopIteration:
                     del self._running[gen]
                     continue
-                except ray.exceptions.RayTaskError as exc:  # raised by our code: no retry
-                    del self._running[gen]
-                    yield TaskFailed(job.task, _cause(exc))
-                    continue
-                except ray.exceptions.RayError as exc:  # the worker or its node died
+                except _died(ray) as exc:
                     del self._running[gen]
                     if job.attempt < RETRIES:
                         job.attempt += 1
@@ -233,6 +238,10 @@ class RayExecutor:
                     else:
                         yield TaskFailed(job.task, f"Ray worker died {job.attempt + 1} times "
                                                    f"running this instance: {_cause(exc)}")
+                    continue
+                except ray.exceptions.RayError as exc:  # raised by our code, or the task
+                    del self._running[gen]  # could not start (an import failed): no retry
+                    yield TaskFailed(job.task, _cause(exc))
                     continue
                 if isinstance(item, str):  # the task could not start on the worker
                     del self._running[gen]
@@ -246,6 +255,13 @@ class RayExecutor:
         running, self._running = self._running, {}
         for gen in running:
             self._cluster.ray.cancel(gen, force=True)
+
+
+def _died(ray) -> tuple[type[Exception], ...]:
+    """Ray's errors for a task whose worker process or node went away."""
+    e = ray.exceptions
+    return (e.WorkerCrashedError, e.NodeDiedError, e.LocalRayletDiedError,
+            e.OutOfMemoryError, e.ObjectLostError)
 
 
 def _cause(exc: BaseException) -> str:

@@ -257,8 +257,13 @@ def test_assets_generate_measures_reference_forces_on_ray(pool, tmp_path, monkey
 def test_a_worker_with_other_versions_refuses_the_task():
     import mujoco
 
+    here = ray_executor._Versions.here()
     driver = ray_executor._Versions("0.0.1", "3.0.0", "1.0.0")
     with pytest.raises(ConfigError, match=rf"this Ray worker has dfgrasp .*, mujoco "
-                       rf"{mujoco.__version__}, .*, the driver dfgrasp 0.0.1, mujoco 3.0.0"):
+                       rf"{mujoco.__version__}, .*, the driver dfgrasp 0.0.1 .*, mujoco 3.0.0"):
         driver.check()
-    ray_executor._Versions.here().check()  # the same versions pass
+    other_checkout = ray_executor.replace(here, commit="0" * 40)
+    if here.commit is not None:  # same versions from another commit: refused too
+        with pytest.raises(ConfigError, match=f"commit {'0' * 40}"):
+            other_checkout.check()
+    here.check()  # the same versions pass
