@@ -165,15 +165,16 @@ def test_ctrl_c_cancels_the_tasks_and_resume_completes(pool, tmp_path):
     threading.Thread(target=interrupt_after_first_row, daemon=True).start()
     outcome = run(SMALL, run_dir, workers=2, progress=False, asset_root=assets, executor="ray")
     stopped_s = time.monotonic() - sent["at"]
-    assert outcome.interrupted == signal.SIGINT and 1 <= outcome.written < N_EPISODES, \
-        (outcome, stopped_s)
+    # counted from the file: the signal may land between a row's write and its count
+    kept = len(read_rows(run_dir))
+    assert outcome.interrupted == signal.SIGINT and 1 <= kept < N_EPISODES, (outcome, kept)
     assert stopped_s < 10, stopped_s  # "within seconds", not after the remaining episodes
     deadline = time.monotonic() + 10  # the cancelled tasks' workers were killed: CPUs free
     while ray.available_resources().get("CPU", 0) < 2 and time.monotonic() < deadline:
         time.sleep(0.1)
     assert ray.available_resources().get("CPU", 0) == 2
     again = run(SMALL, run_dir, workers=2, progress=False, asset_root=assets, executor="ray")
-    assert (again.written, again.skipped) == (N_EPISODES - outcome.written, outcome.written)
+    assert (again.written, again.skipped) == (N_EPISODES - kept, kept)
     assert by_key(read_rows(run_dir)) == pool.rows
 
 
