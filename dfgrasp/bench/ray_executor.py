@@ -12,7 +12,8 @@ files. The suite travels inside the task.
 
 LLM calls: a model with a remote endpoint is served by one Ray actor on the driver's node
 that owns the model's only client, so its response cache, its concurrency limit and its
-retry backoff are shared by every worker, and the API key never leaves the driver's node.
+retry backoff are shared by every worker, and the API key goes to that actor only (when the
+driver is not a cluster node, the actor runs on another node).
 Offline models (``table``, ``naive``) have no cache, limit or key to share and are answered
 inside the worker.
 
