@@ -81,6 +81,27 @@ def _parser() -> argparse.ArgumentParser:
     per = sub.add_parser("perception", help="volume-estimation report over produce types")
     _add_selection(per)
     per.add_argument("--out", type=Path, default=Path("runs/perception"))
+
+    data = sub.add_parser("dataset", help="build a training set for a learned estimator")
+    dsub = data.add_subparsers(dest="dataset_command", required=True)
+    dvol = dsub.add_parser("volume", help="clouds and true volumes of generated produce")
+    dvol.add_argument("--out", type=Path, required=True, help="dataset folder (keep it out of git)")
+    _add_selection(dvol)
+    dvol.add_argument("--seeds", type=int, default=10, help="instance seeds per type")
+    dvol.add_argument("--seed-base", type=int, help="first instance seed (default 1000)")
+    dvol.add_argument("--placements", type=int, default=2, help="observations per instance")
+    dvol.add_argument("--workers", type=int, default=_default_workers())
+    dvol.add_argument("--no-progress", action="store_true")
+
+    train = sub.add_parser("train", help="train a learned estimator")
+    tsub = train.add_subparsers(dest="train_command", required=True)
+    tvol = tsub.add_parser("volume", help="the learned volume models on a volume dataset")
+    tvol.add_argument("--data", type=Path, required=True, help="folder from `bench dataset volume`")
+    tvol.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
+    tvol.add_argument("--epochs", type=int, help="training epochs (default: the config's)")
+    tvol.add_argument("--seed", type=int, default=0)
+    tvol.add_argument("--loco", action="store_true",
+                      help="also leave each category out in turn (8 more trainings)")
     return ap
 
 

@@ -12,6 +12,7 @@ def dispatch(args: argparse.Namespace) -> int:
     handler = {
         "run": cmd_run, "report": cmd_report, "compare": cmd_compare, "check": cmd_check,
         "view": cmd_view, "list": cmd_list, "assets": cmd_assets, "perception": cmd_perception,
+        "dataset": cmd_dataset, "train": cmd_train,
     }[args.command]
     return handler(args)
 
@@ -26,12 +27,21 @@ def _overrides(args: argparse.Namespace) -> dict:
             if getattr(args, name, None) is not None}
 
 
+def _check_learned_checkpoint() -> None:
+    """Perception runs every volume estimator, the learned ones too: refuse a missing or
+    incompatible checkpoint before any work starts (the error names the rebuild command)."""
+    from dfgrasp.learned.estimator import loaded_models
+
+    loaded_models()
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from dfgrasp.bench import runner
     from dfgrasp.bench.report import write_report
     from dfgrasp.bench.suite import load_suite, suite_of_run
 
     overrides = _overrides(args)
+    _check_learned_checkpoint()
     if args.resume is not None:
         if overrides:
             raise ConfigError(
@@ -130,7 +140,31 @@ def cmd_perception(args: argparse.Namespace) -> int:
     from dfgrasp.bench.suite import Suite
 
     suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
+    _check_learned_checkpoint()
     instances = ensure_instances(suite.produce_types(), args.instances or 3)
     table = perception_report(instances, Path(args.out))
     print(table)
+    return 0
+
+
+def cmd_dataset(args: argparse.Namespace) -> int:
+    from dfgrasp.bench.suite import Suite
+    from dfgrasp.learned.dataset import SEED_BASE, DatasetSpec, build_dataset
+
+    suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
+    base = SEED_BASE if args.seed_base is None else args.seed_base
+    spec = DatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
+                       args.placements)
+    data, failures = build_dataset(args.out, spec, workers=args.workers,
+                                   progress=not args.no_progress)
+    for why in failures:
+        print(f"skipped: {why}")
+    print(f"{len(data)} observations of {len(spec.types)} types in {args.out}")
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from dfgrasp.learned.train import train_command
+
+    print(train_command(args.data, args.out, epochs=args.epochs, seed=args.seed, loco=args.loco))
     return 0

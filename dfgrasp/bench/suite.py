@@ -50,7 +50,7 @@ DEFAULT_TOLERANCES = {
     "mushroom-family": Tolerance(0.1, 0.5),
 }
 
-ALL_METHODS = ("paper", "reasoning-only", "deligrasp", "fixed-force", "oracle")
+ALL_METHODS = ("paper", "reasoning-only", "deligrasp", "learned", "fixed-force", "oracle")
 
 
 @dataclass(frozen=True)

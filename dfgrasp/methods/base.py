@@ -22,6 +22,7 @@ class MethodSettings:
     """Per-suite knobs of the methods (``[methods]`` in a suite file)."""
 
     estimator: str = "obb"  # volume estimator the paper method feeds its agents
+    learned_estimator: str = "learned"  # the learned method's: "learned" or "learned-fused"
     samples: int = 1  # reasoning samples per question, averaged
     temperature: float = 0.0
     fixed_force_n: float = 5.0  # the naive baseline's one force for everything

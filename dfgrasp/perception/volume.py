@@ -10,6 +10,8 @@ item's own box; it is registered as ``obb`` (``PAPER_ESTIMATOR``). Beside it:
 - ``*-fused``: the same from all three views' clouds together;
 - ``carved``: space carving: a voxel is solid unless some camera sees past it, i.e. its depth
   image shows a surface behind it. It needs no convexity, so it follows a banana's curve.
+- ``learned`` / ``learned-fused``: a PointNet trained on generated produce predicts the volume
+  from the primary view's cloud or the fused one (``dfgrasp.learned``).
 
 Box volumes are the coarse volume the AdjustAgent corrects; hull and carved volumes are
 estimates of the produce's own volume.
@@ -198,3 +200,19 @@ for _shape, _measure in _MEASURES.items():
 def _carved(clouds: TargetClouds) -> VolumeEstimate:
     box = gravity_box(clouds.fused_m, clouds.table_z_m)
     return VolumeEstimate("carved", carve(clouds.views, box), box)
+
+
+def _learned(name: str, fused: bool) -> Estimator:
+    """A PointNet from ``dfgrasp.learned`` over one cloud (torch is imported on first use)."""
+
+    def estimate(clouds: TargetClouds) -> VolumeEstimate:
+        from dfgrasp.learned.estimator import learned_volume
+
+        points = clouds.fused_m if fused else clouds.primary_m
+        return VolumeEstimate(name, learned_volume(name, points, clouds.table_z_m))
+
+    return estimate
+
+
+ESTIMATORS.add("learned", _learned("learned", fused=False))
+ESTIMATORS.add("learned-fused", _learned("learned-fused", fused=True))

@@ -2,6 +2,8 @@
 
 - ``perception_fusion`` (paper 3.3, eq. 2): FrictionAgent, AdjustAgent and DensityAgent;
   each sample's mass is m = rho * k * V with V the coarse perception volume.
+- ``learned_volume_fusion``: the same with a learned volume of the item, so without the
+  AdjustAgent: FrictionAgent and DensityAgent, m = rho * V.
 - ``reasoning_only`` (paper 4.3): MassAgent and FrictionAgent, from the label alone.
 - ``deligrasp`` (Xie et al. 2024): one query for mass, friction and spring constant.
 
@@ -69,6 +71,38 @@ def perception_fusion(
         correction_factor=fmean(factor),
         density_kg_m3=fmean(density),
         volume_m3=coarse_volume_m3,
+        mass_samples_kg=masses,
+        calls=_calls(per_sample),
+    )
+
+
+def learned_volume_fusion(
+    client: LLMClient,
+    label: str,
+    pad_material: str,
+    volume_m3: float,
+    *,
+    samples: int = 1,
+    temperature: float = 0.0,
+    seed: int = 0,
+    max_parse_retries: int = 2,
+) -> PhysicalEstimate:
+    """The paper's pipeline on a learned volume of the item itself: FrictionAgent and
+    DensityAgent, m = rho V. No box, so no AdjustAgent; the factor is recorded as 1."""
+    if not (math.isfinite(volume_m3) and volume_m3 > 0):
+        raise PerceptionError(f"learned volume must be positive, got {volume_m3!r} m^3")
+    inputs = PromptInputs(label, pad_material)
+    agents = (FRICTION_AGENT, DENSITY_AGENT)
+    per_sample = _ask_all(client, agents, inputs, samples, temperature, seed, max_parse_retries)
+    density = [s[1].values[0] for s in per_sample]
+    masses = tuple(rho * volume_m3 for rho in density)
+    return PhysicalEstimate(
+        label=label,
+        mass_kg=fmean(masses),
+        friction=fmean(s[0].values[0] for s in per_sample),
+        correction_factor=1.0,
+        density_kg_m3=fmean(density),
+        volume_m3=volume_m3,
         mass_samples_kg=masses,
         calls=_calls(per_sample),
     )

@@ -1,5 +1,7 @@
-"""No ground-truth number reaches an LLM: every prompt of the three LLM methods, over one
-instance of each of the 26 produce types, is scanned for that instance's true numbers.
+"""No ground-truth number reaches an LLM: every prompt of the four LLM methods, over one
+instance of each of the 26 produce types, is scanned for that instance's true numbers. The
+learned method's network sees perception's cloud only: changing an instance's recorded truth
+leaves its learned volume unchanged.
 
 A leak would be a number in a prompt that equals a true value (mass, volume, density,
 friction, crush force, reference force, in the units a prompt would plausibly use) rounded to
@@ -13,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import shutil
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -28,9 +31,9 @@ from tests.bench.hermetic import copy_instances, offline_env
 from tests.conftest import TYPES
 
 G = 9.81
-LLM_METHODS = ("paper", "reasoning-only", "deligrasp")
+LLM_METHODS = ("paper", "reasoning-only", "deligrasp", "learned")
 AGENTS = {"paper": ["friction", "adjust", "density"], "reasoning-only": ["mass", "friction"],
-          "deligrasp": ["deligrasp"]}
+          "deligrasp": ["deligrasp"], "learned": ["friction", "density"]}
 NUMBER = re.compile(r"(?<![\w.])(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?")
 LENGTH_UNIT = re.compile(r"\s*(?:mm|cm|m)\b(?!\s*(?:\^|\*\*))")  # "m^3", "cm3", "cm³" are volumes
 
@@ -175,3 +178,27 @@ def test_scanner_catches_a_method_that_leaks_through_the_runner(leakage_run, tmp
     leaks = scan_run(tmp_path / "run", leakage_run.assets)
     # only the friction prompt names the pad material
     assert {(agent, q) for _, agent, q, _ in leaks} == {("friction", "mass g")}
+
+
+def test_the_learned_volume_does_not_see_the_recorded_truth(leakage_run, tmp_path):
+    """The simulator reads the mass and the meshes, not the recorded volume or density: a copy
+    of each instance whose recorded volume and density are off by 2x must plan the same."""
+    rows = [r for r in read_rows(leakage_run.run_dir) if r["method"] == "learned"
+            and r["produce"] in ("apple", "banana", "lettuce")]
+    assets = tmp_path / "assets"
+    for r in rows:
+        src = leakage_run.assets / r["produce"] / r["instance"]
+        shutil.copytree(src, assets / r["produce"] / r["instance"])
+        inst = load_instance(assets / r["produce"] / r["instance"])
+        write_meta(dataclasses.replace(inst, volume_m3=2 * inst.volume_m3,
+                                       density_kg_m3=inst.density_kg_m3 / 2),
+                   extra={"reference_force": {"force_n": inst.ref_force_n, "reason": "copy"}})
+    suite = Suite(name="altered", produce=("apple", "banana", "lettuce"), instances=1,
+                  models=("table",), methods=("learned",)).validate()
+    run(suite, tmp_path / "run", workers=1, progress=False, asset_root=assets)
+    altered = {r["instance"]: r for r in read_rows(tmp_path / "run")}
+    for r in rows:
+        a = altered[r["instance"]]
+        assert a["true_volume_m3"] == pytest.approx(2 * r["true_volume_m3"])  # the change took
+        assert (a["est_volume_m3"], a["volumes"], a["predicted_force_n"]) == \
+            (r["est_volume_m3"], r["volumes"], r["predicted_force_n"])

@@ -28,7 +28,7 @@ from tests.primitives import observed
 G = 9.81
 MODELS = ("table", "naive")
 AGENTS = {"paper": ["friction", "adjust", "density"], "reasoning-only": ["mass", "friction"],
-          "deligrasp": ["deligrasp"]}
+          "deligrasp": ["deligrasp"], "learned": ["friction", "density"]}
 LAWS = {"paper": lambda m, mu: mu * m * G, "deligrasp": lambda m, mu: m * G / mu,
         "coulomb": lambda m, mu: m * G / (2 * mu)}
 SETTINGS = MethodSettings()
@@ -56,10 +56,11 @@ def clients(tmp_path_factory):
 
 
 def test_the_registered_methods_and_who_sees_truth():
-    assert METHODS.names() == ["fixed-force", "oracle", "paper", "reasoning-only", "deligrasp"]
+    assert METHODS.names() == ["fixed-force", "oracle", "learned", "paper", "reasoning-only",
+                               "deligrasp"]
     assert set(ALL_METHODS) == set(METHODS.names())
     assert [n for n, m in METHODS.items() if m.needs_truth] == ["oracle"]
-    assert [n for n, m in METHODS.items() if m.uses_model] == list(AGENTS)
+    assert sorted(n for n, m in METHODS.items() if m.uses_model) == sorted(AGENTS)
 
 
 def _check_llm_record(plan: GraspPlan, model: str, target: str) -> None:
@@ -106,6 +107,11 @@ def test_every_method_plans_every_type(produce, generated, scenes, clients):
                 assert 0 < k <= 1 and rho > 0 and est.friction > 0, where
                 assert v == perception.volume(SETTINGS.estimator).volume_m3  # eq. 2's V
                 assert est.mass_kg == pytest.approx(rho * k * v), where
+            if name == "learned":  # the learned volume replaces box x factor
+                rho, v = est.density_kg_m3, est.volume_m3
+                assert v == perception.volume(SETTINGS.learned_estimator).volume_m3, where
+                assert est.correction_factor == 1.0 and rho > 0, where
+                assert est.mass_kg == pytest.approx(rho * v), where
             if name == "deligrasp":
                 a = plan.adaptive
                 assert isinstance(a, AdaptiveForce) and est.spring_constant_n_m > 0, where

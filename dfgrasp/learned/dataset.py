@@ -1,0 +1,188 @@
+"""`bench dataset volume`: observations of generated produce, with their clouds and truth.
+
+Each (type, seed) instance is generated into ``DIR/instances`` (kept there: a rebuild reuses it), placed ``placements`` times
+(the benchmark's own placement: jitter about the table centre, random yaw), settled, rendered
+by the three cameras with the D435 depth noise and perceived by the benchmark's chain. Per
+observation the dataset keeps the segmented primary-view cloud, the fused cloud (both
+resampled to ``POINTS`` points, world frame), the label, the table height and the truth
+(volume, mass, the paper box's occupancy). Seeds start at ``SEED_BASE``, apart from every
+suite's instance seeds (checked). The arrays come out in job order, so the same arguments give
+the same file for any number of workers.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import zlib
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dfgrasp.errors import ConfigError, DfgraspError
+
+DATASET_VERSION = 1
+SEED_BASE = 1000  # instance seeds of the dataset start here; suites use 0 .. instances - 1
+POINTS = 1024  # points stored per cloud
+DATA_FILE = "volume.npz"
+META_FILE = "dataset.json"
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    types: tuple[str, ...]
+    seeds: tuple[int, ...]
+    placements: int = 2  # observations per instance
+    noise: bool = True
+    width: int = 640
+    height: int = 480
+    points: int = POINTS
+
+    def validate(self) -> DatasetSpec:
+        from dfgrasp.produce.catalog import catalog
+
+        for t in self.types:
+            catalog().canonical(t)
+        if not self.seeds or self.placements < 1:
+            raise ConfigError("a dataset needs at least one seed and one placement per instance")
+        clash = sorted(set(self.seeds) & suite_seeds())
+        if clash:
+            raise ConfigError(f"dataset seeds {clash[:5]} are benchmark instance seeds; "
+                              f"use seeds from {max(suite_seeds()) + 1} up (default {SEED_BASE})")
+        return self
+
+
+def suite_seeds() -> set[int]:
+    """Every instance seed a shipped suite runs (seeds 0 .. instances - 1)."""
+    from dfgrasp.bench.suite import load_suite, suite_names
+
+    return set(range(max(load_suite(name).instances for name in suite_names())))
+
+
+def resample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
+    """(count, 3) float32: a subset without replacement, or with it when there are fewer."""
+    idx = rng.choice(len(points), size=count, replace=len(points) < count)
+    return points[idx].astype(np.float32)
+
+
+def _observe_instance(job: tuple[str, int, DatasetSpec, Path]) -> tuple[list[dict], list[str]]:
+    from dfgrasp.perception import perceive
+    from dfgrasp.perception.volume import PAPER_ESTIMATOR
+    from dfgrasp.produce.catalog import catalog, label
+    from dfgrasp.produce.generate import generate_set
+    from dfgrasp.sim.camera import Cameras
+    from dfgrasp.sim.depth_noise import D435
+    from dfgrasp.sim.observe import observe
+    from dfgrasp.sim.placement import place
+    from dfgrasp.sim.scene import Scene
+
+    type_name, seed, spec, root = job
+    (inst,) = generate_set([type_name], [seed], root, progress=False)  # kept from a past build
+    labels = tuple(label(n) for n in catalog())
+    rows, failures = [], []
+    for k in range(spec.placements):
+        rng = np.random.default_rng([seed, zlib.crc32(type_name.encode()), k])
+        scene = Scene("tabletop", place("tabletop", inst, [], rng))
+        scene.settle()
+        with Cameras(scene, spec.width, spec.height) as cams:
+            obs = observe(scene, cams, labels, depth_noise=D435 if spec.noise else None, rng=rng)
+        try:
+            p = perceive(obs, estimators=[PAPER_ESTIMATOR])
+        except DfgraspError as exc:
+            failures.append(f"{inst.name} placement {k}: {exc}")
+            continue
+        rows.append(dict(
+            primary=resample(p.points_m, spec.points, rng),
+            fused=resample(p.fused_points_m, spec.points, rng),
+            primary_count=len(p.points_m), fused_count=len(p.fused_points_m),
+            table_z=obs.table_z_m, produce=inst.produce, category=inst.category,
+            label=label(inst.produce), seed=seed, placement=k, volume=inst.volume_m3,
+            mass=inst.mass_kg, occupancy=inst.volume_m3 / p.box.volume_m3,
+        ))
+    return rows, failures
+
+
+@dataclass(frozen=True)
+class VolumeDataset:
+    """The stored observations; every array has one row per observation."""
+
+    primary: np.ndarray  # (K, P, 3) float32, world frame
+    fused: np.ndarray
+    table_z: np.ndarray  # (K,)
+    produce: np.ndarray  # (K,) str
+    category: np.ndarray
+    label: np.ndarray
+    seed: np.ndarray  # (K,) int, the instance seed
+    placement: np.ndarray
+    primary_count: np.ndarray  # points before resampling
+    fused_count: np.ndarray
+    volume: np.ndarray  # (K,) true volume, m^3: training targets only
+    mass: np.ndarray  # true mass, kg
+    occupancy: np.ndarray  # true volume / the paper's box volume
+
+    def __len__(self) -> int:
+        return len(self.volume)
+
+    def subset(self, keep: np.ndarray) -> VolumeDataset:
+        return VolumeDataset(**{k: v[keep] for k, v in asdict_arrays(self).items()})
+
+
+def asdict_arrays(ds: VolumeDataset) -> dict[str, np.ndarray]:
+    return {f: getattr(ds, f) for f in VolumeDataset.__dataclass_fields__}
+
+
+def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
+                  progress: bool = True) -> tuple[VolumeDataset, list[str]]:
+    """Render and perceive every (type, seed, placement); write ``DIR/volume.npz`` and
+    ``DIR/dataset.json`` (the spec, the seeds, the failures). Returns the data and failures."""
+    from tqdm import tqdm
+
+    spec = spec.validate()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    jobs = [(t, s, spec, out_dir / "instances") for t in spec.types for s in spec.seeds]
+    bar = tqdm(total=len(jobs), desc="dataset", unit="inst", disable=not progress)
+    results = []
+    if workers > 1 and len(jobs) > 1:
+        # spawn, not fork: coacd's OpenMP threads deadlock a forked child (as in generate_set)
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for result in pool.map(_observe_instance, jobs):
+                results.append(result)
+                bar.update()
+    else:
+        for job in jobs:
+            results.append(_observe_instance(job))
+            bar.update()
+    bar.close()
+    rows = [r for rs, _ in results for r in rs]
+    failures = [f for _, fs in results for f in fs]
+    if not rows:
+        raise DfgraspError(f"no observation could be perceived: {failures[:3]}")
+    arrays = {k: np.stack([r[k] for r in rows]) if k in ("primary", "fused")
+              else np.asarray([r[k] for r in rows]) for k in rows[0]}
+    np.savez_compressed(out_dir / DATA_FILE, **arrays)
+    meta = dict(version=DATASET_VERSION, spec=asdict(spec), observations=len(rows),
+                failures=failures)
+    (out_dir / META_FILE).write_text(json.dumps(meta, indent=1) + "\n")
+    return load_dataset(out_dir), failures
+
+
+def dataset_meta(data_dir: Path) -> dict:
+    path = Path(data_dir) / META_FILE
+    if not path.exists():
+        raise ConfigError(f"{data_dir} holds no volume dataset ({META_FILE} is missing); "
+                          f"build one with `bench dataset volume --out {data_dir}`")
+    meta = json.loads(path.read_text())
+    if meta.get("version") != DATASET_VERSION:
+        raise ConfigError(f"{data_dir} is a version {meta.get('version')} dataset, this code reads "
+                          f"version {DATASET_VERSION}; rebuild it with "
+                          f"`bench dataset volume --out {data_dir}`")
+    return meta
+
+
+def load_dataset(data_dir: Path) -> VolumeDataset:
+    dataset_meta(data_dir)
+    with np.load(Path(data_dir) / DATA_FILE) as data:
+        return VolumeDataset(**{k: data[k] for k in VolumeDataset.__dataclass_fields__})

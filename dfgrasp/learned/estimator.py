@@ -1,0 +1,38 @@
+"""The ``learned`` and ``learned-fused`` volume estimators: a PointNet over perception's cloud.
+
+The model sees only the cleaned cloud and the table height that perception hands every
+estimator; the checkpoint is loaded once per process and checked (``checkpoint``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dfgrasp.learned.checkpoint import LoadedModels, checkpoint_path, load_checkpoint
+from dfgrasp.learned.features import check_cloud, model_view
+
+_LOADED: dict[Path, LoadedModels] = {}
+
+
+def loaded_models() -> LoadedModels:
+    """The current checkpoint's models (``$DFGRASP_VOLUME_CHECKPOINT`` or the packaged one)."""
+    from dfgrasp.learned.train import deterministic
+
+    path = checkpoint_path()
+    if path not in _LOADED:
+        deterministic(1)
+        _LOADED[path] = load_checkpoint(path)
+    return _LOADED[path]
+
+
+def learned_volume(model: str, points: np.ndarray, table_z_m: float) -> float:
+    """Volume in m^3 that ``model`` (``learned`` or ``learned-fused``) predicts for a cloud."""
+    from dfgrasp.learned.train import Standard, predict
+
+    check_cloud(points, "fused" if model.endswith("fused") else "primary-view")
+    loaded = loaded_models()
+    cloud, _ = model_view(points, table_z_m)
+    target = Standard.from_state(loaded.payload["models"][model]["target"])
+    return float(predict(loaded.models[model], cloud[None], target)[0])

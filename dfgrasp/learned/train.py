@@ -1,0 +1,330 @@
+"""`bench train volume`: seeded training of the learned-volume models, and their evaluation.
+
+Protocol: (1) held-out seeds: the last ``test_fraction`` of the dataset's instance seeds of
+every type are kept out of training and scored; (2) with ``loco``, leave one category out: for
+each of the eight categories, train on the other seven and score that one. Scores are the
+perception report's: MAPE, STD and median APE of the volume per category.
+
+Training is deterministic on one machine: seeded generators, a fixed thread count and
+``torch.use_deterministic_algorithms``. The PointNet sees a random subset of each stored cloud
+and a random turn about the vertical axis every epoch; the hand-feature MLP is fitted in full
+batches.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dfgrasp.bench.perception_report import SummaryRow, VolumeRow, summarise
+from dfgrasp.errors import ConfigError
+from dfgrasp.learned.dataset import VolumeDataset, dataset_meta, load_dataset
+from dfgrasp.learned.features import MODEL_POINTS, centred, model_view
+from dfgrasp.learned.checkpoint import PACKAGED, save_checkpoint
+
+CM3 = 1e6  # targets are log volumes in cm^3
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 60
+    loco_epochs: int = 30  # each of the eight leave-one-category-out trainings
+    batch_size: int = 32
+    lr: float = 2e-3
+    widths: tuple[int, ...] = (32, 64, 128)
+    head: tuple[int, ...] = (64, 32)
+    feature_hidden: int = 32
+    feature_epochs: int = 300
+    test_fraction: float = 0.25
+    threads: int = 1  # more threads spin on a loaded 2-core machine (25x slower here)
+    seed: int = 0
+
+
+def deterministic(threads: int) -> None:
+    import torch
+
+    torch.set_num_threads(threads)
+    torch.use_deterministic_algorithms(True)
+
+
+def build_model(kind: str, config: dict[str, Any]):
+    from dfgrasp.learned.features import HAND_FEATURES
+    from dfgrasp.learned.models import FeatureMLP, PointNet
+
+    if kind == "pointnet":
+        return PointNet(config["widths"], config["head"])
+    if kind == "mlp":
+        return FeatureMLP(len(HAND_FEATURES), config["feature_hidden"])
+    raise ConfigError(f"unknown learned model kind {kind!r}; known: pointnet, mlp")
+
+
+@dataclass(frozen=True)
+class Standard:
+    mean: np.ndarray | float
+    std: np.ndarray | float
+
+    @staticmethod
+    def of(x: np.ndarray) -> Standard:
+        return Standard(x.mean(axis=0), x.std(axis=0) + 1e-6)
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        return ((x - self.mean) / self.std).astype(np.float32)
+
+    def invert(self, z: np.ndarray) -> np.ndarray:
+        return z * self.std + self.mean
+
+    def state(self) -> dict[str, Any]:
+        return {"mean": np.asarray(self.mean).tolist(), "std": np.asarray(self.std).tolist()}
+
+    @staticmethod
+    def from_state(state: dict[str, Any]) -> Standard:
+        return Standard(np.asarray(state["mean"]), np.asarray(state["std"]))
+
+
+def log_volume(volume_m3: np.ndarray) -> np.ndarray:
+    return np.log(np.asarray(volume_m3) * CM3)
+
+
+def fit_pointnet(clouds: np.ndarray, log_v: np.ndarray, cfg: TrainConfig, epochs: int,
+                 seed: int) -> tuple[Any, Standard, list[float]]:
+    """PointNet on (K, P, 3) centred clouds; returns the model, the target scaler and the
+    mean L1 loss (standardised log volume) of every epoch."""
+    import torch
+
+    from dfgrasp.learned.models import PointNet
+
+    torch.manual_seed(seed)
+    gen = torch.Generator().manual_seed(seed)
+    target = Standard.of(log_v)
+    x_all = torch.from_numpy(clouds)
+    y_all = torch.from_numpy(target.apply(log_v))
+    model = PointNet(cfg.widths, cfg.head)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    steps = epochs * math.ceil(len(x_all) / cfg.batch_size)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=steps)
+    losses = []
+    for _ in range(epochs):
+        model.train()
+        total = 0.0
+        for batch in torch.randperm(len(x_all), generator=gen).split(cfg.batch_size):
+            x = x_all[batch]
+            pick = torch.rand(x.shape[:2], generator=gen).argsort(dim=1)[:, :MODEL_POINTS]
+            x = torch.gather(x, 1, pick[..., None].expand(-1, -1, 3))
+            theta = torch.rand(len(x), generator=gen) * 2 * math.pi
+            c, s = torch.cos(theta)[:, None], torch.sin(theta)[:, None]
+            x = torch.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1],
+                             x[..., 2]], dim=-1)
+            loss = torch.nn.functional.l1_loss(model(x), y_all[batch])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += loss.item() * len(batch)
+        losses.append(total / len(x_all))
+    return model.eval(), target, losses
+
+
+def fit_features(features: np.ndarray, log_v: np.ndarray, cfg: TrainConfig,
+                 seed: int) -> tuple[Any, Standard, Standard, list[float]]:
+    import torch
+
+    from dfgrasp.learned.models import FeatureMLP
+
+    torch.manual_seed(seed)
+    scale, target = Standard.of(features), Standard.of(log_v)
+    x, y = torch.from_numpy(scale.apply(features)), torch.from_numpy(target.apply(log_v))
+    model = FeatureMLP(features.shape[1], cfg.feature_hidden)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+    losses = []
+    for _ in range(cfg.feature_epochs):
+        loss = torch.nn.functional.l1_loss(model(x), y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    return model.eval(), scale, target, losses
+
+
+def predict(model: Any, inputs: np.ndarray, target: Standard,
+            scale: Standard | None = None) -> np.ndarray:
+    """Volumes (m^3) from a model and its scalers; ``inputs`` are clouds or hand features."""
+    import torch
+
+    x = inputs if scale is None else scale.apply(inputs)
+    with torch.no_grad():
+        z = model(torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))).numpy()
+    return np.exp(target.invert(z)) / CM3
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """Model inputs of a dataset, computed once."""
+
+    primary: np.ndarray  # (K, P, 3) centred, every stored point (training draws subsets)
+    fused: np.ndarray
+    primary_eval: np.ndarray  # (K, MODEL_POINTS, 3), the inference subset
+    fused_eval: np.ndarray
+    features: np.ndarray  # (K, F) hand features of the primary view's inference subset
+    log_v: np.ndarray
+
+
+def model_inputs(ds: VolumeDataset) -> Inputs:
+    primary = [model_view(p, z) for p, z in zip(ds.primary, ds.table_z)]
+    fused = [model_view(p, z) for p, z in zip(ds.fused, ds.table_z)]
+    return Inputs(
+        primary=centred(ds.primary, ds.table_z), fused=centred(ds.fused, ds.table_z),
+        primary_eval=np.stack([c for c, _ in primary]), fused_eval=np.stack([c for c, _ in fused]),
+        features=np.stack([f for _, f in primary]), log_v=log_volume(ds.volume),
+    )
+
+
+def held_out_seeds(seeds: list[int], fraction: float) -> list[int]:
+    """The last ``fraction`` of the instance seeds (at least one, never all)."""
+    seeds = sorted(seeds)
+    count = min(max(1, round(fraction * len(seeds))), len(seeds) - 1)
+    if count < 1:
+        raise ConfigError(f"a held-out split needs at least two seeds per type, the data has "
+                          f"{len(seeds)}")
+    return seeds[-count:]
+
+
+@dataclass
+class Trained:
+    """The three models of one training, with their scalers and loss curves."""
+
+    models: dict[str, Any]
+    targets: dict[str, Standard]
+    feature_scale: Standard
+    losses: dict[str, list[float]]
+
+    def volumes(self, inputs: Inputs, keep: np.ndarray) -> dict[str, np.ndarray]:
+        """Each model's volumes, and the visible hull's for reference, on rows ``keep``."""
+        clouds = {"learned": inputs.primary_eval, "learned-fused": inputs.fused_eval}
+        out = {name: predict(self.models[name], x[keep], self.targets[name])
+               for name, x in clouds.items() if name in self.models}
+        out["features"] = predict(self.models["features"], inputs.features[keep],
+                                  self.targets["features"], self.feature_scale)
+        out["hull"] = np.exp(inputs.features[keep, -1])
+        return out
+
+
+def train_all(inputs: Inputs, keep: np.ndarray, cfg: TrainConfig, epochs: int,
+              fused: bool = True) -> Trained:
+    y = inputs.log_v[keep]
+    models, targets, losses = {}, {}, {}
+    models["learned"], targets["learned"], losses["learned"] = fit_pointnet(
+        inputs.primary[keep], y, cfg, epochs, cfg.seed)
+    if fused:
+        models["learned-fused"], targets["learned-fused"], losses["learned-fused"] = fit_pointnet(
+            inputs.fused[keep], y, cfg, epochs, cfg.seed + 1)
+    models["features"], scale, targets["features"], losses["features"] = fit_features(
+        inputs.features[keep], y, cfg, cfg.seed + 2)
+    return Trained(models, targets, scale, losses)
+
+
+def score(ds: VolumeDataset, keep: np.ndarray, volumes: dict[str, np.ndarray]) -> list[SummaryRow]:
+    """The perception report's summary (MAPE, STD, median per category) of each estimator."""
+    idx = np.flatnonzero(keep)
+    rows = [VolumeRow(instance=f"{ds.produce[i]}-{ds.seed[i]:03d}/{ds.placement[i]}",
+                      produce=str(ds.produce[i]), category=str(ds.category[i]), estimator=name,
+                      true_volume_m3=float(ds.volume[i]), volume_m3=float(v[j]),
+                      ratio=float(v[j] / ds.volume[i]), occupancy=None, box_to_true_box=None)
+            for name, v in volumes.items() for j, i in enumerate(idx)]
+    return summarise(rows)
+
+
+def summary_table(summary: list[SummaryRow], title: str) -> str:
+    lines = [f"{title}", "", "| group | estimator | n | MAPE % | STD % | median APE % |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {s.group} | {s.estimator} | {s.n} | {s.mape_pct:.1f} | {s.std_pct:.1f} | "
+              f"{s.median_ape_pct:.1f} |" for s in summary]
+    return "\n".join(lines)
+
+
+def _rows(summary: list[SummaryRow]) -> list[dict[str, Any]]:
+    return [{k: v for k, v in asdict(s).items() if k in
+             ("group", "estimator", "n", "mape_pct", "std_pct", "median_ape_pct")}
+            for s in summary]
+
+
+def leave_one_category_out(ds: VolumeDataset, inputs: Inputs, cfg: TrainConfig,
+                           progress=print) -> list[dict[str, Any]]:
+    """For each category: the PointNet (primary view) and the hand-feature MLP trained on the
+    other seven, scored on it (every seed)."""
+    out = []
+    for cat in sorted(set(ds.category.tolist())):
+        t0 = time.perf_counter()
+        test = ds.category == cat
+        trained = train_all(inputs, ~test, cfg, cfg.loco_epochs, fused=False)
+        volumes = trained.volumes(inputs, test)
+        out += [{**r, "left_out": cat} for r in _rows(score(ds, test, volumes)) if r["group"] == cat]
+        progress(f"left out {cat}: {time.perf_counter() - t0:.0f} s")
+    return out
+
+
+def train_command(data_dir: Path, out: Path | None = None, epochs: int | None = None,
+                  seed: int = 0, loco: bool = False, progress=print) -> str:
+    """Train on ``data_dir``'s training seeds, score the held-out seeds (and, with ``loco``,
+    each left-out category), write the checkpoint; returns the report as markdown."""
+    import torch
+
+    cfg = TrainConfig(seed=seed, **({} if epochs is None else {"epochs": epochs}))
+    if cfg.epochs < 1:
+        raise ConfigError(f"epochs must be at least 1, got {cfg.epochs}")
+    meta = dataset_meta(data_dir)
+    ds = load_dataset(data_dir)
+    deterministic(cfg.threads)
+    t0 = time.perf_counter()
+    inputs = model_inputs(ds)
+    test_seeds = held_out_seeds(sorted(set(ds.seed.tolist())), cfg.test_fraction)
+    test = np.isin(ds.seed, test_seeds)
+    trained = train_all(inputs, ~test, cfg, cfg.epochs)
+    held_out = score(ds, test, trained.volumes(inputs, test))
+    train_s = time.perf_counter() - t0
+    progress(f"trained in {train_s:.0f} s")
+    metrics: dict[str, Any] = {"held_out": _rows(held_out)}
+    if loco:
+        metrics["loco"] = leave_one_category_out(ds, inputs, cfg, progress)
+    kinds = {"learned": "pointnet", "learned-fused": "pointnet", "features": "mlp"}
+    path = save_checkpoint(PACKAGED if out is None else Path(out), {
+        "config": asdict(cfg),
+        "command": f"bench train volume --data {data_dir} --seed {seed}"
+                   + (f" --epochs {epochs}" if epochs is not None else "")
+                   + (" --loco" if loco else ""),
+        "data": {"dir": str(data_dir), "spec": meta["spec"], "observations": len(ds),
+                 "train_seeds": sorted(set(ds.seed[~test].tolist())), "test_seeds": test_seeds},
+        "models": {name: {"kind": kinds[name], "state": trained.models[name].state_dict(),
+                          "target": trained.targets[name].state(),
+                          **({"features": trained.feature_scale.state()}
+                             if name == "features" else {})}
+                   for name in kinds},
+        "losses": trained.losses,
+        "metrics": metrics,
+        "train_s": train_s,
+        "threads": torch.get_num_threads(),
+    })
+    text = [summary_table(held_out, f"Held-out seeds {test_seeds} of every type "
+                                    f"({int(test.sum())} observations)")]
+    if loco:
+        text.append(loco_table(metrics["loco"]))
+    text.append(f"checkpoint: {path}")
+    return "\n\n".join(text)
+
+
+def loco_table(rows: list[dict[str, Any]]) -> str:
+    names = list(dict.fromkeys(r["estimator"] for r in rows))
+    cats = list(dict.fromkeys(r["left_out"] for r in rows))
+    by = {(r["left_out"], r["estimator"]): r for r in rows}
+    lines = ["Leave one category out (train on seven, test on the eighth; MAPE %, median in brackets)",
+             "", "| left out | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for cat in cats:
+        lines.append(f"| {cat} | " + " | ".join(
+            f"{by[cat, n]['mape_pct']:.1f} ({by[cat, n]['median_ape_pct']:.1f})" for n in names) + " |")
+    means = [np.mean([by[c, n]["mape_pct"] for c in cats]) for n in names]
+    lines.append("| mean of 8 | " + " | ".join(f"{m:.1f}" for m in means) + " |")
+    return "\n".join(lines)

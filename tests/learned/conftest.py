@@ -1,0 +1,30 @@
+"""A tiny volume dataset (two types, two seeds, one placement each), built once per module."""
+
+from __future__ import annotations
+
+import pytest
+
+from dfgrasp.learned.dataset import DatasetSpec
+
+TINY = DatasetSpec(types=("apple", "banana"), seeds=(1000, 1001), placements=1)
+
+
+@pytest.fixture(scope="session")
+def tiny_data(tmp_path_factory):
+    from dfgrasp.learned.dataset import build_dataset
+
+    root = tmp_path_factory.mktemp("volume-data")
+    data, failures = build_dataset(root, TINY, progress=False)
+    assert not failures
+    return root, data
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tiny_data, tmp_path_factory):
+    """A checkpoint trained for two epochs on the tiny dataset, and the report it printed."""
+    from dfgrasp.learned.train import train_command
+
+    root, _ = tiny_data
+    path = tmp_path_factory.mktemp("checkpoint") / "volume.pt"
+    text = train_command(root, path, epochs=2, progress=lambda _: None)
+    return path, text

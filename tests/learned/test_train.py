@@ -1,0 +1,67 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from dfgrasp.errors import ConfigError
+from dfgrasp.learned import train
+from dfgrasp.learned.checkpoint import load_checkpoint
+from dfgrasp.learned.features import centred
+
+
+def ellipsoid_clouds(count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Surface points of upright ellipsoids of random size on the table, and their volumes."""
+    axes = rng.uniform(0.01, 0.06, size=(count, 3))
+    d = rng.normal(size=(count, 400, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    pts = d * axes[:, None, :]
+    pts[..., 2] += axes[:, None, 2]  # resting on z = 0
+    return pts, 4 / 3 * np.pi * axes.prod(axis=1)
+
+
+def test_a_few_epochs_lower_the_loss():
+    clouds, volume = ellipsoid_clouds(48, np.random.default_rng(0))
+    cfg = train.TrainConfig(batch_size=16, lr=1e-2)
+    train.deterministic(cfg.threads)
+    _, _, losses = train.fit_pointnet(centred(clouds, np.zeros(48)),
+                                      train.log_volume(volume), cfg, epochs=10, seed=0)
+    assert losses[-1] < 0.8 * losses[0], losses  # 0.775 to 0.547 when measured
+
+
+def test_training_twice_gives_the_same_weights():
+    clouds, volume = ellipsoid_clouds(32, np.random.default_rng(1))
+    x, y = centred(clouds, np.zeros(32)), train.log_volume(volume)
+    cfg = train.TrainConfig(batch_size=16)
+    train.deterministic(cfg.threads)
+    a = train.fit_pointnet(x, y, cfg, epochs=2, seed=3)[0].state_dict()
+    b = train.fit_pointnet(x, y, cfg, epochs=2, seed=3)[0].state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_checkpoint_round_trip_keeps_config_seeds_metrics_and_predictions(tiny_data,
+                                                                         tiny_checkpoint):
+    root, data = tiny_data
+    path, text = tiny_checkpoint
+    assert "Held-out seeds [1001]" in text
+    loaded = load_checkpoint(path)
+    p = loaded.payload
+    assert p["config"]["epochs"] == 2 and p["config"]["seed"] == 0
+    assert p["data"]["train_seeds"] == [1000] and p["data"]["test_seeds"] == [1001]
+    assert p["data"]["spec"]["types"] == ["apple", "banana"]
+    assert p["command"] == f"bench train volume --data {root} --seed 0 --epochs 2"
+    held = {(r["group"], r["estimator"]): r for r in p["metrics"]["held_out"]}
+    assert held["all", "learned"]["n"] == 2 and np.isfinite(held["all", "learned"]["mape_pct"])
+    # the loaded models predict what the metrics were computed from
+    inputs = train.model_inputs(data)
+    keep = data.seed == 1001
+    target = train.Standard.from_state(p["models"]["learned"]["target"])
+    volumes = train.predict(loaded.models["learned"], inputs.primary_eval[keep], target)
+    ape = 100 * np.abs(volumes / data.volume[keep] - 1)
+    assert held["all", "learned"]["mape_pct"] == pytest.approx(ape.mean())
+
+
+def test_training_needs_two_seeds_per_type():
+    with pytest.raises(ConfigError, match="two seeds"):
+        train.held_out_seeds([1000], 0.25)
+    assert train.held_out_seeds(list(range(1000, 1010)), 0.25) == [1008, 1009]
