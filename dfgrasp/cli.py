@@ -87,9 +87,9 @@ def _parser() -> argparse.ArgumentParser:
     dvol = dsub.add_parser("volume", help="clouds and true volumes of generated produce")
     dvol.add_argument("--out", type=Path, required=True, help="dataset folder (keep it out of git)")
     _add_selection(dvol)
-    dvol.add_argument("--seeds", type=int, default=10, help="instance seeds per type")
+    dvol.add_argument("--seeds", type=int, default=8, help="instance seeds per type")
     dvol.add_argument("--seed-base", type=int, help="first instance seed (default 1000)")
-    dvol.add_argument("--placements", type=int, default=2, help="observations per instance")
+    dvol.add_argument("--placements", type=int, default=1, help="observations per instance")
     dvol.add_argument("--workers", type=int, default=_default_workers())
     dvol.add_argument("--no-progress", action="store_true")
 
@@ -102,6 +102,8 @@ def _parser() -> argparse.ArgumentParser:
     tvol.add_argument("--seed", type=int, default=0)
     tvol.add_argument("--loco", action="store_true",
                       help="also leave each category out in turn (8 more trainings)")
+    tvol.add_argument("--workers", type=int, default=_default_workers(),
+                      help="trainings at once (each one thread)")
     return ap
 
 

@@ -166,5 +166,6 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     from dfgrasp.learned.train import train_command
 
-    print(train_command(args.data, args.out, epochs=args.epochs, seed=args.seed, loco=args.loco))
+    print(train_command(args.data, args.out, epochs=args.epochs, seed=args.seed, loco=args.loco,
+                        workers=args.workers))
     return 0

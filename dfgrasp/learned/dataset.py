@@ -1,19 +1,21 @@
 """`bench dataset volume`: observations of generated produce, with their clouds and truth.
 
-Each (type, seed) instance is generated into ``DIR/instances`` (kept there: a rebuild reuses it), placed ``placements`` times
+Each (type, seed) instance is generated into ``DIR/instances``, placed ``placements`` times
 (the benchmark's own placement: jitter about the table centre, random yaw), settled, rendered
 by the three cameras with the D435 depth noise and perceived by the benchmark's chain. Per
 observation the dataset keeps the segmented primary-view cloud, the fused cloud (both
 resampled to ``POINTS`` points, world frame), the label, the table height and the truth
 (volume, mass, the paper box's occupancy). Seeds start at ``SEED_BASE``, apart from every
 suite's instance seeds (checked). The arrays come out in job order, so the same arguments give
-the same file for any number of workers.
+the same file for any number of workers. Instances and each instance's observations are kept in
+``DIR/instances`` and ``DIR/parts``, so a stopped build resumes without redoing them.
 """
 
 from __future__ import annotations
 
 import json
 import multiprocessing
+import pickle
 import zlib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -34,7 +36,7 @@ META_FILE = "dataset.json"
 class DatasetSpec:
     types: tuple[str, ...]
     seeds: tuple[int, ...]
-    placements: int = 2  # observations per instance
+    placements: int = 1  # observations per instance
     noise: bool = True
     width: int = 640
     height: int = 480
@@ -67,7 +69,27 @@ def resample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.nda
     return points[idx].astype(np.float32)
 
 
+def _part_path(root: Path, spec: DatasetSpec, type_name: str, seed: int) -> Path:
+    """Where one instance's observations are kept, keyed by what makes them."""
+    key = json.dumps([asdict(spec) | {"types": [], "seeds": []}, type_name, seed, DATASET_VERSION])
+    return root / "parts" / f"{type_name}-{seed:04d}-{zlib.crc32(key.encode()):08x}.pkl"
+
+
 def _observe_instance(job: tuple[str, int, DatasetSpec, Path]) -> tuple[list[dict], list[str]]:
+    """One instance's observations; kept on disk, so a stopped build resumes where it was."""
+    type_name, seed, spec, root = job
+    part = _part_path(root, spec, type_name, seed)
+    if part.exists():
+        return pickle.loads(part.read_bytes())
+    result = _observe(type_name, seed, spec, root)
+    part.parent.mkdir(parents=True, exist_ok=True)
+    tmp = part.with_suffix(".tmp")
+    tmp.write_bytes(pickle.dumps(result))
+    tmp.replace(part)
+    return result
+
+
+def _observe(type_name: str, seed: int, spec: DatasetSpec, root: Path) -> tuple[list[dict], list[str]]:
     from dfgrasp.perception import perceive
     from dfgrasp.perception.volume import PAPER_ESTIMATOR
     from dfgrasp.produce.catalog import catalog, label
@@ -78,8 +100,7 @@ def _observe_instance(job: tuple[str, int, DatasetSpec, Path]) -> tuple[list[dic
     from dfgrasp.sim.placement import place
     from dfgrasp.sim.scene import Scene
 
-    type_name, seed, spec, root = job
-    (inst,) = generate_set([type_name], [seed], root, progress=False)  # kept from a past build
+    (inst,) = generate_set([type_name], [seed], root / "instances", progress=False)
     labels = tuple(label(n) for n in catalog())
     rows, failures = [], []
     for k in range(spec.placements):
@@ -142,7 +163,8 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     spec = spec.validate()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = [(t, s, spec, out_dir / "instances") for t in spec.types for s in spec.seeds]
+    # seed-major: a build stopped early has every type's first seeds
+    jobs = [(t, s, spec, out_dir) for s in spec.seeds for t in spec.types]
     bar = tqdm(total=len(jobs), desc="dataset", unit="inst", disable=not progress)
     results = []
     if workers > 1 and len(jobs) > 1:

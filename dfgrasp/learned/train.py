@@ -14,7 +14,9 @@ batches.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -32,8 +34,8 @@ CM3 = 1e6  # targets are log volumes in cm^3
 
 @dataclass(frozen=True)
 class TrainConfig:
-    epochs: int = 60
-    loco_epochs: int = 30  # each of the eight leave-one-category-out trainings
+    epochs: int = 40
+    loco_epochs: int = 25  # each of the eight leave-one-category-out trainings
     batch_size: int = 32
     lr: float = 2e-3
     widths: tuple[int, ...] = (32, 64, 128)
@@ -238,11 +240,12 @@ def score(ds: VolumeDataset, keep: np.ndarray, volumes: dict[str, np.ndarray]) -
     return summarise(rows)
 
 
-def summary_table(summary: list[SummaryRow], title: str) -> str:
+def summary_table(rows: list[dict[str, Any]], title: str) -> str:
+    """``rows`` as ``_rows`` gives them (the checkpoint's metrics)."""
     lines = [f"{title}", "", "| group | estimator | n | MAPE % | STD % | median APE % |",
              "|---|---|---|---|---|---|"]
-    lines += [f"| {s.group} | {s.estimator} | {s.n} | {s.mape_pct:.1f} | {s.std_pct:.1f} | "
-              f"{s.median_ape_pct:.1f} |" for s in summary]
+    lines += [f"| {r['group']} | {r['estimator']} | {r['n']} | {r['mape_pct']:.1f} | "
+              f"{r['std_pct']:.1f} | {r['median_ape_pct']:.1f} |" for r in rows]
     return "\n".join(lines)
 
 
@@ -252,52 +255,78 @@ def _rows(summary: list[SummaryRow]) -> list[dict[str, Any]]:
             for s in summary]
 
 
-def leave_one_category_out(ds: VolumeDataset, inputs: Inputs, cfg: TrainConfig,
-                           progress=print) -> list[dict[str, Any]]:
-    """For each category: the PointNet (primary view) and the hand-feature MLP trained on the
-    other seven, scored on it (every seed)."""
-    out = []
-    for cat in sorted(set(ds.category.tolist())):
-        t0 = time.perf_counter()
-        test = ds.category == cat
-        trained = train_all(inputs, ~test, cfg, cfg.loco_epochs, fused=False)
-        volumes = trained.volumes(inputs, test)
-        out += [{**r, "left_out": cat} for r in _rows(score(ds, test, volumes)) if r["group"] == cat]
-        progress(f"left out {cat}: {time.perf_counter() - t0:.0f} s")
-    return out
+@dataclass(frozen=True)
+class Job:
+    """One training: on the held-out split (``left_out`` None) or without one category."""
+
+    data_dir: Path
+    cfg: TrainConfig
+    left_out: str | None = None
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Train and score one job; in a worker process, so it loads its own inputs."""
+    deterministic(job.cfg.threads)
+    t0 = time.perf_counter()
+    ds = load_dataset(job.data_dir)
+    inputs = model_inputs(ds)
+    if job.left_out is None:
+        test_seeds = held_out_seeds(sorted(set(ds.seed.tolist())), job.cfg.test_fraction)
+        test = np.isin(ds.seed, test_seeds)
+        trained = train_all(inputs, ~test, job.cfg, job.cfg.epochs)
+        rows = _rows(score(ds, test, trained.volumes(inputs, test)))
+        return {"trained": trained, "rows": rows, "test_seeds": test_seeds,
+                "train_seeds": sorted(set(ds.seed[~test].tolist())), "n_test": int(test.sum()),
+                "observations": len(ds), "train_s": time.perf_counter() - t0}
+    test = ds.category == job.left_out
+    trained = train_all(inputs, ~test, job.cfg, job.cfg.loco_epochs, fused=False)
+    rows = [{**r, "left_out": job.left_out} for r in _rows(score(ds, test, trained.volumes(inputs, test)))
+            if r["group"] == job.left_out]
+    return {"rows": rows, "train_s": time.perf_counter() - t0}
+
+
+def run_jobs(jobs: list[Job], workers: int, progress) -> list[dict[str, Any]]:
+    """Every job, in order; several at once in spawned processes (one thread each)."""
+    if workers <= 1 or len(jobs) == 1:
+        results = []
+        for job in jobs:
+            results.append(run_job(job))
+            progress(f"{job.left_out or 'held-out split'}: {results[-1]['train_s']:.0f} s")
+        return results
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        results = []
+        for job, result in zip(jobs, pool.map(run_job, jobs)):
+            progress(f"{job.left_out or 'held-out split'}: {result['train_s']:.0f} s")
+            results.append(result)
+    return results
 
 
 def train_command(data_dir: Path, out: Path | None = None, epochs: int | None = None,
-                  seed: int = 0, loco: bool = False, progress=print) -> str:
+                  seed: int = 0, loco: bool = False, workers: int = 1, progress=print) -> str:
     """Train on ``data_dir``'s training seeds, score the held-out seeds (and, with ``loco``,
-    each left-out category), write the checkpoint; returns the report as markdown."""
-    import torch
-
+    each left-out category: eight more trainings, ``workers`` at a time), write the
+    checkpoint; returns the report as markdown."""
     cfg = TrainConfig(seed=seed, **({} if epochs is None else {"epochs": epochs}))
     if cfg.epochs < 1:
         raise ConfigError(f"epochs must be at least 1, got {cfg.epochs}")
     meta = dataset_meta(data_dir)
-    ds = load_dataset(data_dir)
-    deterministic(cfg.threads)
+    cats = sorted(set(load_dataset(data_dir).category.tolist())) if loco else []
     t0 = time.perf_counter()
-    inputs = model_inputs(ds)
-    test_seeds = held_out_seeds(sorted(set(ds.seed.tolist())), cfg.test_fraction)
-    test = np.isin(ds.seed, test_seeds)
-    trained = train_all(inputs, ~test, cfg, cfg.epochs)
-    held_out = score(ds, test, trained.volumes(inputs, test))
-    train_s = time.perf_counter() - t0
-    progress(f"trained in {train_s:.0f} s")
-    metrics: dict[str, Any] = {"held_out": _rows(held_out)}
+    held, *left = run_jobs([Job(Path(data_dir), cfg)] + [Job(Path(data_dir), cfg, c) for c in cats],
+                           workers, progress)
+    wall_s = time.perf_counter() - t0
+    trained: Trained = held["trained"]
+    metrics: dict[str, Any] = {"held_out": held["rows"]}
     if loco:
-        metrics["loco"] = leave_one_category_out(ds, inputs, cfg, progress)
+        metrics["loco"] = [r for result in left for r in result["rows"]]
     kinds = {"learned": "pointnet", "learned-fused": "pointnet", "features": "mlp"}
     path = save_checkpoint(PACKAGED if out is None else Path(out), {
         "config": asdict(cfg),
         "command": f"bench train volume --data {data_dir} --seed {seed}"
                    + (f" --epochs {epochs}" if epochs is not None else "")
                    + (" --loco" if loco else ""),
-        "data": {"dir": str(data_dir), "spec": meta["spec"], "observations": len(ds),
-                 "train_seeds": sorted(set(ds.seed[~test].tolist())), "test_seeds": test_seeds},
+        "data": {"dir": str(data_dir), "spec": meta["spec"], "observations": held["observations"],
+                 "train_seeds": held["train_seeds"], "test_seeds": held["test_seeds"]},
         "models": {name: {"kind": kinds[name], "state": trained.models[name].state_dict(),
                           "target": trained.targets[name].state(),
                           **({"features": trained.feature_scale.state()}
@@ -305,14 +334,16 @@ def train_command(data_dir: Path, out: Path | None = None, epochs: int | None = 
                    for name in kinds},
         "losses": trained.losses,
         "metrics": metrics,
-        "train_s": train_s,
-        "threads": torch.get_num_threads(),
+        "train_s": held["train_s"],
+        "loco_train_s": [r["train_s"] for r in left],
+        "wall_s": wall_s,
     })
-    text = [summary_table(held_out, f"Held-out seeds {test_seeds} of every type "
-                                    f"({int(test.sum())} observations)")]
+    text = [summary_table(held["rows"], f"Held-out seeds {held['test_seeds']} of every type "
+                          f"({held['n_test']} observations)")]
     if loco:
         text.append(loco_table(metrics["loco"]))
-    text.append(f"checkpoint: {path}")
+    text.append(f"checkpoint: {path} (held-out training {held['train_s']:.0f} s, "
+                f"all trainings {wall_s:.0f} s wall)")
     return "\n\n".join(text)
 
 
@@ -326,5 +357,5 @@ def loco_table(rows: list[dict[str, Any]]) -> str:
         lines.append(f"| {cat} | " + " | ".join(
             f"{by[cat, n]['mape_pct']:.1f} ({by[cat, n]['median_ape_pct']:.1f})" for n in names) + " |")
     means = [np.mean([by[c, n]["mape_pct"] for c in cats]) for n in names]
-    lines.append("| mean of 8 | " + " | ".join(f"{m:.1f}" for m in means) + " |")
+    lines.append(f"| mean of {len(cats)} | " + " | ".join(f"{m:.1f}" for m in means) + " |")
     return "\n".join(lines)
