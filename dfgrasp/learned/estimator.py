@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.learned.checkpoint import LoadedModels, checkpoint_path, load_checkpoint
-from dfgrasp.learned.features import check_cloud, model_view
+from dfgrasp.learned.features import centred, check_cloud, inference_subset
 
 _LOADED: dict[Path, LoadedModels] = {}
 
@@ -33,6 +33,6 @@ def learned_volume(model: str, points: np.ndarray, table_z_m: float) -> float:
 
     check_cloud(points, "fused" if model.endswith("fused") else "primary-view")
     loaded = loaded_models()
-    cloud, _ = model_view(points, table_z_m)
+    cloud = centred(inference_subset(points), table_z_m)
     target = Standard.from_state(loaded.payload["models"][model]["target"])
     return float(predict(loaded.models[model], cloud[None], target)[0])

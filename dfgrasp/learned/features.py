@@ -36,10 +36,15 @@ def centred(points: np.ndarray, table_z_m: float) -> np.ndarray:
     return ((points - offset[..., None, :]) * SCALE).astype(np.float32)
 
 
+def inference_subset(points: np.ndarray) -> np.ndarray:
+    """The fixed ``MODEL_POINTS`` of a cloud that the models see (world frame)."""
+    return resample(points, MODEL_POINTS, np.random.default_rng(INFERENCE_SEED))
+
+
 def model_view(points: np.ndarray, table_z_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """What the models see of one cloud: its fixed subset of ``MODEL_POINTS``, centred, and
-    the hand features of that subset."""
-    subset = resample(points, MODEL_POINTS, np.random.default_rng(INFERENCE_SEED))
+    """What the models see of one cloud: its inference subset, centred, and the hand
+    features of that subset."""
+    subset = inference_subset(points)
     return centred(subset, table_z_m), hand_features(subset, table_z_m)
 
 

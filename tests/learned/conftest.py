@@ -28,3 +28,12 @@ def tiny_checkpoint(tiny_data, tmp_path_factory):
     path = tmp_path_factory.mktemp("checkpoint") / "volume.pt"
     text = train_command(root, path, epochs=2, progress=lambda _: None)
     return path, text
+
+
+@pytest.fixture(scope="session")
+def two_instances(tmp_path_factory):
+    """Seed-0 apple and banana (the session-wide set of all 26 types costs minutes more)."""
+    from dfgrasp.produce.generate import generate_set
+
+    root = tmp_path_factory.mktemp("produce-two")
+    return {i.produce: i for i in generate_set(["apple", "banana"], [0], root, progress=False)}

@@ -49,7 +49,7 @@ def test_an_incompatible_checkpoint_is_refused(tiny_checkpoint, tmp_path, change
 def test_a_file_that_is_no_checkpoint_is_refused(tmp_path):
     bad = tmp_path / "bad.pt"
     bad.write_text("not a checkpoint")
-    with pytest.raises(ConfigError, match=f"cannot be read.*{REBUILD}"):
+    with pytest.raises(ConfigError, match=f"(?s)cannot be read.*{REBUILD}"):
         load_checkpoint(bad)
 
 

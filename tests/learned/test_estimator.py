@@ -13,9 +13,9 @@ from dfgrasp.sim.depth_noise import D435
 
 
 @pytest.fixture(scope="module")
-def report(generated, tmp_path_factory):
+def report(two_instances, tmp_path_factory):
     out = tmp_path_factory.mktemp("perception")
-    insts = [generated[t] for t in ("apple", "banana")]
+    insts = [two_instances[t] for t in ("apple", "banana")]
     return perception_report(insts, out, depth_noise=D435), out
 
 

@@ -15,10 +15,10 @@ SUITE = Suite(name="learned", produce=("apple",), instances=1, models=("table",)
 
 
 @pytest.fixture
-def assets(generated, tmp_path, monkeypatch):
+def assets(two_instances, tmp_path, monkeypatch):
     offline_env(monkeypatch, tmp_path)
     root = tmp_path / "assets"
-    copy_instances(generated, ["apple"], root)
+    copy_instances(two_instances, ["apple"], root)
     return root
 
 
