@@ -93,7 +93,7 @@ SUITE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]*")
 # keys whose empty list would silently mean "all" (or nothing): a suite file must leave them out
 NONEMPTY_KEYS = ("produce", "models", "methods")
 
-ALL_METHODS = ("paper", "reasoning-only", "deligrasp", "fixed-force", "oracle")
+ALL_METHODS = ("paper", "reasoning-only", "deligrasp", "learned", "fixed-force", "oracle")
 
 
 @dataclass(frozen=True)
