@@ -134,7 +134,8 @@ def test_a_dead_worker_retries_its_instance_once_then_gives_error_rows(
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     marks = tmp_path / "marks"
     marks.mkdir()
-    monkeypatch.setattr(RayCluster, "executor", lambda self: RayExecutor(self, _dying(marks, deaths)))
+    monkeypatch.setattr(RayCluster, "executor",
+                        lambda self, setup=None: RayExecutor(self, _dying(marks, deaths), setup))
     outcome = run(SMALL, tmp_path / "run", workers=2, progress=False,
                   asset_root=_assets(pool, tmp_path), executor="ray")
     rows = by_key(read_rows(tmp_path / "run"))
