@@ -4,10 +4,12 @@ For item ``i`` a deformable scene holds, instead of one free rigid body:
 
 - ``item{i}_rest``: a static body at the placement pose, the parent of the flex. MuJoCo requires
   an unpinned flex's parent to have no joints; the flex nodes carry all the motion.
-- ``item{i}_flex``: the instance's watertight body mesh as a volumetric flex (tetrahedra fanned
-  from an interior origin) with trilinear dofs on a background grid of cells. Its total mass is the
-  instance's mass, lumped onto the grid nodes over the mesh volume (MuJoCo's finite cell method);
-  its contact recipe is the rigid produce's (``scene.produce_contact``) with a harder impedance.
+- ``item{i}_flex``: the instance's watertight body mesh filled with tetrahedra (``tetrahedra``:
+  fanned from an interior point where the body is star-shaped, TetGen's otherwise, as for a
+  mushroom's cap over its gills) as a volumetric flex with trilinear dofs on a background grid of cells. Its total mass
+  is the instance's mass, lumped onto the grid nodes over the mesh volume (MuJoCo's finite cell
+  method); its contact recipe is the rigid produce's (``scene.produce_contact``) with a harder
+  impedance.
 - ``item{i}``: a mocap body with the instance's coloured visual meshes and no collision, moved to
   the flex's best rigid fit, so that cameras and segmentation see what a rigid scene shows.
 
@@ -17,8 +19,15 @@ The flex is hidden from rendering (group 3, like collision geoms). Scenes with a
 
 from __future__ import annotations
 
+import multiprocessing
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
 import mujoco
 import numpy as np
+import tetgen
 import trimesh
 
 from dfgrasp.errors import SimulationError
@@ -46,6 +55,10 @@ DAMPING_S = 1e-3
 FLEX_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)
 FLEX_GROUP = 3  # hidden like the collision geoms; the mocap body shows the visual meshes
 MIN_TET_SHARE = 1e-3  # a fan tetrahedron thinner than this share of the mean one is degenerate
+# TetGen fills the closed surface (plc) without adding points on it (nobisect: the flex's
+# surface is the body mesh) and without refining for quality: the flex's dofs are the grid
+# nodes, the tetrahedra only carry the mass and stiffness integration onto them.
+TETGEN_OPTIONS = dict(plc=True, nobisect=True, quality=False, quiet=True, nowarning=True)
 
 
 def rest_body(index: int) -> str:
@@ -56,17 +69,9 @@ def flex_name(index: int) -> str:
     return f"{names.item_body(index)}_flex"
 
 
-# Generated mushrooms hang their cap over a gill cavity: no point sees every face of the body
-# from inside (the best misses by 12 to 34 mm), so MuJoCo's fanned mesh flex cannot represent
-# them and `fan_origin` refuses them. Their moduli and limits stay in the tables, measured on
-# cap-on-stipe probes, which are star-shaped.
-NOT_STAR_SHAPED = ("button-mushroom", "shiitake-mushroom", "king-oyster-mushroom")
-
-
 def supported_types() -> tuple[str, ...]:
-    """Types whose generated instances have a flex variant: an elastic modulus and a
-    star-shaped body. Suites run these."""
-    return tuple(t for t in elastic.deformable_types() if t not in NOT_STAR_SHAPED)
+    """Types with a flex variant: those with an elastic modulus. Suites run these."""
+    return elastic.deformable_types()
 
 
 def supports(produce: str) -> bool:
@@ -74,7 +79,7 @@ def supports(produce: str) -> bool:
 
 
 def check_supported(instance: ProduceInstance) -> None:
-    """The type needs an elastic modulus; the body's shape is checked by `fan_origin`."""
+    """The type needs an elastic modulus; the body mesh is checked by `tetrahedralise`."""
     if instance.produce not in elastic.deformable_types():
         raise SimulationError(
             f"{instance.name}: produce type {instance.produce!r} has no elastic modulus, so no "
@@ -95,13 +100,14 @@ def cell_counts(dims_m: tuple[float, float, float], resolution: int) -> list[int
     return [max(1, 2 * int(round((resolution * d / longest - 1) / 2)) + 1) for d in dims_m]
 
 
-def fan_origin(mesh: trimesh.Trimesh, com_m: np.ndarray, candidates: int = 7) -> np.ndarray:
-    """An interior point from which every face is seen from inside (the mesh is star-shaped).
+def fan_origin(mesh: trimesh.Trimesh, com_m: np.ndarray, candidates: int = 7
+               ) -> np.ndarray | None:
+    """An interior point from which every face is seen from inside, or None if none is found.
 
-    MuJoCo builds the volumetric flex by joining each surface triangle to one origin; from a
-    point that sees a face from outside, that tetrahedron is inverted and the flex's volume
-    counts twice there. The centre of mass works for convex produce; otherwise the candidates
-    are grid points of the bounding box, nearest the centre of mass first.
+    From such a point (the mesh is star-shaped about it) the surface triangles joined to it fill
+    the body with one tetrahedron per face, the fewest possible; from a point that sees a face
+    from outside, that tetrahedron would be inverted. The centre of mass works for convex
+    produce; otherwise the candidates are grid points of the bounding box, nearest it first.
     """
     tri = mesh.triangles  # (F, 3, 3), wound outwards
     lo, hi = mesh.bounds
@@ -113,8 +119,63 @@ def fan_origin(mesh: trimesh.Trimesh, com_m: np.ndarray, candidates: int = 7) ->
         six_vol = np.einsum("fi,fi->f", rel[:, 0], np.cross(rel[:, 1], rel[:, 2]))
         if six_vol.min() > MIN_TET_SHARE * six_vol.mean():
             return origin
-    raise SimulationError("the body mesh is not star-shaped about any interior point tried; "
-                          "a fanned volumetric flex would overlap itself")
+    return None
+
+
+def tetrahedra(mesh: trimesh.Trimesh, com_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and tetrahedra filling the closed body ``mesh``: fanned from an interior point
+    where the body is star-shaped about one (5120 tetrahedra for a generated body), else
+    TetGen's (a mushroom's cap over its gills; about 1.6 per face, and a step costs about as
+    much more)."""
+    origin = fan_origin(mesh, com_m)
+    if origin is None:
+        return tetrahedralise(mesh)
+    fan = np.column_stack([np.full(len(mesh.faces), len(mesh.vertices)), mesh.faces])
+    return np.vstack([mesh.vertices, origin]), fan
+
+
+def _tetgen(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    nodes, tets, *_ = tetgen.TetGen(vertices, faces).tetrahedralize(**TETGEN_OPTIONS)
+    return nodes, tets
+
+
+def tetrahedralise(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes (P, 3) and positively oriented tetrahedra (T, 4) filling the closed ``mesh``.
+
+    Raises SimulationError with TetGen's reason when the surface cannot be filled (it
+    intersects itself, or it is not closed).
+    """
+    # TetGen aborts its process on some bad input (a surface through itself): it runs in a
+    # child process, whose end becomes the error.
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+        try:
+            nodes, tets = pool.submit(_tetgen, mesh.vertices, mesh.faces).result()
+        except BrokenProcessPool:
+            raise SimulationError("TetGen aborted on the body mesh (does its surface intersect "
+                                  "itself?)") from None
+        except RuntimeError as exc:
+            raise SimulationError(f"TetGen cannot tetrahedralise the body mesh: {exc}") from None
+    if len(tets) == 0:
+        raise SimulationError("TetGen cannot tetrahedralise the body mesh: no tetrahedra")
+    corner = nodes[tets]
+    six_vol = np.einsum("ti,ti->t", corner[:, 1] - corner[:, 0],
+                        np.cross(corner[:, 2] - corner[:, 0], corner[:, 3] - corner[:, 0]))
+    tets = np.where((six_vol < 0)[:, None], tets[:, [0, 2, 1, 3]], tets)  # all positive
+    volume = float(np.abs(six_vol).sum() / 6)
+    if not np.isclose(volume, mesh.volume, rtol=1e-6):
+        raise SimulationError(f"TetGen's tetrahedra fill {volume:.3e} m^3 of the body's "
+                              f"{mesh.volume:.3e} m^3")
+    return np.asarray(nodes, dtype=float), np.asarray(tets, dtype=int)
+
+
+def write_gmsh(path: Path, nodes: np.ndarray, tets: np.ndarray) -> None:
+    """Tetrahedra as a Gmsh 2.2 ASCII file, the volumetric format MuJoCo's flex reads."""
+    lines = ["$MeshFormat", "2.2 0 8", "$EndMeshFormat", "$Nodes", str(len(nodes))]
+    lines += [f"{i} {x:.10g} {y:.10g} {z:.10g}" for i, (x, y, z) in enumerate(nodes, start=1)]
+    lines += ["$EndNodes", "$Elements", str(len(tets))]
+    lines += [f"{i} 4 2 0 1 {a} {b} {c} {d}" for i, (a, b, c, d) in enumerate(tets + 1, start=1)]
+    lines += ["$EndElements", ""]
+    path.write_text("\n".join(lines))
 
 
 def configure_options(spec: mujoco.MjSpec) -> None:
@@ -135,16 +196,21 @@ def add_flex_item(spec: mujoco.MjSpec, index: int, pos_m: list[float], quat_wxyz
     mesh = trimesh.load(instance.body_mesh, force="mesh", process=False)
     if not mesh.is_watertight or mesh.volume <= 0:
         raise SimulationError(f"{instance.body_mesh} is not a closed, outward-wound solid")
-    material = elastic.elasticity(instance.produce)
-    origin = fan_origin(mesh, np.asarray(instance.mass.com_m, dtype=float))
+    try:
+        nodes, tets = tetrahedra(mesh, np.asarray(instance.mass.com_m, dtype=float))
+    except SimulationError as exc:
+        raise SimulationError(f"{instance.name}: {exc}") from None
     parent = spec.worldbody.add_body(name=rest_body(index), pos=pos_m, quat=quat_wxyz)
-    flex = parent.make_flex(
-        flex_name(index), type="mesh", dim=3, dof="trilinear",
-        cellcount=cell_counts(instance.dims_m, resolution), mass=instance.mass_kg,
-        file=str(instance.body_mesh), origin=origin.tolist(), radius=0.0,
-    )
+    with tempfile.TemporaryDirectory(prefix="dfgrasp-flex-") as tmp:
+        path = Path(tmp) / "body.msh"  # MuJoCo reads it here, while the flex is made
+        write_gmsh(path, nodes, tets)
+        flex = parent.make_flex(
+            flex_name(index), type="gmsh", dim=3, dof="trilinear",
+            cellcount=cell_counts(instance.dims_m, resolution), mass=instance.mass_kg,
+            file=str(path), radius=0.0,
+        )
     flex.young = elastic.young_modulus_pa(instance)
-    flex.poisson = material.poisson
+    flex.poisson = elastic.elasticity(instance.produce).poisson
     flex.damping = DAMPING_S
     flex.group = FLEX_GROUP
     return flex

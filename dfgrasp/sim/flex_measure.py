@@ -40,15 +40,18 @@ def kabsch(rest: np.ndarray, current: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return rot, cur_c - rot @ rest_c
 
 
-def _outward_normals(verts: np.ndarray, shell: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """(V, 3) unit area-weighted vertex normals, each face turned away from the fan origin.
-
-    The flex is star-shaped about its fan origin (``deformable.fan_origin``), so every outward
-    face normal points away from it.
-    """
+def _outward_normals(verts: np.ndarray, shell: np.ndarray, elems: np.ndarray) -> np.ndarray:
+    """(V, 3) unit area-weighted vertex normals, each shell face turned away from the fourth
+    corner of the tetrahedron it bounds (which lies inside the body)."""
+    faces = np.sort(elems[:, [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]]], axis=2)  # (T, 4, 3)
+    keys = faces.reshape(-1, 3) @ (np.array([1, len(verts), len(verts) ** 2]))
+    order = np.argsort(keys)
+    found = order[np.searchsorted(keys[order], np.sort(shell, axis=1) @ np.array(
+        [1, len(verts), len(verts) ** 2]))]
+    inner = elems.reshape(-1)[found]  # face k of tetrahedron t is opposite corner k: index 4t+k
     tri = verts[shell]  # (F, 3, 3)
     face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    face_n *= np.sign(np.einsum("fi,fi->f", face_n, tri.mean(axis=1) - origin))[:, None]
+    face_n *= np.sign(np.einsum("fi,fi->f", face_n, tri[:, 0] - verts[inner]))[:, None]
     normals = np.zeros_like(verts)
     for k in range(3):
         np.add.at(normals, shell[:, k], face_n)
@@ -110,9 +113,10 @@ class FlexItem:
         sadr, snum = model.flex_shelldataadr[fid], model.flex_shellnum[fid]
         verts = data.flexvert_xpos[vadr : vadr + vnum]
         shell = model.flex_shell[sadr : sadr + 3 * snum].reshape(-1, 3)
+        eadr, enum = model.flex_elemdataadr[fid], model.flex_elemnum[fid]
+        elems = model.flex_elem[eadr : eadr + 4 * enum].reshape(-1, 4)
         surface = np.unique(shell)
-        origin = verts[np.setdiff1d(np.arange(vnum), surface)].mean(axis=0)  # the fan origin
-        normals = _outward_normals(verts, shell, origin)[surface]
+        normals = _outward_normals(verts, shell, elems)[surface]
 
         # The grid is axis-aligned in the rest body's frame: gradients are taken in that frame.
         rest = names.lookup(model, mujoco.mjtObj.mjOBJ_BODY, deformable.rest_body(index))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import warnings
 from dataclasses import replace
 
@@ -54,12 +55,36 @@ def test_cell_counts_are_odd_and_follow_the_extents():
         deformable.cell_counts((0.04, 0.03, 0.03), 4)
 
 
-def test_fan_origin_needs_a_star_shaped_mesh():
+def test_a_star_shaped_body_is_fanned_one_tetrahedron_a_face():
     cube = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
     assert np.allclose(deformable.fan_origin(cube, np.zeros(3)), 0)
-    ring = trimesh.creation.torus(major_radius=0.02, minor_radius=0.005)
-    with pytest.raises(SimulationError, match="star-shaped"):
-        deformable.fan_origin(ring, np.zeros(3))
+    nodes, tets = deformable.tetrahedra(cube, np.zeros(3))
+    assert len(tets) == len(cube.faces) and (tets[:, 0] == len(cube.vertices)).all()
+
+
+def test_a_body_that_is_not_star_shaped_is_filled_by_tetgen():
+    """A ring has no point that sees all its faces (a fanned flex could not hold it)."""
+    ring = trimesh.creation.torus(major_radius=0.02, minor_radius=0.008)
+    assert deformable.fan_origin(ring, np.zeros(3)) is None
+    nodes, tets = deformable.tetrahedra(ring, np.zeros(3))
+    corner = nodes[tets]
+    six_vol = np.einsum("ti,ti->t", corner[:, 1] - corner[:, 0],
+                        np.cross(corner[:, 2] - corner[:, 0], corner[:, 3] - corner[:, 0]))
+    assert (six_vol > 0).all()
+    assert six_vol.sum() / 6 == pytest.approx(ring.volume, rel=1e-6)
+    # points are added inside only: the surface is the body's own
+    assert np.allclose(nodes[: len(ring.vertices)], ring.vertices)
+    inner = nodes[len(ring.vertices) :]
+    assert (np.hypot(np.hypot(*inner[:, :2].T) - 0.02, inner[:, 2]) < 0.008).all()
+
+
+def test_a_self_intersecting_body_is_refused_with_tetgens_reason():
+    a = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    b = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    b.apply_translation([0.01, 0.01, 0.01])
+    overlapping = trimesh.util.concatenate([a, b])  # two closed shells through each other
+    with pytest.raises(SimulationError, match="TetGen"):
+        deformable.tetrahedralise(overlapping)
 
 
 def test_unsupported_type_lists_the_supported_ones(root):
@@ -168,15 +193,36 @@ def test_reference_force_rigid_and_deformable_agree(strawberry):
 
 
 @pytest.mark.parametrize("produce", deformable.supported_types())
-def test_every_supported_generated_instance_builds_as_a_flex(generated, produce):
-    """The generated instance itself (not only its probe) can be fanned into a flex."""
+def test_every_generated_instance_builds_and_settles_as_a_flex(generated, produce):
+    """The generated instance itself (not only its probe), mushrooms with their caps over the
+    gills included, compiles without a warning and settles."""
     inst = generated[produce]
-    scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.3)], deformable=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.3)], deformable=True)
     assert scene.flex.node_mass_kg.sum() == pytest.approx(inst.mass_kg, rel=1e-6)
+    scene.settle(max_s=0.3)  # raises on any MuJoCo warning
+    indentation, _ = scene.flex.deformation(scene.data)
+    assert 0 <= indentation < 0.25 * limits_for(inst).indentation_m
 
 
-@pytest.mark.parametrize("produce", deformable.NOT_STAR_SHAPED)
-def test_generated_mushrooms_are_refused_as_flex_with_the_reason(generated, produce):
-    assert not deformable.supports(produce)
-    with pytest.raises(SimulationError, match="star-shaped"):
-        Scene("tabletop", [Placement(generated[produce], (0.0, 0.0), 0.3)], deformable=True)
+def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
+    """Bad input: the episode rows of an instance whose body cannot be tetrahedralised say so."""
+    from dfgrasp.bench.episodes import InstanceTask, iter_instance
+    from dfgrasp.bench.runner import episode_specs
+    from dfgrasp.bench.suite import load_suite
+    from dfgrasp.produce import store
+
+    inst = generated["strawberry"]
+    directory = tmp_path / "strawberry" / inst.name
+    shutil.copytree(inst.directory, directory)
+    a = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    b = a.copy()
+    b.apply_translation([0.01, 0.01, 0.01])
+    trimesh.util.concatenate([a, b]).export(directory / inst.body_mesh.name)
+    suite = replace(load_suite("deformable"), methods=("oracle",))
+    bad = store.load_instance(directory)
+    specs = tuple(episode_specs(suite, [bad]))
+    rows = list(iter_instance(InstanceTask(directory, "test", specs, suite)))
+    assert rows and all(r.outcome == Outcome.ERROR.value for r in rows)
+    assert "TetGen" in rows[0].reason and bad.name in rows[0].reason
