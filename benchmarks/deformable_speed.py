@@ -8,8 +8,13 @@
   crush force, with the pinch turned 0, 22.5 and 45 degrees against the flex grid, at each
   resolution; the error is against the finest resolution (the converged model). The chosen
   resolution (deformable.RESOLUTION) is the cheapest whose mean indentation error is within 20%.
+- candidates: per-step cost of speed-up candidates on the tomato probe held at its crush force
+  (the model copied and changed after compiling, or the body filled by TetGen instead of the
+  fan), the minimum over interleaved repeats of CPU time, with the ratio to the model as built.
 - calibration: every deformable type's probe pinched at its crush force at the chosen
   resolution, over the Hertz values of scoring.damage: damage.MODEL_RATIOS.
+- generated: the same ratios on generated instances (seeds 0 .. --seeds - 1 of every deformable
+  type) pinched at their own crush force: their spread per type, against the probe's ratio.
 
 Timings are wall clock on one core of whatever machine runs this: compare within one run.
 """
@@ -17,19 +22,22 @@ Timings are wall clock on one core of whatever machine runs this: compare within
 from __future__ import annotations
 
 import argparse
+import copy
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
-from dfgrasp.scoring.damage import hertz_pinch
+from dfgrasp.produce.generate import generate_set
+from dfgrasp.scoring.damage import hertz_pinch, model_ratio
 from dfgrasp.sim.deformable import CONVERGED_RESOLUTION, RESOLUTION
 from dfgrasp.sim.episode import execute
-from dfgrasp.sim.flex_probes import probe_instance, squeeze
+from dfgrasp.sim.flex_probes import SQUEEZE, probe_instance, squeeze
 from dfgrasp.sim.reference import reference_pose
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig
@@ -99,6 +107,50 @@ def convergence(root: Path) -> None:
           f"{min(passing) if passing else 'none'} (deformable.RESOLUTION = {RESOLUTION})")
 
 
+def candidates(root: Path, repeats: int = 4, steps: int = 40) -> None:
+    inst = probe_instance("tomato", root)
+    print(f"\n== candidates: CPU ms per physics step, {inst.name} held at {inst.crush_force_n:.0f} N "
+          f"(min of {repeats} interleaved repeats of {steps} steps)")
+    scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], deformable=True)
+    scene.settle()
+    execute(scene, reference_pose(scene), inst.crush_force_n, SQUEEZE, record_every=10**9)
+    state, ctrl = scene.state(), scene.data.ctrl.copy()
+    off = mujoco.mjtDisableBit
+
+    def changed(**opt) -> mujoco.MjModel:
+        model = copy.deepcopy(scene.model)
+        for key, value in opt.items():
+            if key == "flex_selfcollide":
+                model.flex_selfcollide[:] = value
+            elif key == "disable":
+                model.opt.disableflags |= value
+            else:
+                setattr(model.opt, key, value)
+        return model
+
+    models = {
+        "as built (fan, 5120 tetrahedra)": scene.model,
+        "flex self-collision off": changed(flex_selfcollide=0),
+        "solver tolerance 1e-6": changed(tolerance=1e-6),
+        "solver 5 iterations, 5 line search": changed(iterations=5, ls_iterations=5),
+        "islands off": changed(disable=off.mjDSBL_ISLAND),
+        "bound: no contacts": changed(disable=off.mjDSBL_CONTACT),
+        "bound: no constraints": changed(disable=off.mjDSBL_CONSTRAINT),
+    }
+    best = dict.fromkeys(models, np.inf)
+    for _ in range(repeats):
+        for name, model in models.items():
+            data = mujoco.MjData(model)
+            mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+            data.ctrl[:] = ctrl
+            t0 = time.thread_time()
+            mujoco.mj_step(model, data, nstep=steps)
+            best[name] = min(best[name], (time.thread_time() - t0) / steps)
+    base = best["as built (fan, 5120 tetrahedra)"]
+    for name, value in best.items():
+        print(f"{name:>38} {value * 1e3:7.2f} ms  {base / value:5.2f}x")
+
+
 def calibration(root: Path) -> None:
     print(f"\n== calibration at resolution {RESOLUTION}: flex model / Hertz at the crush force")
     print(f"{'type':>22} {'category':>18} {'F_c N':>6} {'E kPa':>6} {'R mm':>5} "
@@ -126,7 +178,35 @@ def calibration(root: Path) -> None:
     print("}")
 
 
-PARTS = {"speed": speed, "convergence": convergence, "calibration": calibration}
+def generated(root: Path, seeds: int = 3) -> None:
+    print(f"\n== generated instances at resolution {RESOLUTION}: flex model / Hertz at the crush "
+          f"force, seeds 0..{seeds - 1}")
+    print(f"{'type':>22} {'probe k_d':>9} {'k_d per seed':>20} {'spread':>7} {'probe k_e':>9} "
+          f"{'k_e per seed':>20} {'spread':>7}")
+    for produce in elastic.deformable_types():
+        ratios = []
+        for inst in generate_set([produce], list(range(seeds)), root=root, progress=False):
+            trace = squeeze(inst, inst.crush_force_n, RESOLUTION)
+            if trace.error or not trace.contact:
+                print(f"{inst.name:>22} failed: {trace.error or 'no contact'}", flush=True)
+                continue
+            hertz = hertz_pinch(inst.crush_force_n, elastic.young_modulus_pa(inst),
+                                elastic.elasticity(produce).poisson, inst.dims_m)
+            ratios.append((trace.deformation.peak_indentation_m / hertz.indentation_m,
+                           trace.deformation.peak_strain / hertz.strain))
+        if not ratios:
+            continue
+        values, probe = np.array(ratios), model_ratio(produce)
+        cells = []
+        for k, ref in ((0, probe.indentation), (1, probe.strain)):
+            spread = np.ptp(values[:, k]) / np.mean(values[:, k])  # (max - min) / mean
+            cells.append(f"{ref:>9.2f} {' '.join(f'{v:.2f}' for v in values[:, k]):>20} "
+                         f"{spread:>7.0%}")
+        print(f"{produce:>22} {' '.join(cells)}", flush=True)
+
+
+PARTS = {"speed": speed, "convergence": convergence, "candidates": candidates,
+         "calibration": calibration, "generated": generated}
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -17,8 +17,8 @@ from tqdm import tqdm
 
 from dfgrasp.errors import SimulationError
 from dfgrasp.produce.generate import generate_set
-from dfgrasp.produce.store import load_instance, read_meta, write_meta
-from dfgrasp.sim.reference import REFERENCE_VERSION, find_reference_force
+from dfgrasp.produce.store import FLEX_REFERENCE_KEY, load_instance, read_meta, write_meta
+from dfgrasp.sim.reference import FLEX_REFERENCE_VERSION, REFERENCE_VERSION, find_reference_force
 from dfgrasp.types import ProduceInstance
 
 
@@ -30,15 +30,22 @@ class WindowReport:
     problem: str  # why the safe window is empty
 
 
-def measure_reference(directory: Path) -> ProduceInstance:
-    """Bisect F_min for one instance and store it in its meta (idempotent)."""
+def _reference_key(deformable: bool) -> tuple[str, str]:
+    """The meta key and version of the rigid or the flex F_min."""
+    return ((FLEX_REFERENCE_KEY, FLEX_REFERENCE_VERSION) if deformable
+            else ("reference_force", REFERENCE_VERSION))
+
+
+def measure_reference(directory: Path, deformable: bool = False) -> ProduceInstance:
+    """Bisect F_min for one instance (its flex variant with ``deformable``) and store it in its
+    meta (idempotent). The rigid F_min is also the meta's ``ref_force_n``."""
     inst = load_instance(directory)
+    key, version = _reference_key(deformable)
     try:
-        ref = find_reference_force(inst)
+        ref = find_reference_force(inst, deformable=deformable)
     except SimulationError as exc:  # e.g. too wide for the gripper: recorded, not kept silently
-        write_meta(inst, extra={"reference_force": {"force_n": None, "reason": str(exc),
-                                                    "version": REFERENCE_VERSION,
-                                                    "mujoco": mujoco.__version__}})
+        write_meta(inst, extra={key: {"force_n": None, "reason": str(exc), "version": version,
+                                      "mujoco": mujoco.__version__}})
         return load_instance(directory)
     details = {
         "force_n": ref.force_n,
@@ -50,40 +57,60 @@ def measure_reference(directory: Path) -> ProduceInstance:
         "pose": {"position_m": list(ref.pose.position_m), "yaw_rad": ref.pose.yaw_rad,
                  "opening_m": ref.pose.opening_m, "width_m": ref.pose.width_m},
         "reason": ref.reason,
-        "version": REFERENCE_VERSION,
+        "version": version,
         "mujoco": mujoco.__version__,
     }
-    updated = dataclasses.replace(inst, ref_force_n=ref.force_n)
-    write_meta(updated, extra={"reference_force": details})
+    updated = inst if deformable else dataclasses.replace(inst, ref_force_n=ref.force_n)
+    write_meta(updated, extra={key: details})
     return load_instance(directory)
 
 
-def _needs_reference(inst: ProduceInstance) -> bool:
-    stored = read_meta(inst.directory).get("reference_force", {})
-    return stored.get("version") != REFERENCE_VERSION
+def _measure_flex_reference(directory: Path) -> ProduceInstance:
+    return measure_reference(directory, deformable=True)
+
+
+def _needs_reference(inst: ProduceInstance, deformable: bool = False) -> bool:
+    key, version = _reference_key(deformable)
+    return read_meta(inst.directory).get(key, {}).get("version") != version
+
+
+def flex_reference(inst: ProduceInstance) -> ProduceInstance:
+    """The instance with its flex variant's F_min as ``ref_force_n`` (the oracle's force and
+    the safe window of a deformable episode refer to the body that is simulated)."""
+    stored = read_meta(inst.directory).get(FLEX_REFERENCE_KEY, {})
+    if stored.get("version") != FLEX_REFERENCE_VERSION:
+        raise SimulationError(f"{inst.name} has no flex reference force of version "
+                              f"{FLEX_REFERENCE_VERSION}; `ensure_instances(..., deformable=True)` "
+                              "measures it")
+    return dataclasses.replace(inst, ref_force_n=stored["force_n"])
 
 
 def ensure_instances(types: list[str], count: int, root: Path | None = None, workers: int = 1,
-                     progress: bool = True) -> list[ProduceInstance]:
-    """Instances ``<type>-000 .. <type>-<count-1>`` with reference forces, made where missing."""
+                     progress: bool = True, deformable: bool = False) -> list[ProduceInstance]:
+    """Instances ``<type>-000 .. <type>-<count-1>`` with reference forces, made where missing;
+    with ``deformable`` their flex variants' F_min as well (returned as ``ref_force_n``)."""
     instances = generate_set(types, list(range(count)), root=root, workers=workers,
                              progress=progress)
-    todo = [i.directory for i in instances if _needs_reference(i)]
-    if todo:
+    passes = [(False, measure_reference)] + ([(True, _measure_flex_reference)] if deformable else [])
+    for flex, measure in passes:
+        todo = [i.directory for i in instances if _needs_reference(i, flex)]
+        if not todo:
+            continue
         done: dict[Path, ProduceInstance] = {}
-        bar = tqdm(total=len(todo), desc="reference forces", unit="inst", disable=not progress)
+        bar = tqdm(total=len(todo), desc="flex reference forces" if flex else "reference forces",
+                   unit="inst", disable=not progress)
         if workers > 1:
             with ProcessPoolExecutor(workers) as pool:
-                for directory, inst in zip(todo, pool.map(measure_reference, todo)):
+                for directory, inst in zip(todo, pool.map(measure, todo)):
                     done[directory] = inst
                     bar.update()
         else:
             for directory in todo:
-                done[directory] = measure_reference(directory)
+                done[directory] = measure(directory)
                 bar.update()
         bar.close()
         instances = [done.get(i.directory, i) for i in instances]
-    return instances
+    return [flex_reference(i) for i in instances] if deformable else instances
 
 
 def empty_windows(instances: list[ProduceInstance]) -> list[WindowReport]:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dfgrasp.bench.assets import flex_reference
 from dfgrasp.bench.suite import Suite
 from dfgrasp.errors import DfgraspError, NoGraspError, ReplyParseError
 from dfgrasp.methods import METHODS, MethodContext
@@ -171,6 +172,8 @@ def iter_instance(task: InstanceTask) -> Iterator[EpisodeResult]:
     suite = task.suite
     inst = load_instance(task.instance_dir)
     try:
+        if suite.deformable:  # F_min of the flex that is simulated
+            inst = flex_reference(inst)
         t0 = time.perf_counter()
         seed = episode_seed(suite.seed, inst.name, 0)
         rng = np.random.default_rng(seed)

@@ -140,7 +140,7 @@ def run(suite: Suite, run_dir: Path, workers: int = 1, limit: int | None = None,
     run_dir.mkdir(parents=True, exist_ok=True)
     write_run_json(run_dir, suite)
     instances = ensure_instances(suite.produce_types(), suite.instances, root=asset_root,
-                                 workers=workers, progress=progress)
+                                 workers=workers, progress=progress, deformable=suite.deformable)
     split_of = splits(instances, suite.calibration_fraction)
     specs = episode_specs(suite, instances)
     done = {row["key"] for row in read_rows(run_dir)}

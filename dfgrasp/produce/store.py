@@ -17,6 +17,8 @@ from dfgrasp.types import MassProperties, ProduceInstance, VisualPart
 
 META_SCHEMA_VERSION = 1
 META_FILE = "meta.json"
+# The flex variant's own F_min and its search (deformable runs), beside the rigid "reference_force"
+FLEX_REFERENCE_KEY = "flex_reference_force"
 
 
 def _round(value: Any) -> Any:

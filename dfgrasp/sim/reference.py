@@ -26,6 +26,9 @@ REL_TOL = 0.01
 # Bump when the protocol or the search changes: stored reference forces of another version are
 # measured again.
 REFERENCE_VERSION = "ref-2"
+# The same for the flex variant's F_min (``find_reference_force(..., deformable=True)``), which
+# also changes when the flex model does.
+FLEX_REFERENCE_VERSION = "flex-ref-1"
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,8 @@ from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim import deformable
 from dfgrasp.sim.flex_measure import kabsch
 from dfgrasp.sim.flex_probes import probe_instance, squeeze
-from dfgrasp.sim.reference import find_reference_force
+from dfgrasp.sim.episode import execute
+from dfgrasp.sim.reference import find_reference_force, holds
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig, Outcome
 
@@ -184,12 +185,37 @@ def test_flex_episodes_are_deterministic(strawberry):
 
 
 @pytest.mark.slow
-def test_reference_force_rigid_and_deformable_agree(strawberry):
+def test_flex_reference_force_is_within_its_tolerance_of_a_direct_check(strawberry):
+    """The flex F_min holds when run again on a fresh scene, and the force one tolerance below
+    it does not; rigid and flex F_min are close for a strawberry."""
     cfg = ExecutionConfig(release=False, lift_s=0.8, hold_s=0.5, shake_cycles=1)
     rigid = find_reference_force(strawberry, cfg, rel_tol=0.02)
     flex = find_reference_force(strawberry, cfg, rel_tol=0.02, deformable=True)
     assert rigid.force_n is not None and flex.force_n is not None
     assert flex.force_n == pytest.approx(rigid.force_n, rel=0.10)
+
+    def direct(force: float) -> bool:
+        scene = Scene("tabletop", [Placement(strawberry, (0.0, 0.0), 0.0)], deformable=True)
+        scene.settle()
+        return holds(execute(scene, flex.pose, force, cfg, record_every=10**9), cfg)
+
+    assert direct(flex.force_n)
+    assert not direct(flex.force_n * (1 - flex.rel_tol))
+
+
+def test_flex_reference_is_read_from_its_own_versioned_meta_key(strawberry, root):
+    from dfgrasp.bench.assets import flex_reference
+    from dfgrasp.produce import store
+    from dfgrasp.sim.reference import FLEX_REFERENCE_VERSION
+
+    inst = replace(strawberry, ref_force_n=0.16)
+    store.write_meta(inst, extra={store.FLEX_REFERENCE_KEY: {"force_n": 0.15,
+                                                             "version": FLEX_REFERENCE_VERSION}})
+    assert flex_reference(store.load_instance(inst.directory)).ref_force_n == 0.15
+    assert store.load_instance(inst.directory).ref_force_n == 0.16  # the rigid one stays
+    store.write_meta(inst, extra={store.FLEX_REFERENCE_KEY: {"force_n": 0.15, "version": "old"}})
+    with pytest.raises(SimulationError, match=FLEX_REFERENCE_VERSION):
+        flex_reference(store.load_instance(inst.directory))
 
 
 @pytest.mark.parametrize("produce", deformable.supported_types())
@@ -208,6 +234,7 @@ def test_every_generated_instance_builds_and_settles_as_a_flex(generated, produc
 
 def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
     """Bad input: the episode rows of an instance whose body cannot be tetrahedralised say so."""
+    from dfgrasp.bench.assets import measure_reference
     from dfgrasp.bench.episodes import InstanceTask, iter_instance
     from dfgrasp.bench.runner import episode_specs
     from dfgrasp.bench.suite import load_suite
@@ -221,7 +248,8 @@ def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
     b.apply_translation([0.01, 0.01, 0.01])
     trimesh.util.concatenate([a, b]).export(directory / inst.body_mesh.name)
     suite = replace(load_suite("deformable"), methods=("oracle",))
-    bad = store.load_instance(directory)
+    bad = measure_reference(directory, deformable=True)  # fails at once, and says why
+    assert "TetGen" in store.read_meta(directory)[store.FLEX_REFERENCE_KEY]["reason"]
     specs = tuple(episode_specs(suite, [bad]))
     rows = list(iter_instance(InstanceTask(directory, "test", specs, suite)))
     assert rows and all(r.outcome == Outcome.ERROR.value for r in rows)
