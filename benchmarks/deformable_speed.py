@@ -1,20 +1,23 @@
 """Deformable produce: speed and accuracy of each flex resolution, and the damage calibration.
 
-    PYTHONPATH=. python benchmarks/deformable_speed.py [--parts speed,convergence,calibration]
+    PYTHONPATH=. python benchmarks/deformable_speed.py [--parts speed,convergence,candidates,
+        calibration,generated] [--produce TYPE]
 
 - speed: a full grasp episode (approach, close, lift, hold, shake, release) of a tomato-sized
   probe, rigid and at each resolution: physics steps per second and episode wall time.
 - convergence: peak indentation and strain of probes (one per probe shape) pinched at their
   crush force, with the pinch turned 0, 22.5 and 45 degrees against the flex grid, at each
-  resolution; the error is against the finest resolution (the converged model). The chosen
+  resolution; the error is against the finest resolution (the converged model). The generated
+  button mushroom (seed 0, filled by TetGen) is studied too; --produce keeps one type's rows. The chosen
   resolution (deformable.RESOLUTION) is the cheapest whose mean indentation error is within 20%.
 - candidates: per-step cost of speed-up candidates on the tomato probe held at its crush force
-  (the model copied and changed after compiling, or the body filled by TetGen instead of the
-  fan), the minimum over interleaved repeats of CPU time, with the ratio to the model as built.
+  (the model copied and changed after compiling), the minimum over interleaved repeats of CPU
+  time, with the ratio to the model as built.
 - calibration: every deformable type's probe pinched at its crush force at the chosen
   resolution, over the Hertz values of scoring.damage: damage.MODEL_RATIOS.
 - generated: the same ratios on generated instances (seeds 0 .. --seeds - 1 of every deformable
   type) pinched at their own crush force: their spread per type, against the probe's ratio.
+  --produce keeps the types named.
 
 Timings are wall clock on one core of whatever machine runs this: compare within one run.
 """
@@ -44,8 +47,11 @@ from dfgrasp.types import ExecutionConfig
 
 RESOLUTIONS = (1, 3, 5, CONVERGED_RESOLUTION)
 YAW_OFFSETS_RAD = (0.0, np.pi / 8, np.pi / 4)
+# "generated": the type's generated instance (seed 0) instead of a probe; the generated
+# mushroom's cap hangs over its gills, so its flex is filled by TetGen, not fanned
 CONVERGENCE_PROBES = (("strawberry", "ellipsoid"), ("tomato", "ellipsoid"),
-                      ("watermelon-flesh", "box"), ("button-mushroom", "mushroom"))
+                      ("watermelon-flesh", "box"), ("button-mushroom", "mushroom"),
+                      ("button-mushroom", "generated"))
 CATEGORY_SHAPE = {"part-of-produce": "box", "mushroom-family": "mushroom"}  # else ellipsoid
 TOLERANCE = 0.20
 
@@ -68,12 +74,15 @@ def speed(root: Path) -> None:
               f"{'' if trace.error is None else '  error: ' + trace.error}", flush=True)
 
 
-def convergence(root: Path) -> None:
+def convergence(root: Path, produce_only: str | None = None) -> None:
     turns = ", ".join(f"{np.degrees(y):g}" for y in YAW_OFFSETS_RAD)
     print(f"\n== convergence: pinch at the crush force, the pinch turned {turns} degrees")
     worst: dict[int, float] = {}
     for produce, shape in CONVERGENCE_PROBES:
-        inst = probe_instance(produce, root, shape)
+        if produce_only and produce not in produce_only.split(","):
+            continue
+        inst = (generate_set([produce], [0], root=root, progress=False)[0] if shape == "generated"
+                else probe_instance(produce, root, shape))
         rows = {}
         for resolution in RESOLUTIONS:
             t0 = time.perf_counter()
@@ -178,12 +187,14 @@ def calibration(root: Path) -> None:
     print("}")
 
 
-def generated(root: Path, seeds: int = 3) -> None:
+def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> None:
     print(f"\n== generated instances at resolution {RESOLUTION}: flex model / Hertz at the crush "
           f"force, seeds 0..{seeds - 1}")
     print(f"{'type':>22} {'probe k_d':>9} {'k_d per seed':>20} {'spread':>7} {'probe k_e':>9} "
           f"{'k_e per seed':>20} {'spread':>7}")
     for produce in elastic.deformable_types():
+        if produce_only and produce not in produce_only.split(","):
+            continue
         ratios = []
         for inst in generate_set([produce], list(range(seeds)), root=root, progress=False):
             trace = squeeze(inst, inst.crush_force_n, RESOLUTION)
@@ -213,10 +224,15 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--parts", default=",".join(PARTS),
                         help=f"comma-separated, from {', '.join(PARTS)}")
+    parser.add_argument("--produce", default=None,
+                        help="convergence, generated: only these types (comma-separated)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="dfgrasp-probes-") as tmp:
         for part in args.parts.split(","):
-            PARTS[part](Path(tmp))
+            if part in ("convergence", "generated"):
+                PARTS[part](Path(tmp), args.produce)
+            else:
+                PARTS[part](Path(tmp))
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ The flex is hidden from rendering (group 3, like collision geoms). Scenes with a
 
 from __future__ import annotations
 
+import faulthandler
 import multiprocessing
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
@@ -135,6 +136,7 @@ def tetrahedra(mesh: trimesh.Trimesh, com_m: np.ndarray) -> tuple[np.ndarray, np
 
 
 def _tetgen(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    faulthandler.disable()  # an abort here is reported by the parent, without a stack dump
     nodes, tets, *_ = tetgen.TetGen(vertices, faces).tetrahedralize(**TETGEN_OPTIONS)
     return nodes, tets
 

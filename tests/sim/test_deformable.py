@@ -254,3 +254,21 @@ def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
     rows = list(iter_instance(InstanceTask(directory, "test", specs, suite)))
     assert rows and all(r.outcome == Outcome.ERROR.value for r in rows)
     assert "TetGen" in rows[0].reason and bad.name in rows[0].reason
+
+
+# Peak indentation (mm) at resolution 5 of the convergence probes pinched at their crush force,
+# the pinch turned 0, 22.5 and 45 degrees (docs/damage_model.md, `benchmarks/deformable_speed.py
+# --parts convergence`), measured with MuJoCo's own fanned mesh flex before the flex was built
+# from explicit tetrahedra.
+CONVERGENCE_AT_5_MM = {("strawberry", "ellipsoid"): (1.11, 1.10, 1.29),
+                       ("tomato", "ellipsoid"): (1.96, 2.29, 2.09),
+                       ("button-mushroom", "mushroom"): (2.00, 2.13, 1.99)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("produce", "shape"), CONVERGENCE_AT_5_MM)
+def test_convergence_probes_read_what_they_did_within_5_percent(produce, shape, root):
+    inst = probe_instance(produce, root, shape)
+    for yaw, before in zip((0.0, np.pi / 8, np.pi / 4), CONVERGENCE_AT_5_MM[(produce, shape)]):
+        trace = squeeze(inst, inst.crush_force_n, deformable.RESOLUTION, yaw)
+        assert trace.deformation.peak_indentation_m * 1e3 == pytest.approx(before, rel=0.05)
