@@ -28,6 +28,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pymeshfix
 import tetgen
 import trimesh
 
@@ -141,12 +142,30 @@ def _tetgen(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.nda
     return nodes, tets
 
 
-def tetrahedralise(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
-    """Nodes (P, 3) and positively oriented tetrahedra (T, 4) filling the closed ``mesh``.
+def repaired(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """``mesh`` with its self-intersections removed by MeshFix (the generated button and
+    shiitake caps touch themselves where they meet the stipe), for TetGen to fill."""
+    fix = pymeshfix.MeshFix(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    fix.repair()
+    return trimesh.Trimesh(fix.points, fix.faces, process=False)
 
-    Raises SimulationError with TetGen's reason when the surface cannot be filled (it
-    intersects itself, or it is not closed).
+
+def tetrahedralise(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes (P, 3) and positively oriented tetrahedra (T, 4) filling the closed ``mesh``;
+    a surface that TetGen finds intersecting itself is repaired (``repaired``) and tried once
+    more.
+
+    Raises SimulationError with TetGen's reason when the surface cannot be filled.
     """
+    try:
+        return _fill(mesh)
+    except SimulationError as exc:
+        if "self-intersect" not in str(exc):
+            raise
+    return _fill(repaired(mesh))
+
+
+def _fill(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
     # TetGen aborts its process on some bad input (a surface through itself): it runs in a
     # child process, whose end becomes the error.
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
