@@ -79,13 +79,19 @@ def test_a_body_that_is_not_star_shaped_is_filled_by_tetgen():
     assert (np.hypot(np.hypot(*inner[:, :2].T) - 0.02, inner[:, 2]) < 0.008).all()
 
 
+def _rings_through_each_other() -> trimesh.Trimesh:
+    """Two closed rings through each other: not star-shaped, and TetGen aborts on it."""
+    a = trimesh.creation.torus(major_radius=0.02, minor_radius=0.008)
+    b = a.copy()
+    b.apply_translation([0.01, 0.0, 0.0])
+    return trimesh.util.concatenate([a, b])
+
+
 def test_a_self_intersecting_body_is_refused_with_tetgens_reason():
-    a = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
-    b = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
-    b.apply_translation([0.01, 0.01, 0.01])
-    overlapping = trimesh.util.concatenate([a, b])  # two closed shells through each other
+    rings = _rings_through_each_other()
+    assert deformable.fan_origin(rings, np.zeros(3)) is None
     with pytest.raises(SimulationError, match="TetGen"):
-        deformable.tetrahedralise(overlapping)
+        deformable.tetrahedra(rings, np.zeros(3))
 
 
 def test_unsupported_type_lists_the_supported_ones(root):
@@ -243,10 +249,7 @@ def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
     inst = generated["strawberry"]
     directory = tmp_path / "strawberry" / inst.name
     shutil.copytree(inst.directory, directory)
-    a = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
-    b = a.copy()
-    b.apply_translation([0.01, 0.01, 0.01])
-    trimesh.util.concatenate([a, b]).export(directory / inst.body_mesh.name)
+    _rings_through_each_other().export(directory / inst.body_mesh.name)
     suite = replace(load_suite("deformable"), methods=("oracle",))
     bad = measure_reference(directory, deformable=True)  # fails at once, and says why
     assert "TetGen" in store.read_meta(directory)[store.FLEX_REFERENCE_KEY]["reason"]
