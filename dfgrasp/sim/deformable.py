@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import faulthandler
 import multiprocessing
+import os
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -138,7 +139,9 @@ def tetrahedra(mesh: trimesh.Trimesh, com_m: np.ndarray) -> tuple[np.ndarray, np
 
 def _tetgen(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     faulthandler.disable()  # an abort here is reported by the parent, without a stack dump
-    nodes, tets, *_ = tetgen.TetGen(vertices, faces).tetrahedralize(**TETGEN_OPTIONS)
+    with tempfile.TemporaryDirectory(prefix="dfgrasp-tetgen-") as tmp:
+        os.chdir(tmp)  # TetGen leaves _skipped.face/.node in the working folder on bad input
+        nodes, tets, *_ = tetgen.TetGen(vertices, faces).tetrahedralize(**TETGEN_OPTIONS)
     return nodes, tets
 
 
