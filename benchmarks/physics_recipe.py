@@ -26,7 +26,7 @@ from dfgrasp.produce.decompose import COACD_PARAMS, convex_parts
 from dfgrasp.produce.generate import generate_instance
 from dfgrasp.produce.importer import import_mesh
 from dfgrasp.produce.objio import read_obj
-from dfgrasp.sim.episode import execute
+from dfgrasp.env import hold
 from dfgrasp.sim.reference import find_reference_force, reference_pose
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig
@@ -72,7 +72,7 @@ def close(root: Path) -> None:
         for config in (cfg, step):
             scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)])
             scene.settle()
-            trace = execute(scene, reference_pose(scene), force, config)
+            trace = hold(scene, reference_pose(scene), force, config)
             peaks.append(trace.peak_force_closing_n / force)
         print(f"  {name:10s} {force:5.1f} N  guarded {peaks[0]:.3f}  step {peaks[1]:.3f}")
 

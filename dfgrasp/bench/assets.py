@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import re
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -26,9 +27,9 @@ from dfgrasp.errors import ConfigError, SimulationError, UnknownNameError
 from dfgrasp.paths import ASSETS_VAR, produce_dir, writable
 from dfgrasp.produce.catalog import catalog
 from dfgrasp.produce.generate import generate_jobs, instance_name
-from dfgrasp.produce.store import (META_FILE, instance_dir, list_instances, load_instance,
-                                   read_meta, write_meta)
-from dfgrasp.sim.reference import REFERENCE_VERSION, find_reference_force
+from dfgrasp.produce.store import (FLEX_REFERENCE_KEY, META_FILE, instance_dir, list_instances,
+                                   load_instance, read_meta, write_meta)
+from dfgrasp.sim.reference import FLEX_REFERENCE_VERSION, REFERENCE_VERSION, find_reference_force
 from dfgrasp.types import ProduceInstance
 
 
@@ -40,13 +41,21 @@ class WindowReport:
     problem: str  # why the safe window is empty
 
 
-def reference_details(directory: Path) -> dict:
-    """Bisect F_min for one instance: what ``meta.json`` keeps of the search. Reads only."""
+def _reference_key(deformable: bool) -> tuple[str, str]:
+    """The meta key and version of the rigid or the flex F_min."""
+    return ((FLEX_REFERENCE_KEY, FLEX_REFERENCE_VERSION) if deformable
+            else ("reference_force", REFERENCE_VERSION))
+
+
+def reference_details(directory: Path, deformable: bool = False) -> dict:
+    """Bisect F_min for one instance (its flex variant with ``deformable``): what ``meta.json``
+    keeps of the search. Reads only."""
     inst = load_instance(directory)
+    version = _reference_key(deformable)[1]
     try:
-        ref = find_reference_force(inst)
+        ref = find_reference_force(inst, deformable=deformable)
     except SimulationError as exc:  # e.g. too wide for the gripper: recorded, not kept silently
-        return {"force_n": None, "reason": str(exc), "version": REFERENCE_VERSION,
+        return {"force_n": None, "reason": str(exc), "version": version,
                 "mujoco": mujoco.__version__}
     return {
         "force_n": ref.force_n,
@@ -58,24 +67,42 @@ def reference_details(directory: Path) -> dict:
         "pose": {"position_m": list(ref.pose.position_m), "yaw_rad": ref.pose.yaw_rad,
                  "opening_m": ref.pose.opening_m, "width_m": ref.pose.width_m},
         "reason": ref.reason,
-        "version": REFERENCE_VERSION,
+        "version": version,
         "mujoco": mujoco.__version__,
     }
 
 
-def measure_reference(directory: Path, details: dict | None = None) -> ProduceInstance:
-    """Store F_min (measured here, or ``details`` measured elsewhere) in the instance's meta."""
-    details = reference_details(directory) if details is None else details
+def measure_reference(directory: Path, details: dict | None = None,
+                      deformable: bool = False) -> ProduceInstance:
+    """Store F_min (measured here, or ``details`` measured elsewhere) in the instance's meta
+    (idempotent). The rigid F_min is also the meta's ``ref_force_n``; the flex one is kept
+    under its own key (:func:`flex_reference`)."""
+    details = reference_details(directory, deformable) if details is None else details
     inst = load_instance(directory)
-    if details["force_n"] is not None:
+    if details["force_n"] is not None and not deformable:
         inst = dataclasses.replace(inst, ref_force_n=details["force_n"])
-    write_meta(inst, extra={"reference_force": details})
+    write_meta(inst, extra={_reference_key(deformable)[0]: details})
     return load_instance(directory)
 
 
-def _needs_reference(inst: ProduceInstance) -> bool:
-    stored = read_meta(inst.directory).get("reference_force", {})
-    return stored.get("version") != REFERENCE_VERSION
+def _measure_flex_reference(directory: Path) -> ProduceInstance:
+    return measure_reference(directory, deformable=True)
+
+
+def _needs_reference(inst: ProduceInstance, deformable: bool = False) -> bool:
+    key, version = _reference_key(deformable)
+    return read_meta(inst.directory).get(key, {}).get("version") != version
+
+
+def flex_reference(inst: ProduceInstance) -> ProduceInstance:
+    """The instance with its flex variant's F_min as ``ref_force_n`` (the oracle's force and
+    the safe window of a deformable episode refer to the body that is simulated)."""
+    stored = read_meta(inst.directory).get(FLEX_REFERENCE_KEY, {})
+    if stored.get("version") != FLEX_REFERENCE_VERSION:
+        raise SimulationError(f"{inst.name} has no flex reference force of version "
+                              f"{FLEX_REFERENCE_VERSION}; `ensure(..., deformable=True)` "
+                              "measures it")
+    return dataclasses.replace(inst, ref_force_n=stored["force_n"])
 
 
 @dataclass(frozen=True)
@@ -176,12 +203,13 @@ def suite_refs(suite, root: Path | None = None) -> list[InstanceRef]:
 
 def ensure(refs: list[InstanceRef], root: Path | None = None, workers: int = 1,
            progress: bool = True, measure: set[str] | None = None,
-           cluster=None) -> list[ProduceInstance]:
+           cluster=None, deformable: bool = False) -> list[ProduceInstance]:
     """The instances of ``refs``, generating those missing and measuring reference forces.
 
     ``measure``: the names whose F_min is needed (default: all); the others are only made
-    (a clutter scene's distractors). With a :class:`~dfgrasp.bench.ray_executor.RayCluster`
-    the forces are measured on its workers; this process writes them into the instances' meta.
+    (a clutter scene's distractors). ``deformable``: the flex variants' F_min too. With a
+    :class:`~dfgrasp.bench.ray_executor.RayCluster` the forces are measured on its workers;
+    this process writes them into the instances' meta.
     """
     jobs = [(r.produce, r.seed) for r in refs if r.source == "generated"]
     if any(not (r.directory / META_FILE).exists() for r in refs if r.source == "generated"):
@@ -190,23 +218,30 @@ def ensure(refs: list[InstanceRef], root: Path | None = None, workers: int = 1,
     if jobs:
         made = {i.name: i for i in generate_jobs(jobs, root, workers, progress)}
     instances = [made.get(r.name) or load_instance(r.directory) for r in refs]
-    todo = [i.directory for i in instances
-            if (measure is None or i.name in measure) and _needs_reference(i)]
-    if todo:
+    passes = [False, True] if deformable else [False]
+    for flex in passes:
+        todo = [i.directory for i in instances
+                if (measure is None or i.name in measure) and _needs_reference(i, flex)]
+        if not todo:
+            continue
         done: dict[Path, ProduceInstance] = {}
-        bar = tqdm(total=len(todo), desc="reference forces", unit="inst", disable=not progress)
+        bar = tqdm(total=len(todo), desc="flex reference forces" if flex else "reference forces",
+                   unit="inst", disable=not progress)
         if cluster is not None:
-            for directory, details in zip(todo, cluster.map_instances(reference_details, todo)):
-                done[directory] = measure_reference(directory, details)
+            details = cluster.map_instances(functools.partial(reference_details, deformable=flex),
+                                            todo)
+            for directory, found in zip(todo, details):
+                done[directory] = measure_reference(directory, found, deformable=flex)
                 bar.update()
         elif workers > 1:
             with ProcessPoolExecutor(workers) as pool:
-                for directory, inst in zip(todo, pool.map(measure_reference, todo)):
+                measure_one = _measure_flex_reference if flex else measure_reference
+                for directory, inst in zip(todo, pool.map(measure_one, todo)):
                     done[directory] = inst
                     bar.update()
         else:
             for directory in todo:
-                done[directory] = measure_reference(directory)
+                done[directory] = measure_reference(directory, deformable=flex)
                 bar.update()
         bar.close()
         instances = [done.get(i.directory, i) for i in instances]
@@ -214,9 +249,13 @@ def ensure(refs: list[InstanceRef], root: Path | None = None, workers: int = 1,
 
 
 def ensure_instances(types: list[str], count: int, root: Path | None = None, workers: int = 1,
-                     progress: bool = True, cluster=None) -> list[ProduceInstance]:
-    """Instances ``<type>-000 .. <type>-<count-1>`` with reference forces, made where missing."""
-    return ensure(generated_refs(types, count, root), root, workers, progress, cluster=cluster)
+                     progress: bool = True, cluster=None,
+                     deformable: bool = False) -> list[ProduceInstance]:
+    """Instances ``<type>-000 .. <type>-<count-1>`` with reference forces, made where missing;
+    with ``deformable`` their flex variants' F_min as well (returned as ``ref_force_n``)."""
+    instances = ensure(generated_refs(types, count, root), root, workers, progress,
+                       cluster=cluster, deformable=deformable)
+    return [flex_reference(i) for i in instances] if deformable else instances
 
 
 def empty_windows(instances: list[ProduceInstance]) -> list[WindowReport]:

@@ -132,7 +132,8 @@ def _prepare(refs: list[InstanceRef], targets: set[str], suite: Suite, root: Pat
     """
     needed = refs if SCENES.get(suite.scene).distractors else [r for r in refs if r.name in targets]
     if needed:
-        ensure(needed, root, workers, progress, measure=targets, cluster=cluster)
+        ensure(needed, root, workers, progress, measure=targets, cluster=cluster,
+               deformable=suite.deformable)
 
 
 def _signals_ignored():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import warnings
 from dataclasses import replace
 
@@ -18,7 +19,8 @@ from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim import deformable
 from dfgrasp.sim.flex_measure import kabsch
 from dfgrasp.sim.flex_probes import probe_instance, squeeze
-from dfgrasp.sim.reference import find_reference_force
+from dfgrasp.env import hold
+from dfgrasp.sim.reference import find_reference_force, holds
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig, Outcome
 
@@ -54,12 +56,42 @@ def test_cell_counts_are_odd_and_follow_the_extents():
         deformable.cell_counts((0.04, 0.03, 0.03), 4)
 
 
-def test_fan_origin_needs_a_star_shaped_mesh():
+def test_a_star_shaped_body_is_fanned_one_tetrahedron_a_face():
     cube = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
     assert np.allclose(deformable.fan_origin(cube, np.zeros(3)), 0)
-    ring = trimesh.creation.torus(major_radius=0.02, minor_radius=0.005)
-    with pytest.raises(SimulationError, match="star-shaped"):
-        deformable.fan_origin(ring, np.zeros(3))
+    nodes, tets = deformable.tetrahedra(cube, np.zeros(3))
+    assert len(tets) == len(cube.faces) and (tets[:, 0] == len(cube.vertices)).all()
+
+
+def test_a_body_that_is_not_star_shaped_is_filled_by_tetgen():
+    """A ring has no point that sees all its faces (a fanned flex could not hold it)."""
+    ring = trimesh.creation.torus(major_radius=0.02, minor_radius=0.008)
+    assert deformable.fan_origin(ring, np.zeros(3)) is None
+    nodes, tets = deformable.tetrahedra(ring, np.zeros(3))
+    corner = nodes[tets]
+    six_vol = np.einsum("ti,ti->t", corner[:, 1] - corner[:, 0],
+                        np.cross(corner[:, 2] - corner[:, 0], corner[:, 3] - corner[:, 0]))
+    assert (six_vol > 0).all()
+    assert six_vol.sum() / 6 == pytest.approx(ring.volume, rel=1e-6)
+    # points are added inside only: the surface is the body's own
+    assert np.allclose(nodes[: len(ring.vertices)], ring.vertices)
+    inner = nodes[len(ring.vertices) :]
+    assert (np.hypot(np.hypot(*inner[:, :2].T) - 0.02, inner[:, 2]) < 0.008).all()
+
+
+def _rings_through_each_other() -> trimesh.Trimesh:
+    """Two closed rings through each other: not star-shaped, and TetGen aborts on it."""
+    a = trimesh.creation.torus(major_radius=0.02, minor_radius=0.008)
+    b = a.copy()
+    b.apply_translation([0.01, 0.0, 0.0])
+    return trimesh.util.concatenate([a, b])
+
+
+def test_a_self_intersecting_body_is_refused_with_tetgens_reason():
+    rings = _rings_through_each_other()
+    assert deformable.fan_origin(rings, np.zeros(3)) is None
+    with pytest.raises(SimulationError, match="TetGen"):
+        deformable.tetrahedra(rings, np.zeros(3))
 
 
 def test_unsupported_type_lists_the_supported_ones(root):
@@ -159,24 +191,87 @@ def test_flex_episodes_are_deterministic(strawberry):
 
 
 @pytest.mark.slow
-def test_reference_force_rigid_and_deformable_agree(strawberry):
+def test_flex_reference_force_is_within_its_tolerance_of_a_direct_check(strawberry):
+    """The flex F_min holds when run again on a fresh scene, and the force one tolerance below
+    it does not; rigid and flex F_min are close for a strawberry."""
     cfg = ExecutionConfig(release=False, lift_s=0.8, hold_s=0.5, shake_cycles=1)
     rigid = find_reference_force(strawberry, cfg, rel_tol=0.02)
     flex = find_reference_force(strawberry, cfg, rel_tol=0.02, deformable=True)
     assert rigid.force_n is not None and flex.force_n is not None
     assert flex.force_n == pytest.approx(rigid.force_n, rel=0.10)
 
+    def direct(force: float) -> bool:
+        scene = Scene("tabletop", [Placement(strawberry, (0.0, 0.0), 0.0)], deformable=True)
+        scene.settle()
+        return holds(hold(scene, flex.pose, force, cfg, record=False), cfg)
+
+    assert direct(flex.force_n)
+    assert not direct(flex.force_n * (1 - flex.rel_tol))
+
+
+def test_flex_reference_is_read_from_its_own_versioned_meta_key(strawberry, root):
+    from dfgrasp.bench.assets import flex_reference
+    from dfgrasp.produce import store
+    from dfgrasp.sim.reference import FLEX_REFERENCE_VERSION
+
+    inst = replace(strawberry, ref_force_n=0.16)
+    store.write_meta(inst, extra={store.FLEX_REFERENCE_KEY: {"force_n": 0.15,
+                                                             "version": FLEX_REFERENCE_VERSION}})
+    assert flex_reference(store.load_instance(inst.directory)).ref_force_n == 0.15
+    assert store.load_instance(inst.directory).ref_force_n == 0.16  # the rigid one stays
+    store.write_meta(inst, extra={store.FLEX_REFERENCE_KEY: {"force_n": 0.15, "version": "old"}})
+    with pytest.raises(SimulationError, match=FLEX_REFERENCE_VERSION):
+        flex_reference(store.load_instance(inst.directory))
+
 
 @pytest.mark.parametrize("produce", deformable.supported_types())
-def test_every_supported_generated_instance_builds_as_a_flex(generated, produce):
-    """The generated instance itself (not only its probe) can be fanned into a flex."""
+def test_every_generated_instance_builds_and_settles_as_a_flex(generated, produce):
+    """The generated instance itself (not only its probe), mushrooms with their caps over the
+    gills included, compiles without a warning and settles."""
     inst = generated[produce]
-    scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.3)], deformable=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.3)], deformable=True)
     assert scene.flex.node_mass_kg.sum() == pytest.approx(inst.mass_kg, rel=1e-6)
+    scene.settle(max_s=0.3)  # raises on any MuJoCo warning
+    indentation, _ = scene.flex.deformation(scene.data)
+    assert 0 <= indentation < 0.25 * limits_for(inst).indentation_m
 
 
-@pytest.mark.parametrize("produce", deformable.NOT_STAR_SHAPED)
-def test_generated_mushrooms_are_refused_as_flex_with_the_reason(generated, produce):
-    assert not deformable.supports(produce)
-    with pytest.raises(SimulationError, match="star-shaped"):
-        Scene("tabletop", [Placement(generated[produce], (0.0, 0.0), 0.3)], deformable=True)
+def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
+    """Bad input: the episode rows of an instance whose body cannot be tetrahedralised say so."""
+    from dfgrasp.bench.assets import measure_reference
+    from dfgrasp.bench.episodes import InstanceTask, iter_instance
+    from dfgrasp.bench.runner import episode_specs
+    from dfgrasp.bench.suite import load_suite
+    from dfgrasp.produce import store
+
+    inst = generated["strawberry"]
+    directory = tmp_path / "strawberry" / inst.name
+    shutil.copytree(inst.directory, directory)
+    _rings_through_each_other().export(directory / inst.body_mesh.name)
+    suite = replace(load_suite("deformable"), methods=("oracle",))
+    bad = measure_reference(directory, deformable=True)  # fails at once, and says why
+    assert "TetGen" in store.read_meta(directory)[store.FLEX_REFERENCE_KEY]["reason"]
+    specs = tuple(episode_specs(suite, [bad]))
+    rows = list(iter_instance(InstanceTask(directory, "test", specs, suite)))
+    assert rows and all(r.outcome == Outcome.ERROR.value for r in rows)
+    assert "TetGen" in rows[0].reason and bad.name in rows[0].reason
+
+
+# Peak indentation (mm) at resolution 5 of the convergence probes pinched at their crush force,
+# the pinch turned 0, 22.5 and 45 degrees (docs/damage_model.md, `benchmarks/deformable_speed.py
+# --parts convergence`), measured with MuJoCo's own fanned mesh flex before the flex was built
+# from explicit tetrahedra.
+CONVERGENCE_AT_5_MM = {("strawberry", "ellipsoid"): (1.11, 1.10, 1.29),
+                       ("tomato", "ellipsoid"): (1.96, 2.29, 2.09),
+                       ("button-mushroom", "mushroom"): (2.00, 2.13, 1.99)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("produce", "shape"), CONVERGENCE_AT_5_MM)
+def test_convergence_probes_read_what_they_did_within_5_percent(produce, shape, root):
+    inst = probe_instance(produce, root, shape)
+    for yaw, before in zip((0.0, np.pi / 8, np.pi / 4), CONVERGENCE_AT_5_MM[(produce, shape)]):
+        trace = squeeze(inst, inst.crush_force_n, deformable.RESOLUTION, yaw)
+        assert trace.deformation.peak_indentation_m * 1e3 == pytest.approx(before, rel=0.05)
