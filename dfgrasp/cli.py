@@ -141,6 +141,7 @@ def _parser() -> argparse.ArgumentParser:
     dvol.add_argument("--seed-base", type=int, help="first instance seed (default 1000)")
     dvol.add_argument("--placements", type=int, default=1, help="observations per instance")
     dvol.add_argument("--workers", type=int, default=_default_workers())
+    _add_executor(dvol)
     dvol.add_argument("--no-progress", action="store_true")
 
     train = sub.add_parser("train", help="train a learned estimator")

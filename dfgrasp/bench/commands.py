@@ -192,6 +192,15 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cluster(args: argparse.Namespace):
+    """The Ray cluster ``--executor ray [--ray-address]`` names (not started yet), or None."""
+    from dfgrasp.bench.runner import cluster_for
+    from dfgrasp.bench.suite import ExecutorSettings
+
+    settings = ExecutorSettings(args.executor or "process", args.ray_address or "")
+    return cluster_for(settings.validate(), args.workers)
+
+
 def cmd_assets(args: argparse.Namespace) -> int:
     from dfgrasp.bench import assets, listing
 
@@ -199,11 +208,7 @@ def cmd_assets(args: argparse.Namespace) -> int:
         from dfgrasp.bench.suite import Suite
 
         suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
-        from dfgrasp.bench.runner import cluster_for
-        from dfgrasp.bench.suite import ExecutorSettings
-
-        settings = ExecutorSettings(args.executor or "process", args.ray_address or "")
-        cluster = cluster_for(settings.validate(), args.workers)
+        cluster = _cluster(args)
         with cluster or contextlib.nullcontext():
             instances = assets.ensure_instances(suite.produce_types(), args.instances,
                                                 workers=args.workers, cluster=cluster)
@@ -297,8 +302,10 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     base = SEED_BASE if args.seed_base is None else args.seed_base
     spec = DatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
                        args.placements)
-    data, failures = build_dataset(args.out, spec, workers=args.workers,
-                                   progress=not args.no_progress)
+    cluster = _cluster(args)
+    with cluster or contextlib.nullcontext():
+        data, failures = build_dataset(args.out, spec, workers=args.workers,
+                                       progress=not args.no_progress, cluster=cluster)
     for why in failures:
         print(f"skipped: {why}")
     print(f"{len(data)} observations of {len(spec.types)} types in {args.out}")

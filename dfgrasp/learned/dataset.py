@@ -13,6 +13,7 @@ the same file for any number of workers. Instances and each instance's observati
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
 import pickle
@@ -155,9 +156,13 @@ def asdict_arrays(ds: VolumeDataset) -> dict[str, np.ndarray]:
 
 
 def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
-                  progress: bool = True) -> tuple[VolumeDataset, list[str]]:
+                  progress: bool = True, cluster=None) -> tuple[VolumeDataset, list[str]]:
     """Render and perceive every (type, seed, placement); write ``DIR/volume.npz`` and
-    ``DIR/dataset.json`` (the spec, the seeds, the failures). Returns the data and failures."""
+    ``DIR/dataset.json`` (the spec, the seeds, the failures). Returns the data and failures.
+
+    With a :class:`~dfgrasp.bench.ray_executor.RayCluster` each instance is observed by a Ray
+    task (its per-instance cache then lives on that worker's disk); else by ``workers``
+    processes here."""
     from tqdm import tqdm
 
     spec = spec.validate()
@@ -167,15 +172,18 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     jobs = [(t, s, spec, out_dir) for s in spec.seeds for t in spec.types]
     bar = tqdm(total=len(jobs), desc="dataset", unit="inst", disable=not progress)
     results = []
-    if workers > 1 and len(jobs) > 1:
-        # spawn, not fork: coacd's OpenMP threads deadlock a forked child (as in generate_set)
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for result in pool.map(_observe_instance, jobs):
-                results.append(result)
-                bar.update()
-    else:
-        for job in jobs:
-            results.append(_observe_instance(job))
+    with contextlib.ExitStack() as stack:
+        if cluster is not None:
+            observed = cluster.map(_observe_instance, jobs)
+        elif workers > 1 and len(jobs) > 1:
+            # spawn, not fork: coacd's OpenMP threads deadlock a forked child (as in generate_set)
+            pool = stack.enter_context(ProcessPoolExecutor(
+                workers, mp_context=multiprocessing.get_context("spawn")))
+            observed = pool.map(_observe_instance, jobs)
+        else:
+            observed = map(_observe_instance, jobs)
+        for result in observed:
+            results.append(result)
             bar.update()
     bar.close()
     rows = [r for rs, _ in results for r in rs]
