@@ -36,6 +36,8 @@ def _parser() -> argparse.ArgumentParser:
     _add_selection(run)
     run.add_argument("--seed", type=int)
     run.add_argument("--scene", help="tabletop or clutter")
+    run.add_argument("--grasp-planner", choices=["geometric", "learned"],
+                     help="grasp stage: the geometric planner (default) or the GG-CNN")
     run.add_argument("--deformable", action="store_true", default=None,
                      help="soft produce as MuJoCo flex bodies, crush from deformation")
     run.add_argument("--workers", type=int, default=_default_workers())
@@ -93,6 +95,17 @@ def _parser() -> argparse.ArgumentParser:
     dvol.add_argument("--workers", type=int, default=_default_workers())
     dvol.add_argument("--no-progress", action="store_true")
 
+    dgr = dsub.add_parser("grasp", help="depth crops and simulator-labelled pinch rectangles")
+    dgr.add_argument("--out", type=Path, required=True, help="dataset folder (keep it out of git)")
+    _add_selection(dgr)
+    dgr.add_argument("--seeds", type=int, default=2, help="instance seeds per type")
+    dgr.add_argument("--seed-base", type=int, help="first instance seed (default 1000)")
+    dgr.add_argument("--scenes", type=_csv, default=("tabletop", "clutter"),
+                     help="scenes each instance is placed in (default tabletop,clutter)")
+    dgr.add_argument("--candidates", type=int, default=40, help="pinch candidates per crop")
+    dgr.add_argument("--workers", type=int, default=_default_workers())
+    dgr.add_argument("--no-progress", action="store_true")
+
     train = sub.add_parser("train", help="train a learned estimator")
     tsub = train.add_subparsers(dest="train_command", required=True)
     tvol = tsub.add_parser("volume", help="the learned volume models on a volume dataset")
@@ -102,6 +115,13 @@ def _parser() -> argparse.ArgumentParser:
     tvol.add_argument("--seed", type=int, default=0)
     tvol.add_argument("--loco", action="store_true",
                       help="also leave each category out in turn (8 more trainings)")
+    tgr = tsub.add_parser("grasp", help="the GG-CNN grasp network on a grasp dataset")
+    tgr.add_argument("--data", type=Path, required=True, help="folder from `bench dataset grasp`")
+    tgr.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
+    tgr.add_argument("--epochs", type=int, help="training epochs (default: the config's)")
+    tgr.add_argument("--seed", type=int, default=0)
+    tgr.add_argument("--loco", action="store_true",
+                     help="also leave each category out in turn (8 more trainings)")
     return ap
 
 

@@ -40,6 +40,25 @@ def narrowest_pinch(points: np.ndarray, centre: np.ndarray, band_half_width_m: f
     return wrap_half_turn(float(angles[k])), float(widths[k])
 
 
+def pinch_at(points: np.ndarray, centre_xy: np.ndarray, yaw: float, z_m: float,
+             pad_half_width_m: float, pad_half_height_m: float) -> tuple[np.ndarray, float, float]:
+    """A top-down pinch of (N, 3) ``points`` along ``yaw`` on the line through ``centre_xy``
+    with the pad centres at ``z_m``: (grasp centre (2,), span, width), as in ``plan_pinch``."""
+    centre_xy = np.asarray(centre_xy, dtype=float)
+    column = points[points[:, 2] >= z_m - pad_half_height_m]
+    span = float(pinch_widths(column[:, :2], centre_xy, pad_half_width_m, np.array([yaw]))[0])
+    band = points[np.abs(points[:, 2] - z_m) <= pad_half_height_m]
+    width = float(pinch_widths(band[:, :2], centre_xy, pad_half_width_m, np.array([yaw]))[0])
+    if not np.isfinite(span):
+        return centre_xy, span, width
+    axis = np.array([np.cos(yaw), np.sin(yaw)])
+    rel = column[:, :2] - centre_xy
+    inside = np.abs(rel @ np.array([-axis[1], axis[0]])) <= pad_half_width_m
+    along = rel[inside] @ axis
+    middle = 0.5 * (along.min() + along.max())
+    return centre_xy + middle * axis, span, min(width, span)
+
+
 def plan_pinch(points: np.ndarray, centre_xy: np.ndarray, z_m: float, pad_half_width_m: float,
                pad_half_height_m: float) -> tuple[np.ndarray, float, float, float]:
     """A top-down pinch of (N, 3) ``points`` on the line through ``centre_xy`` with the pad
@@ -52,16 +71,8 @@ def plan_pinch(points: np.ndarray, centre_xy: np.ndarray, z_m: float, pad_half_w
     stay). ``width`` is the item's extent along the axis within the pads' reach, where they
     close on it. The opening is span plus clearance; an empty column gives an infinite span.
     """
-    centre_xy = np.asarray(centre_xy, dtype=float)
     column = points[points[:, 2] >= z_m - pad_half_height_m]
-    yaw, span = narrowest_pinch(column[:, :2], centre_xy, pad_half_width_m)
-    band = points[np.abs(points[:, 2] - z_m) <= pad_half_height_m]
-    width = float(pinch_widths(band[:, :2], centre_xy, pad_half_width_m, np.array([yaw]))[0])
-    if not np.isfinite(span):
-        return centre_xy, yaw, span, width
-    axis = np.array([np.cos(yaw), np.sin(yaw)])
-    rel = column[:, :2] - centre_xy
-    inside = np.abs(rel @ np.array([-axis[1], axis[0]])) <= pad_half_width_m
-    along = rel[inside] @ axis
-    middle = 0.5 * (along.min() + along.max())
-    return centre_xy + middle * axis, yaw, span, min(width, span)
+    yaw, _ = narrowest_pinch(column[:, :2], np.asarray(centre_xy, dtype=float), pad_half_width_m)
+    centre, span, width = pinch_at(points, centre_xy, yaw, z_m, pad_half_width_m,
+                                   pad_half_height_m)
+    return centre, yaw, span, width

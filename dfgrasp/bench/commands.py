@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from dfgrasp.errors import ConfigError
@@ -42,6 +43,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     overrides = _overrides(args)
     _check_learned_checkpoint()
+    planner = getattr(args, "grasp_planner", None)
     if args.resume is not None:
         if overrides:
             raise ConfigError(
@@ -54,8 +56,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         suite = load_suite(args.suite)
         if "produce" in overrides:
             overrides.setdefault("categories", ())
+        if planner is not None:
+            overrides["perception"] = dataclasses.replace(suite.perception, grasp_planner=planner)
         suite = suite.replace(**overrides)
         run_dir = runner.new_run_dir(args.out, suite)
+    if suite.perception.grasp_planner == "learned":
+        from dfgrasp.learned.grasp_net import load
+
+        load()  # a missing checkpoint is refused with the commands that build it
     result = runner.run(suite, run_dir, workers=args.workers, limit=args.limit,
                         record=args.record, progress=not args.no_progress)
     print(f"{result.written} episodes written, {result.skipped} already done, in {run_dir}")
@@ -153,6 +161,18 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 
     suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
     base = SEED_BASE if args.seed_base is None else args.seed_base
+    if args.dataset_command == "grasp":
+        from dfgrasp.learned.grasp_data import GraspDatasetSpec, build_grasp_dataset
+
+        spec = GraspDatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
+                                scenes=tuple(args.scenes), candidates=args.candidates)
+        grasps, failures = build_grasp_dataset(args.out, spec, workers=args.workers,
+                                               progress=not args.no_progress)
+        for why in failures:
+            print(f"skipped: {why}")
+        print(f"{len(grasps)} crops, {len(grasps.labels)} labelled pinches "
+              f"({int(grasps.labels.sum())} positive) of {len(spec.types)} types in {args.out}")
+        return 0
     spec = DatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
                        args.placements)
     data, failures = build_dataset(args.out, spec, workers=args.workers,
@@ -165,6 +185,13 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 
 def cmd_train(args: argparse.Namespace) -> int:
     from dfgrasp.learned.train import train_command
+
+    if args.train_command == "grasp":
+        from dfgrasp.learned.grasp_net import train_grasp_command
+
+        print(train_grasp_command(args.data, args.out, epochs=args.epochs, seed=args.seed,
+                                  loco=args.loco))
+        return 0
 
     print(train_command(args.data, args.out, epochs=args.epochs, seed=args.seed, loco=args.loco))
     return 0

@@ -20,7 +20,7 @@ from dfgrasp.bench.suite import Suite
 from dfgrasp.errors import DfgraspError, NoGraspError, ReplyParseError
 from dfgrasp.methods import METHODS, MethodContext
 from dfgrasp.paths import cache_dir
-from dfgrasp.perception import perceive
+from dfgrasp.perception import PerceptionConfig, perceive
 from dfgrasp.produce.catalog import label
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models import LLMClient, get_client
@@ -196,7 +196,9 @@ def iter_instance(task: InstanceTask) -> Iterator[EpisodeResult]:
     def perceive_once(observation: Observation):
         if "p" not in cache:
             t = time.perf_counter()
-            cache["p"] = perceive(observation, detector=suite.perception.detector)
+            cache["p"] = perceive(observation, detector=suite.perception.detector,
+                                  config=PerceptionConfig(
+                                      grasp_planner=suite.perception.grasp_planner))
             cache["t"] = time.perf_counter() - t
         return cache["p"]
 

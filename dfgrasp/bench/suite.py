@@ -32,6 +32,7 @@ class Tolerance:
 @dataclass(frozen=True)
 class PerceptionSettings:
     detector: str = "segmentation"
+    grasp_planner: str = "geometric"  # perception.grasp.GRASP_PLANNERS
     noise: bool = True  # RealSense-like depth noise
     width: int = 640
     height: int = 480
@@ -96,6 +97,9 @@ class Suite:
         for law in self.force_laws:
             FORCE_LAWS.canonical(law)
         SCENES.canonical(self.scene)
+        from dfgrasp.perception.grasp import GRASP_PLANNERS
+
+        GRASP_PLANNERS.canonical(self.perception.grasp_planner)
         if self.instances < 1 or self.repeats < 1:
             raise ConfigError("instances and repeats must be at least 1")
         if not 0 <= self.calibration_fraction < 1:

@@ -17,6 +17,7 @@ from scipy import ndimage
 
 from dfgrasp.geometry import plan_pinch, wrap_half_turn
 from dfgrasp.perception.cloud import project
+from dfgrasp.registry import Registry
 from dfgrasp.types import CameraFrame, GraspPose, GraspRect, GripperSpec
 
 TABLE_CLEARANCE_M = 0.002  # the pad's lower edge stays this far above the table
@@ -64,6 +65,12 @@ def bulk_top_z(points_m: np.ndarray, table_z_m: float) -> float:
     return table_z_m + (top + 1) * SLICE_M
 
 
+def grasp_height_z(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec) -> float:
+    """Pad centres at half the bulk's height, high enough that the pads clear the table."""
+    top = bulk_top_z(points_m, table_z_m)
+    return max((top + table_z_m) / 2, table_z_m + gripper.pad_size_m[1] / 2 + TABLE_CLEARANCE_M)
+
+
 def grasp_rect(pose: GraspPose, gripper: GripperSpec, frame: CameraFrame) -> GraspRect:
     """The pinch drawn in ``frame``: centre, axis angle, pad width (h) and opening (w)."""
     c = np.asarray(pose.position_m)
@@ -91,7 +98,7 @@ def plan_grasp(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
     """
     pad_w, pad_h = gripper.pad_size_m
     top = bulk_top_z(points_m, table_z_m)
-    z = max((top + table_z_m) / 2, table_z_m + pad_h / 2 + TABLE_CLEARANCE_M)
+    z = grasp_height_z(points_m, table_z_m, gripper)
     if not (np.abs(points_m[:, 2] - z) <= pad_h / 2).any():
         return GraspResult(None, None, f"no target points within the pad's reach at z = {z * 1000:.0f} mm "
                                        f"(the target is {(top - table_z_m) * 1000:.0f} mm tall)")
@@ -107,3 +114,31 @@ def plan_grasp(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
                            f"the gripper opens {gripper.max_opening_m * 1000:.0f} mm")
     pose = GraspPose((float(centre[0]), float(centre[1]), float(z)), yaw, float(opening), float(width))
     return GraspResult(grasp_rect(pose, gripper, frame), pose)
+
+
+@dataclass(frozen=True)
+class GraspInput:
+    """What a grasp planner sees: the fused target cloud, the primary view and its target mask."""
+
+    points_m: np.ndarray  # (N, 3) world
+    table_z_m: float
+    gripper: GripperSpec
+    frame: CameraFrame  # the primary view
+    mask: np.ndarray  # (H, W) bool, the detector's target pixels in ``frame``
+    clearance_m: float = 0.005
+
+
+def _geometric(g: GraspInput) -> GraspResult:
+    return plan_grasp(g.points_m, g.table_z_m, g.gripper, g.frame, g.clearance_m)
+
+
+def _learned(g: GraspInput) -> GraspResult:
+    from dfgrasp.perception.grasp_learned import plan_learned
+
+    return plan_learned(g.points_m, g.table_z_m, g.gripper, g.frame, g.mask, g.clearance_m)
+
+
+GRASP_PLANNERS: Registry = Registry("grasp planner")
+GRASP_PLANNERS.add("geometric", _geometric)
+GRASP_PLANNERS.add("learned", _learned)
+DEFAULT_PLANNER = "geometric"  # until the learned planner is better (docs/learned_grasp.md)

@@ -18,7 +18,7 @@ import numpy as np
 from dfgrasp.errors import NoGraspError
 from dfgrasp.perception import cloud as pc
 from dfgrasp.perception.detection import Detector, choose_target, make_detector
-from dfgrasp.perception.grasp import plan_grasp
+from dfgrasp.perception.grasp import DEFAULT_PLANNER, GRASP_PLANNERS, GraspInput
 from dfgrasp.perception.volume import ESTIMATORS, PAPER_ESTIMATOR, MaskedView, TargetClouds
 from dfgrasp.types import CameraFrame, Observation, Perception
 
@@ -36,6 +36,7 @@ class PerceptionConfig:
     min_points: int = 30  # fewer in the primary view: no target worth measuring
     grasp_clearance_m: float = 0.005
     fuse_views: bool = True  # False: the primary view only, as in the paper
+    grasp_planner: str = DEFAULT_PLANNER  # perception.grasp.GRASP_PLANNERS
     seed: int = 0  # RANSAC
 
 
@@ -89,6 +90,7 @@ def perceive(obs: Observation, detector: str | Detector = "segmentation",
     a target too wide for the gripper comes back with ``grasp=None`` and the reason.
     """
     det = make_detector(detector) if isinstance(detector, str) else detector
+    planner = GRASP_PLANNERS.get(config.grasp_planner)
     names = ESTIMATORS.names() if estimators is None else [ESTIMATORS.canonical(n) for n in estimators]
     rng = np.random.default_rng(config.seed)
     watch = Stopwatch()
@@ -123,7 +125,8 @@ def perceive(obs: Observation, detector: str | Detector = "segmentation",
         with watch(f"volume:{name}"):
             volumes.append(ESTIMATORS.get(name)(target_clouds))
     with watch("grasp"):
-        grasp = plan_grasp(fused, obs.table_z_m, obs.gripper, obs.frames[0], config.grasp_clearance_m)
+        grasp = planner(GraspInput(fused, obs.table_z_m, obs.gripper, obs.frames[0], views[0].mask,
+                                   config.grasp_clearance_m))
     return Perception(
         label=obs.target_label,
         detector=det.name,

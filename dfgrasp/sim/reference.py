@@ -55,13 +55,20 @@ def surface_points(scene: Scene, index: int = 1, count: int = SURFACE_SAMPLES) -
     bulges past the florets between them. Dense samples, not hull vertices: a pinch band that
     catches one or two vertices of a coarse part would measure a width of nearly nothing.
     """
+    return surface_samples(scene, index, count)[0]
+
+
+def surface_samples(scene: Scene, index: int = 1,
+                    count: int = SURFACE_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
+    """``surface_points`` and their (count, 3) outward unit normals, world frame."""
     inst = scene.placements[index - 1].instance
     hulls = [trimesh.load(p, force="mesh", process=False).convex_hull
              for p in inst.collision_meshes]
-    points, _ = trimesh.sample.sample_surface(trimesh.util.concatenate(hulls), count, seed=0)
+    mesh = trimesh.util.concatenate(hulls)
+    points, faces = trimesh.sample.sample_surface(mesh, count, seed=0)
     body = scene.item_bodies[index - 1]
     rot = scene.data.xmat[body].reshape(3, 3)
-    return scene.data.xpos[body] + points @ rot.T
+    return scene.data.xpos[body] + points @ rot.T, mesh.face_normals[faces] @ rot.T
 
 
 def grasp_height(points: np.ndarray) -> float:

@@ -1,0 +1,370 @@
+"""`bench dataset grasp`: depth crops of generated produce with simulator-labelled pinches.
+
+Each (type, seed) instance (seeds apart from the suites', as for the volume dataset) is placed
+alone and in the clutter scene, settled and rendered with the D435 depth noise. Around the
+target the primary view is cropped to ``CROP_PX`` square; ``candidates`` antipodal pinch
+candidates are drawn over the target's pixels (centre pixel, random pinch-axis angle) and each
+is labelled from the simulator's true geometry and statics (the cheap check):
+
+- the open fingers clear the target's collision hulls on the way down (the column the
+  fingers sweep, as ``geometry.pinch_at`` measures it) and open no wider than the gripper;
+- no neighbour's hull lies in the volume the fingers sweep (clutter);
+- both pads touch the target, and the quasi-static minimum grip force of those contacts
+  (``sim.statics.minimal_grip_force``, mass, friction and centre of mass from the instance)
+  is at most the label force.
+
+The label force stands in for the instance's reference force: ``LABEL_MARGIN`` times the
+statics force of the canonical pinch (``sim.reference.reference_pose``), because the dataset's
+instances have no measured F_min (a bisection is about a dozen full episodes per instance).
+How often this label agrees with a full episode (approach, close, lift, hold, shake at the
+label force) is measured by ``benchmarks/grasp_labels.py`` on a sample.
+
+Rectangles are stored in the Cornell/Jacquard convention (``DIR/cornell``: per crop a
+float32 depth ``.tiff`` and ``cpos.txt``/``cneg.txt`` with four ``x y`` corner lines per
+rectangle, the first edge along the opening) and as arrays in ``DIR/grasp.npz``.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import zlib
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dfgrasp.errors import ConfigError, DfgraspError
+from dfgrasp.learned.dataset import DatasetSpec
+
+GRASP_DATASET_VERSION = 1
+CROP_PX = 300
+DATA_FILE = "grasp.npz"
+META_FILE = "grasp_dataset.json"
+LABEL_MARGIN = 1.25  # the label force over the canonical pinch's statics force
+FINGER_M = 0.012  # finger thickness outside each pad face (placement.GAP_M leaves room for it)
+CONTACT_BAND_M = 0.001  # surface samples this close to a pad's first touch are its contacts
+CONTACTS_PER_PAD = 6
+LABEL_SURFACE_SAMPLES = 6000
+
+
+@dataclass(frozen=True)
+class GraspDatasetSpec(DatasetSpec):
+    scenes: tuple[str, ...] = ("tabletop", "clutter")
+    placements: int = 1  # observations per instance and scene
+    candidates: int = 40  # pinch candidates per observation
+
+    def validate(self) -> GraspDatasetSpec:
+        from dfgrasp.sim.scene import SCENES
+
+        super().validate()
+        for name in self.scenes:
+            SCENES.get(name)
+        if self.candidates < 1:
+            raise ConfigError(f"candidates per observation must be at least 1, got {self.candidates}")
+        return self
+
+
+def crop_box(mask: np.ndarray, size: int = CROP_PX) -> tuple[int, int]:
+    """Top-left (row, col) of the ``size`` square centred on ``mask``'s pixels, kept inside."""
+    rows, cols = np.nonzero(mask)
+    h, w = mask.shape
+    top = int(np.clip(round(rows.mean()) - size // 2, 0, max(h - size, 0)))
+    left = int(np.clip(round(cols.mean()) - size // 2, 0, max(w - size, 0)))
+    return top, left
+
+
+@dataclass(frozen=True)
+class Truth:
+    """What the label reads of the scene: the target's and neighbours' hull samples."""
+
+    points: np.ndarray  # (N, 3) target hull samples, world
+    normals: np.ndarray  # (N, 3) outward
+    others: np.ndarray  # (M, 3) every neighbour's hull samples
+    com: np.ndarray  # (3,)
+    mass_kg: float
+    friction: float
+
+
+def scene_truth(scene) -> Truth:
+    from dfgrasp.sim.reference import surface_samples
+
+    points, normals = surface_samples(scene, 1, LABEL_SURFACE_SAMPLES)
+    others = [surface_samples(scene, i, LABEL_SURFACE_SAMPLES // 2)[0]
+              for i in range(2, len(scene.placements) + 1)]
+    inst = scene.target
+    return Truth(points, normals, np.vstack(others) if others else np.zeros((0, 3)),
+                 scene.data.xipos[scene.target_body].copy(), inst.mass_kg, inst.friction)
+
+
+def statics_force(truth: Truth, centre_xy: np.ndarray, yaw: float, z: float,
+                  rng: np.random.Generator) -> float:
+    """Minimum finger force that holds the target with pads closing along ``yaw`` on the
+    line through ``centre_xy`` at height ``z``; inf when a pad touches nothing or nothing holds."""
+    from dfgrasp.sim.contacts import PadContacts
+    from dfgrasp.sim.gripper import PAD_HALF_HEIGHT_M, PAD_HALF_WIDTH_M
+    from dfgrasp.sim.scene import PATCH_RADIUS_M
+    from dfgrasp.sim.statics import minimal_grip_force
+
+    axis = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    rel = truth.points - np.array([centre_xy[0], centre_xy[1], z])
+    along, across = rel @ axis, rel @ np.array([-axis[1], axis[0], 0.0])
+    band = (np.abs(rel[:, 2]) <= PAD_HALF_HEIGHT_M) & (np.abs(across) <= PAD_HALF_WIDTH_M)
+    if not band.any():
+        return np.inf
+    idx = np.flatnonzero(band)
+    picks = []
+    for sign in (1.0, -1.0):  # pad 0 closes along +axis from the far side, pad 1 along -axis
+        s = -sign * along[idx]
+        touch = idx[s >= s.max() - CONTACT_BAND_M]
+        picks.append(rng.choice(touch, size=min(CONTACTS_PER_PAD, len(touch)), replace=False))
+    pad = np.concatenate([np.zeros(len(picks[0]), int), np.ones(len(picks[1]), int)])
+    chosen = np.concatenate(picks)
+    contacts = PadContacts(pad, truth.points[chosen], -truth.normals[chosen], np.zeros(len(pad)),
+                           np.stack([axis, -axis]))
+    try:
+        return minimal_grip_force(contacts, truth.com, truth.mass_kg, truth.friction,
+                                  truth.friction * 2 / 3 * PATCH_RADIUS_M)
+    except ValueError:
+        return np.inf
+
+
+def strikes_neighbour(others: np.ndarray, centre_xy: np.ndarray, yaw: float, z: float,
+                      opening_m: float) -> bool:
+    """A neighbour's hull inside the volume the open fingers sweep down to ``z``."""
+    from dfgrasp.sim.gripper import PAD_HALF_HEIGHT_M, PAD_HALF_WIDTH_M
+
+    if not len(others):
+        return False
+    rel = others[:, :2] - centre_xy
+    along = np.abs(rel @ np.array([np.cos(yaw), np.sin(yaw)]))
+    across = np.abs(rel @ np.array([-np.sin(yaw), np.cos(yaw)]))
+    hit = ((others[:, 2] >= z - PAD_HALF_HEIGHT_M) & (across <= PAD_HALF_WIDTH_M)
+           & (along <= opening_m / 2 + FINGER_M))
+    return bool(hit.any())
+
+
+@dataclass(frozen=True)
+class Candidate:
+    pose: object  # GraspPose
+    label: bool
+    force_n: float  # statics force of the pinch (inf: no hold)
+    reason: str  # why a negative is negative ("" for a positive)
+
+
+def label_pinch(truth: Truth, centre_xy: np.ndarray, yaw: float, label_force_n: float,
+                rng: np.random.Generator, clearance_m: float | None = None) -> Candidate:
+    """The cheap label of a pinch along ``yaw`` through ``centre_xy`` at the reference height."""
+    from dfgrasp.geometry import pinch_at
+    from dfgrasp.sim.gripper import GRIPPER, PAD_HALF_HEIGHT_M, PAD_HALF_WIDTH_M
+    from dfgrasp.sim.reference import grasp_height
+    from dfgrasp.types import ExecutionConfig, GraspPose
+
+    clearance = ExecutionConfig.approach_clearance_m if clearance_m is None else clearance_m
+    z = grasp_height(truth.points)
+    centre, span, width = pinch_at(truth.points, centre_xy, yaw, z, PAD_HALF_WIDTH_M,
+                                   PAD_HALF_HEIGHT_M)
+    opening = min(span + 2 * clearance, GRIPPER.max_opening_m)
+    pose = GraspPose((float(centre[0]), float(centre[1]), float(z)), float(yaw), float(opening),
+                     float(width if np.isfinite(width) else 0.0))
+    if not np.isfinite(span) or not np.isfinite(width):
+        return Candidate(pose, False, np.inf, "the pads' band misses the target")
+    if span + 2 * clearance > GRIPPER.max_opening_m:
+        return Candidate(pose, False, np.inf, "too wide for the gripper")
+    if strikes_neighbour(truth.others, centre, yaw, z, opening):
+        return Candidate(pose, False, np.inf, "a finger strikes a neighbour")
+    force = statics_force(truth, centre, yaw, z, rng)
+    if force > label_force_n:
+        return Candidate(pose, False, force, "needs more than the label force")
+    return Candidate(pose, True, force, "")
+
+
+def label_force(truth: Truth, scene) -> float:
+    """``LABEL_MARGIN`` x the statics force of the canonical pinch (inf when it has none)."""
+    from dfgrasp.errors import SimulationError
+    from dfgrasp.sim.reference import reference_pose
+
+    try:
+        pose = reference_pose(scene)
+    except SimulationError:
+        return np.inf
+    force = statics_force(truth, np.asarray(pose.position_m[:2]), pose.yaw_rad,
+                          pose.position_m[2], np.random.default_rng(0))
+    return LABEL_MARGIN * force
+
+
+def image_to_world_yaw(frame, theta_px: float) -> float:
+    """World yaw of a pinch axis drawn at ``theta_px`` in the (overhead) image."""
+    d_cam = np.array([np.cos(theta_px), np.sin(theta_px), 0.0])
+    d = frame.cam_to_world[:3, :3] @ d_cam
+    return float(np.arctan2(d[1], d[0]))
+
+
+def _observe(job: tuple[str, int, str, int, GraspDatasetSpec, Path, tuple[str, ...]]) -> tuple[dict | None, str]:
+    from dfgrasp.perception.cloud import to_world, unproject
+    from dfgrasp.perception.grasp import grasp_rect
+    from dfgrasp.produce.catalog import catalog, label
+    from dfgrasp.produce.store import instance_dir, load_instance
+    from dfgrasp.produce.generate import instance_name
+    from dfgrasp.sim.camera import Cameras
+    from dfgrasp.sim.depth_noise import D435
+    from dfgrasp.sim.gripper import GRIPPER
+    from dfgrasp.sim.observe import observe
+    from dfgrasp.sim.placement import place
+    from dfgrasp.sim.scene import Scene
+
+    type_name, seed, scene_name, k, spec, root, all_types = job
+
+    def load(t: str, s: int):
+        return load_instance(instance_dir(instance_name(t, s), t, root))
+
+    inst = load(type_name, seed)
+    rng = np.random.default_rng([seed, zlib.crc32(type_name.encode()), zlib.crc32(scene_name.encode()), k])
+    others = [load(t, seed) for t in all_types if t != type_name]
+    scene = Scene(scene_name, place(scene_name, inst, others, rng))
+    scene.settle()
+    with Cameras(scene, spec.width, spec.height) as cams:
+        obs = observe(scene, cams, tuple(label(n) for n in catalog()),
+                      depth_noise=D435 if spec.noise else None, rng=rng)
+    frame = obs.frames[0]
+    mask = frame.segmentation == 1
+    where = f"{inst.name} {scene_name} placement {k}"
+    if mask.sum() < 10:
+        return None, f"{where}: {int(mask.sum())} target pixels in the primary view"
+    top, left = crop_box(mask)
+    truth = scene_truth(scene)
+    force_ref = label_force(truth, scene)
+    rows, cols = np.nonzero(mask)
+    pick = rng.choice(len(rows), size=spec.candidates, replace=len(rows) < spec.candidates)
+    rects, labels, forces, poses, reasons = [], [], [], [], []
+    for r, c in zip(rows[pick], cols[pick]):
+        one = np.zeros_like(mask)
+        one[r, c] = True
+        hit = unproject(frame.depth_m, frame.intrinsics, one)
+        if not len(hit):  # a depth hole
+            continue
+        xy = to_world(hit, frame.cam_to_world)[0, :2]
+        theta = float(rng.uniform(-np.pi / 2, np.pi / 2))
+        cand = label_pinch(truth, xy, image_to_world_yaw(frame, theta), force_ref, rng)
+        g = grasp_rect(cand.pose, GRIPPER, frame)
+        rects.append((g.x_px - left, g.y_px - top, g.theta_rad, g.h_px, g.w_px))
+        labels.append(cand.label)
+        forces.append(cand.force_n)
+        poses.append((*cand.pose.position_m, cand.pose.yaw_rad, cand.pose.opening_m, cand.pose.width_m))
+        reasons.append(cand.reason)
+    if not rects:
+        return None, f"{where}: every candidate pixel is a depth hole"
+    crop = np.zeros((CROP_PX, CROP_PX), np.float32)
+    piece = frame.depth_m[top:top + CROP_PX, left:left + CROP_PX]
+    crop[:piece.shape[0], :piece.shape[1]] = piece
+    mask_crop = np.zeros((CROP_PX, CROP_PX), bool)
+    mask_crop[:piece.shape[0], :piece.shape[1]] = mask[top:top + CROP_PX, left:left + CROP_PX]
+    return dict(depth=crop, mask=mask_crop, rects=np.asarray(rects, np.float32),
+                labels=np.asarray(labels), forces=np.asarray(forces),
+                poses=np.asarray(poses), reasons=reasons, label_force=force_ref,
+                produce=inst.produce, category=inst.category, instance=inst.name, seed=seed,
+                scene=scene_name, placement=k, crop_origin=(top, left)), ""
+
+
+def cornell_corners(rect: np.ndarray) -> np.ndarray:
+    """(4, 2) corners of (x, y, theta, h, w); the first edge runs along the opening (w)."""
+    import cv2
+
+    x, y, theta, h, w = (float(v) for v in rect)
+    corners = cv2.boxPoints(((x, y), (w, h), float(np.degrees(theta))))
+    return np.roll(corners, -1, axis=0)  # boxPoints' edge 1 -> 2 runs along the first size
+
+
+def _write_cornell(out: Path, index: int, obs: dict) -> None:
+    import cv2
+
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"pcd{index:04d}"
+    cv2.imwrite(str(out / f"{stem}d.tiff"), obs["depth"])
+    for tag, keep in (("cpos", obs["labels"]), ("cneg", ~obs["labels"])):
+        lines = [f"{px:.2f} {py:.2f}" for r in obs["rects"][keep] for px, py in cornell_corners(r)]
+        (out / f"{stem}{tag}.txt").write_text("\n".join(lines) + ("\n" if lines else ""))
+
+
+@dataclass(frozen=True)
+class GraspDataset:
+    """One row per observation; candidates flattened with ``owner`` their observation."""
+
+    depth: np.ndarray  # (K, CROP_PX, CROP_PX) float32 raw noisy depth, 0 = hole
+    mask: np.ndarray  # (K, CROP_PX, CROP_PX) bool target pixels (simulator's segmentation)
+    produce: np.ndarray
+    category: np.ndarray
+    instance: np.ndarray
+    seed: np.ndarray
+    scene: np.ndarray
+    label_force: np.ndarray  # (K,)
+    owner: np.ndarray  # (C,) observation of each candidate
+    rects: np.ndarray  # (C, 5) x, y (crop pixels), theta, h, w
+    labels: np.ndarray  # (C,) bool
+    forces: np.ndarray  # (C,) statics force, inf: no hold
+    poses: np.ndarray  # (C, 6) x, y, z, yaw, opening, width
+
+    def __len__(self) -> int:
+        return len(self.depth)
+
+
+def build_grasp_dataset(out_dir: Path, spec: GraspDatasetSpec, workers: int = 1,
+                        progress: bool = True) -> tuple[GraspDataset, list[str]]:
+    from tqdm import tqdm
+
+    from dfgrasp.produce.generate import generate_set
+
+    spec = spec.validate()
+    out_dir = Path(out_dir)
+    root = out_dir / "instances"
+    generate_set(list(spec.types), list(spec.seeds), root, workers=workers, progress=progress)
+    jobs = [(t, s, scene, k, spec, root, spec.types) for t in spec.types for s in spec.seeds
+            for scene in spec.scenes for k in range(spec.placements)]
+    bar = tqdm(total=len(jobs), desc="grasp dataset", unit="obs", disable=not progress)
+    results = []
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for result in pool.map(_observe, jobs):
+                results.append(result)
+                bar.update()
+    else:
+        for job in jobs:
+            results.append(_observe(job))
+            bar.update()
+    bar.close()
+    rows = [r for r, _ in results if r is not None]
+    failures = [f for _, f in results if f]
+    if not rows:
+        raise DfgraspError(f"no observation could be labelled: {failures[:3]}")
+    for i, row in enumerate(rows):
+        _write_cornell(out_dir / "cornell", i, row)
+    per_obs = ("depth", "mask", "produce", "category", "instance", "seed", "scene", "label_force")
+    arrays = {k: np.stack([r[k] for r in rows]) if k in ("depth", "mask")
+              else np.asarray([r[k] for r in rows]) for k in per_obs}
+    arrays["owner"] = np.concatenate([np.full(len(r["labels"]), i) for i, r in enumerate(rows)])
+    for k in ("rects", "labels", "forces", "poses"):
+        arrays[k] = np.concatenate([r[k] for r in rows])
+    np.savez_compressed(out_dir / DATA_FILE, **arrays)
+    reasons: dict[str, int] = {}
+    for r in rows:
+        for why in r["reasons"]:
+            reasons[why or "positive"] = reasons.get(why or "positive", 0) + 1
+    meta = dict(version=GRASP_DATASET_VERSION, spec=asdict(spec), observations=len(rows),
+                candidates=int(len(arrays["labels"])), positives=int(arrays["labels"].sum()),
+                outcomes=reasons, label_margin=LABEL_MARGIN, failures=failures)
+    (out_dir / META_FILE).write_text(json.dumps(meta, indent=1) + "\n")
+    return load_grasp_dataset(out_dir), failures
+
+
+def load_grasp_dataset(data_dir: Path) -> GraspDataset:
+    path = Path(data_dir) / META_FILE
+    rebuild = f"build one with `bench dataset grasp --out {data_dir}`"
+    if not path.exists():
+        raise ConfigError(f"{data_dir} holds no grasp dataset ({META_FILE} is missing); {rebuild}")
+    meta = json.loads(path.read_text())
+    if meta.get("version") != GRASP_DATASET_VERSION:
+        raise ConfigError(f"{data_dir} is a version {meta.get('version')} grasp dataset, this code "
+                          f"reads version {GRASP_DATASET_VERSION}; {rebuild}")
+    with np.load(Path(data_dir) / DATA_FILE) as data:
+        return GraspDataset(**{k: data[k] for k in GraspDataset.__dataclass_fields__})

@@ -1,0 +1,288 @@
+"""The learned grasp stage: a GG-CNN over a depth crop, its training maps, training and checkpoint.
+
+``GGCNN`` is Morrison et al.'s generative grasping CNN at the same widths (three strided
+convolutions, three transposed ones, four 1 x 1 heads: per-pixel quality, cos 2 theta,
+sin 2 theta and opening), about 62k parameters, on a ``NET_PX`` square: the ``CROP_PX`` depth
+crop inpainted and resized by ``perception.grasp_learned.preprocess``. Training maps follow
+GG-CNN: each positive rectangle paints quality 1, its angle and its opening over its middle
+third along the opening; negatives leave quality 0.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dfgrasp.errors import ConfigError
+from dfgrasp.learned.grasp_data import CROP_PX, GraspDataset, load_grasp_dataset
+
+NET_PX = 150
+SCALE = NET_PX / CROP_PX
+WIDTH_NORM_PX = 150.0  # opening in crop pixels / this = the width map (GG-CNN's 150)
+CHECKPOINT_FORMAT = 1
+PACKAGED = Path(__file__).parent / "data" / "grasp.pt"
+ENV = "DFGRASP_GRASP_CHECKPOINT"
+REBUILD = "bench dataset grasp --out /work/data/grasp && bench train grasp --data /work/data/grasp"
+
+
+@dataclass(frozen=True)
+class GraspTrainConfig:
+    epochs: int = 25
+    batch_size: int = 8
+    lr: float = 1e-3
+    filters: tuple[int, int, int] = (32, 16, 8)
+    test_fraction: float = 0.5  # of the instance seeds
+    threads: int = 1
+    seed: int = 0
+
+
+def build_ggcnn(filters: tuple[int, int, int]):
+    import torch
+    from torch import nn
+
+    a, b, c = filters
+
+    class GGCNN(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.encode = nn.Sequential(
+                nn.Conv2d(1, a, 9, stride=3, padding=3), nn.ReLU(),
+                nn.Conv2d(a, b, 5, stride=2, padding=2), nn.ReLU(),
+                nn.Conv2d(b, c, 3, stride=2, padding=1), nn.ReLU(),
+                nn.ConvTranspose2d(c, c, 3, stride=2, padding=1), nn.ReLU(),
+                nn.ConvTranspose2d(c, b, 5, stride=2, padding=2, output_padding=1), nn.ReLU(),
+                nn.ConvTranspose2d(b, a, 9, stride=3, padding=3), nn.ReLU(),
+            )
+            self.heads = nn.Conv2d(a, 4, 1)
+
+        def forward(self, depth: torch.Tensor) -> torch.Tensor:
+            """(B, 1, NET_PX, NET_PX) -> (B, 4, NET_PX, NET_PX): quality, cos 2t, sin 2t, width."""
+            return self.heads(self.encode(depth))
+
+    return GGCNN()
+
+
+def training_maps(rects: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """(4, NET_PX, NET_PX) float32 targets from (C, 5) crop-pixel rectangles."""
+    import cv2
+
+    from dfgrasp.learned.grasp_data import cornell_corners
+
+    maps = np.zeros((4, NET_PX, NET_PX), np.float32)
+    maps[1] = 1.0  # cos 2 theta of an empty pixel: theta 0
+    for rect, positive in zip(rects, labels):
+        if not positive:
+            continue
+        x, y, theta, h, w = (float(v) for v in rect)
+        inner = np.array([x, y, theta, h, w / 3]) * np.array([SCALE, SCALE, 1, SCALE, SCALE])
+        poly = np.round(cornell_corners(inner)).astype(np.int32)
+        canvas = np.zeros((NET_PX, NET_PX), np.uint8)
+        cv2.fillPoly(canvas, [poly], 1)
+        on = canvas.astype(bool)
+        maps[0][on] = 1.0
+        maps[1][on] = np.cos(2 * theta)
+        maps[2][on] = np.sin(2 * theta)
+        maps[3][on] = min(w / WIDTH_NORM_PX, 1.0)
+    return maps
+
+
+def dataset_tensors(ds: GraspDataset) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 1, NET_PX, NET_PX) network inputs and (K, 4, NET_PX, NET_PX) targets."""
+    from dfgrasp.perception.grasp_learned import preprocess
+
+    x = np.stack([preprocess(d)[None] for d in ds.depth])
+    y = np.stack([training_maps(ds.rects[ds.owner == i], ds.labels[ds.owner == i])
+                  for i in range(len(ds))])
+    return x, y
+
+
+def flip(x: np.ndarray, y: np.ndarray, horizontal: bool, vertical: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Mirror inputs and maps; a mirror negates sin 2 theta (theta -> -theta)."""
+    for on, axis in ((horizontal, -1), (vertical, -2)):
+        if on:
+            x, y = np.flip(x, axis), np.flip(y, axis).copy()
+            y[:, 2] *= -1
+    return np.ascontiguousarray(x), np.ascontiguousarray(y)
+
+
+def fit(x: np.ndarray, y: np.ndarray, cfg: GraspTrainConfig, epochs: int):
+    """Seeded Adam on the summed per-map MSE (GG-CNN's loss); returns (model, epoch losses)."""
+    import torch
+
+    from dfgrasp.learned.train import deterministic
+
+    deterministic(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    model = build_ggcnn(cfg.filters)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    losses = []
+    for _ in range(epochs):
+        order = rng.permutation(len(x))
+        total = 0.0
+        for start in range(0, len(x), cfg.batch_size):
+            idx = order[start:start + cfg.batch_size]
+            xb, yb = flip(x[idx], y[idx], bool(rng.integers(2)), bool(rng.integers(2)))
+            out = model(torch.from_numpy(xb))
+            loss = torch.nn.functional.mse_loss(out, torch.from_numpy(yb), reduction="none")
+            loss = loss.mean(dim=(0, 2, 3)).sum()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+        losses.append(total / len(x))
+    return model.eval(), losses
+
+
+def rect_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """IoU of two (x, y, theta, h, w) rectangles (OpenCV's rotated-rectangle intersection)."""
+    import cv2
+
+    def rr(r):
+        return ((float(r[0]), float(r[1])), (float(r[4]), float(r[3])), float(np.degrees(r[2])))
+
+    kind, pts = cv2.rotatedRectangleIntersection(rr(a), rr(b))
+    if kind == cv2.INTERSECT_NONE or pts is None:
+        return 0.0
+    inter = cv2.contourArea(cv2.convexHull(pts))
+    return float(inter / (a[3] * a[4] + b[3] * b[4] - inter))
+
+
+def angle_gap(a: float, b: float) -> float:
+    """Difference of two pinch-axis angles modulo a half turn, in [0, pi/2]."""
+    d = abs(a - b) % np.pi
+    return float(min(d, np.pi - d))
+
+
+def rect_correct(pred: np.ndarray, positives: np.ndarray) -> bool:
+    """The Cornell metric: IoU over 25 % and angle within 30 degrees of some positive."""
+    return any(rect_iou(pred, p) > 0.25 and angle_gap(pred[2], p[2]) < np.radians(30)
+               for p in positives)
+
+
+def evaluate(model, ds: GraspDataset, x: np.ndarray, keep: np.ndarray) -> list[dict[str, Any]]:
+    """Per observation in ``keep``: the best rectangle inside the target mask, and whether it
+    meets the Cornell metric against the simulator's positives."""
+    from dfgrasp.perception.grasp_learned import best_rect, run_net
+
+    rows = []
+    jaw_px = float(np.median(ds.rects[:, 3]))  # the gripper's jaw in the image, not a label
+    for i in np.flatnonzero(keep):
+        maps = run_net(model, x[i, 0])
+        pred = best_rect(maps, ds.mask[i], jaw_px)
+        pos = ds.rects[(ds.owner == i) & ds.labels]
+        rows.append(dict(produce=str(ds.produce[i]), category=str(ds.category[i]),
+                         scene=str(ds.scene[i]), seed=int(ds.seed[i]), positives=len(pos),
+                         correct=bool(pred is not None and len(pos) and rect_correct(pred[0], pos))))
+    return rows
+
+
+def metric_table(rows: list[dict[str, Any]], title: str, key: str = "category") -> str:
+    groups = sorted(set(r[key] for r in rows))
+    lines = [title, "", f"| {key} | observations | with positives | rectangle metric % |",
+             "|---|---|---|---|"]
+    for g in groups + ["all"]:
+        sel = [r for r in rows if g in ("all", r[key])]
+        has = [r for r in sel if r["positives"]]
+        pct = 100 * np.mean([r["correct"] for r in has]) if has else float("nan")
+        lines.append(f"| {g} | {len(sel)} | {len(has)} | {pct:.0f} |")
+    return "\n".join(lines)
+
+
+def checkpoint_path() -> Path:
+    env = os.environ.get(ENV)
+    return Path(env) if env else PACKAGED
+
+
+def refuse(path: Path, why: str) -> ConfigError:
+    return ConfigError(f"learned grasp checkpoint {path} {why}; rebuild it with `{REBUILD}` "
+                       f"(or point ${ENV} at one that fits)")
+
+
+def input_spec() -> dict[str, Any]:
+    from dfgrasp.perception.grasp_learned import DEPTH_SCALE_M
+
+    return {"crop_px": CROP_PX, "net_px": NET_PX, "depth_scale_m": DEPTH_SCALE_M,
+            "width_norm_px": WIDTH_NORM_PX}
+
+
+def save(path: Path, model, cfg: GraspTrainConfig, extra: dict[str, Any]) -> Path:
+    import torch
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({"format": CHECKPOINT_FORMAT, "torch": str(torch.__version__), "input": input_spec(),
+                "config": asdict(cfg), "state": model.state_dict(), **extra}, path)
+    return path
+
+
+def load(path: Path | None = None):
+    """(model in eval mode, payload); a missing or foreign checkpoint is refused."""
+    import torch
+
+    path = checkpoint_path() if path is None else Path(path)
+    if not path.exists():
+        raise refuse(path, "does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for a truncated or foreign file
+        raise refuse(path, f"cannot be read ({type(exc).__name__}: {exc})") from None
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise refuse(path, f"is format {found!r}, this code reads format {CHECKPOINT_FORMAT}")
+    if payload.get("input") != input_spec():
+        raise refuse(path, f"was made for inputs {payload.get('input')}, this code feeds "
+                           f"{input_spec()}")
+    model = build_ggcnn(tuple(payload["config"]["filters"]))
+    try:
+        model.load_state_dict(payload["state"])
+    except RuntimeError as exc:
+        raise refuse(path, f"does not fit the network: {exc}") from None
+    return model.eval(), payload
+
+
+def train_grasp_command(data_dir: Path, out: Path | None = None, epochs: int | None = None,
+                        seed: int = 0, loco: bool = False, progress=print) -> str:
+    """Train on the training seeds and score the held-out seeds (and with ``loco`` each
+    left-out category); the checkpoint is the model of the held-out split, so its figures are
+    its own (the benchmark's instance seeds are apart from the dataset's). Returns the report."""
+    from dfgrasp.learned.train import held_out_seeds
+
+    cfg = GraspTrainConfig(seed=seed, **({} if epochs is None else {"epochs": epochs}))
+    if cfg.epochs < 1:
+        raise ConfigError(f"epochs must be at least 1, got {cfg.epochs}")
+    ds = load_grasp_dataset(data_dir)
+    x, y = dataset_tensors(ds)
+    test_seeds = held_out_seeds(sorted(set(ds.seed.tolist())), cfg.test_fraction)
+    test = np.isin(ds.seed, test_seeds)
+    t0 = time.perf_counter()
+    model, losses = fit(x[~test], y[~test], cfg, cfg.epochs)
+    train_s = time.perf_counter() - t0
+    held = evaluate(model, ds, x, test)
+    progress(f"trained in {train_s:.0f} s")
+    text = [metric_table(held, f"Held-out seeds {test_seeds} ({int(test.sum())} crops)"),
+            metric_table(held, "Held-out seeds by scene", key="scene")]
+    metrics: dict[str, Any] = {"held_out": held}
+    if loco:
+        rows = []
+        for cat in sorted(set(ds.category.tolist())):
+            out_cat = ds.category == cat
+            m, _ = fit(x[~out_cat], y[~out_cat], cfg, cfg.epochs)
+            rows += evaluate(m, ds, x, out_cat)
+            progress(f"left out {cat}")
+        metrics["loco"] = rows
+        text.append(metric_table(rows, "Leave one category out (trained on the other seven)"))
+    command = (f"bench train grasp --data {data_dir} --seed {seed}"
+               + (f" --epochs {epochs}" if epochs is not None else "") + (" --loco" if loco else ""))
+    train_seeds = sorted(set(ds.seed[~test].tolist()))
+    path = save(PACKAGED if out is None else Path(out), model, cfg, {
+        "command": command, "data": {"dir": str(data_dir), "crops": len(ds),
+                                     "train_seeds": train_seeds, "test_seeds": test_seeds},
+        "losses": losses, "metrics": metrics, "train_s": train_s})
+    text.append(f"trained on seeds {train_seeds} ({int((~test).sum())} crops) in {train_s:.0f} s, "
+                f"loss {losses[0]:.4f} -> {losses[-1]:.4f}\ncheckpoint: {path}")
+    return "\n\n".join(text)
