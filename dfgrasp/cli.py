@@ -108,20 +108,15 @@ def _parser() -> argparse.ArgumentParser:
 
     train = sub.add_parser("train", help="train a learned estimator")
     tsub = train.add_subparsers(dest="train_command", required=True)
-    tvol = tsub.add_parser("volume", help="the learned volume models on a volume dataset")
-    tvol.add_argument("--data", type=Path, required=True, help="folder from `bench dataset volume`")
-    tvol.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
-    tvol.add_argument("--epochs", type=int, help="training epochs (default: the config's)")
-    tvol.add_argument("--seed", type=int, default=0)
-    tvol.add_argument("--loco", action="store_true",
-                      help="also leave each category out in turn (8 more trainings)")
-    tgr = tsub.add_parser("grasp", help="the GG-CNN grasp network on a grasp dataset")
-    tgr.add_argument("--data", type=Path, required=True, help="folder from `bench dataset grasp`")
-    tgr.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
-    tgr.add_argument("--epochs", type=int, help="training epochs (default: the config's)")
-    tgr.add_argument("--seed", type=int, default=0)
-    tgr.add_argument("--loco", action="store_true",
-                     help="also leave each category out in turn (8 more trainings)")
+    for what, helptext in (("volume", "the learned volume models on a volume dataset"),
+                           ("grasp", "the GG-CNN grasp network on a grasp dataset")):
+        t = tsub.add_parser(what, help=helptext)
+        t.add_argument("--data", type=Path, required=True, help=f"folder from `bench dataset {what}`")
+        t.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
+        t.add_argument("--epochs", type=int, help="training epochs (default: the config's)")
+        t.add_argument("--seed", type=int, default=0)
+        t.add_argument("--loco", action="store_true",
+                       help="also leave each category out in turn (8 more trainings)")
     return ap
 
 

@@ -255,6 +255,7 @@ class Perception:
     no_grasp_reason: str | None = None
     timings_s: tuple[tuple[str, float], ...] = ()
     fused_points_m: np.ndarray | None = None  # (M, 3) all views' cleaned clouds: grasp planning
+    grasp_quality: np.ndarray | None = None  # (H, W) learned planner's quality map, primary view
 
     def volume(self, estimator: str) -> VolumeEstimate:
         for est in self.volumes:

@@ -8,6 +8,7 @@ version or input size is refused with the commands that rebuild it, never half-l
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,25 +57,33 @@ class LoadedModels:
     models: dict[str, Any]  # name -> torch module in eval mode
 
 
-def load_checkpoint(path: Path | None = None) -> LoadedModels:
-    """Load and check the checkpoint; the models come back in eval mode."""
+def read_checked(path: Path, fmt: int, spec: dict[str, Any],
+                 refuse_with: Callable[[Path, str], ConfigError]) -> dict[str, Any]:
+    """The payload of a checkpoint of format ``fmt`` made for inputs ``spec``; anything else
+    is refused through ``refuse_with(path, why)``."""
     import torch
 
-    from dfgrasp.learned.train import build_model
-
-    path = checkpoint_path() if path is None else Path(path)
     if not path.exists():
-        raise refuse(path, "does not exist")
+        raise refuse_with(path, "does not exist")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for a truncated or foreign file
-        raise refuse(path, f"cannot be read ({type(exc).__name__}: {exc})") from None
-    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise refuse_with(path, f"cannot be read ({type(exc).__name__}: {exc})") from None
+    if not isinstance(payload, dict) or payload.get("format") != fmt:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise refuse(path, f"is format {found!r}, this code reads format {CHECKPOINT_FORMAT}")
-    if payload.get("input") != input_spec():
-        raise refuse(path, f"was made for inputs {payload.get('input')}, this code feeds "
-                           f"{input_spec()}")
+        raise refuse_with(path, f"is format {found!r}, this code reads format {fmt}")
+    if payload.get("input") != spec:
+        raise refuse_with(path, f"was made for inputs {payload.get('input')}, this code feeds "
+                                f"{spec}")
+    return payload
+
+
+def load_checkpoint(path: Path | None = None) -> LoadedModels:
+    """Load and check the checkpoint; the models come back in eval mode."""
+    from dfgrasp.learned.train import build_model
+
+    path = checkpoint_path() if path is None else Path(path)
+    payload = read_checked(path, CHECKPOINT_FORMAT, input_spec(), refuse)
     models = {}
     for name in MODEL_NAMES:
         entry = payload.get("models", {}).get(name)

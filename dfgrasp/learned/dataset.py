@@ -133,6 +133,23 @@ def asdict_arrays(ds: VolumeDataset) -> dict[str, np.ndarray]:
     return {f: getattr(ds, f) for f in VolumeDataset.__dataclass_fields__}
 
 
+def map_jobs(fn, jobs: list, workers: int, bar) -> list:
+    """``fn`` over ``jobs`` in order, in ``workers`` spawned processes, ticking ``bar``."""
+    results = []
+    if workers > 1 and len(jobs) > 1:
+        # spawn, not fork: coacd's OpenMP threads deadlock a forked child (as in generate_set)
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for result in pool.map(fn, jobs):
+                results.append(result)
+                bar.update()
+    else:
+        for job in jobs:
+            results.append(fn(job))
+            bar.update()
+    bar.close()
+    return results
+
+
 def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
                   progress: bool = True) -> tuple[VolumeDataset, list[str]]:
     """Render and perceive every (type, seed, placement); write ``DIR/volume.npz`` and
@@ -143,19 +160,8 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     jobs = [(t, s, spec, out_dir / "instances") for t in spec.types for s in spec.seeds]
-    bar = tqdm(total=len(jobs), desc="dataset", unit="inst", disable=not progress)
-    results = []
-    if workers > 1 and len(jobs) > 1:
-        # spawn, not fork: coacd's OpenMP threads deadlock a forked child (as in generate_set)
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for result in pool.map(_observe_instance, jobs):
-                results.append(result)
-                bar.update()
-    else:
-        for job in jobs:
-            results.append(_observe_instance(job))
-            bar.update()
-    bar.close()
+    results = map_jobs(_observe_instance, jobs, workers,
+                       tqdm(total=len(jobs), desc="dataset", unit="inst", disable=not progress))
     rows = [r for rs, _ in results for r in rs]
     failures = [f for _, fs in results for f in fs]
     if not rows:

@@ -13,11 +13,14 @@ is labelled from the simulator's true geometry and statics (the cheap check):
   (``sim.statics.minimal_grip_force``, mass, friction and centre of mass from the instance)
   is at most the label force.
 
-The label force stands in for the instance's reference force: ``LABEL_MARGIN`` times the
-statics force of the canonical pinch (``sim.reference.reference_pose``), because the dataset's
-instances have no measured F_min (a bisection is about a dozen full episodes per instance).
-How often this label agrees with a full episode (approach, close, lift, hold, shake at the
-label force) is measured by ``benchmarks/grasp_labels.py`` on a sample.
+The dataset's instances have no measured F_min (a bisection is about a dozen full episodes
+per instance), so the statics compares pinches with the canonical one
+(``sim.reference.reference_pose``, the pinch F_min is measured at): a pinch is positive when it
+needs at most ``LABEL_MARGIN`` times the canonical pinch's statics force (the label force,
+``label_force``). The episode that checks a label runs at ``episode_force``: ``LABEL_MARGIN``
+times a stand-in F_min, ``COULOMB_TO_FMIN`` times m g / (2 mu). How often the label agrees
+with that full episode (approach, close, lift, hold, shake) is measured by
+``benchmarks/grasp_labels.py`` on a sample.
 
 Rectangles are stored in the Cornell/Jacquard convention (``DIR/cornell``: per crop a
 float32 depth ``.tiff`` and ``cpos.txt``/``cneg.txt`` with four ``x y`` corner lines per
@@ -27,22 +30,21 @@ rectangle, the first edge along the opening) and as arrays in ``DIR/grasp.npz``.
 from __future__ import annotations
 
 import json
-import multiprocessing
 import zlib
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from dfgrasp.errors import ConfigError, DfgraspError
-from dfgrasp.learned.dataset import DatasetSpec
+from dfgrasp.learned.dataset import DatasetSpec, map_jobs
 
 GRASP_DATASET_VERSION = 1
 CROP_PX = 300
 DATA_FILE = "grasp.npz"
 META_FILE = "grasp_dataset.json"
 LABEL_MARGIN = 1.25  # the label force over the canonical pinch's statics force
+COULOMB_TO_FMIN = 1.05  # median F_min / (m g / 2 mu) of the benchmark's instances (README)
 FINGER_M = 0.012  # finger thickness outside each pad face (placement.GAP_M leaves room for it)
 CONTACT_BAND_M = 0.001  # surface samples this close to a pad's first touch are its contacts
 CONTACTS_PER_PAD = 6
@@ -175,6 +177,8 @@ def label_pinch(truth: Truth, centre_xy: np.ndarray, yaw: float, label_force_n: 
     if strikes_neighbour(truth.others, centre, yaw, z, opening):
         return Candidate(pose, False, np.inf, "a finger strikes a neighbour")
     force = statics_force(truth, centre, yaw, z, rng)
+    if not np.isfinite(force):
+        return Candidate(pose, False, force, "no finger force holds it by the statics")
     if force > label_force_n:
         return Candidate(pose, False, force, "needs more than the label force")
     return Candidate(pose, True, force, "")
@@ -194,6 +198,13 @@ def label_force(truth: Truth, scene) -> float:
     return LABEL_MARGIN * force
 
 
+def episode_force(mass_kg: float, friction: float) -> float:
+    """The force a full episode checks a label at: ``LABEL_MARGIN`` x the stand-in F_min."""
+    from dfgrasp.sim.reference import coulomb_force
+
+    return LABEL_MARGIN * COULOMB_TO_FMIN * coulomb_force(mass_kg, friction)
+
+
 def image_to_world_yaw(frame, theta_px: float) -> float:
     """World yaw of a pinch axis drawn at ``theta_px`` in the (overhead) image."""
     d_cam = np.array([np.cos(theta_px), np.sin(theta_px), 0.0])
@@ -201,29 +212,38 @@ def image_to_world_yaw(frame, theta_px: float) -> float:
     return float(np.arctan2(d[1], d[0]))
 
 
+def observation_scene(type_name: str, seed: int, scene_name: str, k: int, root: Path,
+                      all_types: tuple[str, ...]):
+    """The settled scene of one dataset observation and the generator that drew it (the same
+    arguments give the same scene: the label check replays it)."""
+    from dfgrasp.produce.generate import instance_name
+    from dfgrasp.produce.store import instance_dir, load_instance
+    from dfgrasp.sim.placement import place
+    from dfgrasp.sim.scene import Scene
+
+    def load(t: str):
+        return load_instance(instance_dir(instance_name(t, seed), t, root))
+
+    rng = np.random.default_rng([seed, zlib.crc32(type_name.encode()),
+                                 zlib.crc32(scene_name.encode()), k])
+    others = [load(t) for t in all_types if t != type_name]
+    scene = Scene(scene_name, place(scene_name, load(type_name), others, rng))
+    scene.settle()
+    return scene, rng
+
+
 def _observe(job: tuple[str, int, str, int, GraspDatasetSpec, Path, tuple[str, ...]]) -> tuple[dict | None, str]:
     from dfgrasp.perception.cloud import to_world, unproject
     from dfgrasp.perception.grasp import grasp_rect
     from dfgrasp.produce.catalog import catalog, label
-    from dfgrasp.produce.store import instance_dir, load_instance
-    from dfgrasp.produce.generate import instance_name
     from dfgrasp.sim.camera import Cameras
     from dfgrasp.sim.depth_noise import D435
     from dfgrasp.sim.gripper import GRIPPER
     from dfgrasp.sim.observe import observe
-    from dfgrasp.sim.placement import place
-    from dfgrasp.sim.scene import Scene
 
     type_name, seed, scene_name, k, spec, root, all_types = job
-
-    def load(t: str, s: int):
-        return load_instance(instance_dir(instance_name(t, s), t, root))
-
-    inst = load(type_name, seed)
-    rng = np.random.default_rng([seed, zlib.crc32(type_name.encode()), zlib.crc32(scene_name.encode()), k])
-    others = [load(t, seed) for t in all_types if t != type_name]
-    scene = Scene(scene_name, place(scene_name, inst, others, rng))
-    scene.settle()
+    scene, rng = observation_scene(type_name, seed, scene_name, k, root, all_types)
+    inst = scene.target
     with Cameras(scene, spec.width, spec.height) as cams:
         obs = observe(scene, cams, tuple(label(n) for n in catalog()),
                       depth_noise=D435 if spec.noise else None, rng=rng)
@@ -298,6 +318,7 @@ class GraspDataset:
     instance: np.ndarray
     seed: np.ndarray
     scene: np.ndarray
+    placement: np.ndarray
     label_force: np.ndarray  # (K,)
     owner: np.ndarray  # (C,) observation of each candidate
     rects: np.ndarray  # (C, 5) x, y (crop pixels), theta, h, w
@@ -321,25 +342,16 @@ def build_grasp_dataset(out_dir: Path, spec: GraspDatasetSpec, workers: int = 1,
     generate_set(list(spec.types), list(spec.seeds), root, workers=workers, progress=progress)
     jobs = [(t, s, scene, k, spec, root, spec.types) for t in spec.types for s in spec.seeds
             for scene in spec.scenes for k in range(spec.placements)]
-    bar = tqdm(total=len(jobs), desc="grasp dataset", unit="obs", disable=not progress)
-    results = []
-    if workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for result in pool.map(_observe, jobs):
-                results.append(result)
-                bar.update()
-    else:
-        for job in jobs:
-            results.append(_observe(job))
-            bar.update()
-    bar.close()
+    results = map_jobs(_observe, jobs, workers,
+                       tqdm(total=len(jobs), desc="grasp dataset", unit="obs", disable=not progress))
     rows = [r for r, _ in results if r is not None]
     failures = [f for _, f in results if f]
     if not rows:
         raise DfgraspError(f"no observation could be labelled: {failures[:3]}")
     for i, row in enumerate(rows):
         _write_cornell(out_dir / "cornell", i, row)
-    per_obs = ("depth", "mask", "produce", "category", "instance", "seed", "scene", "label_force")
+    per_obs = ("depth", "mask", "produce", "category", "instance", "seed", "scene", "placement",
+               "label_force")
     arrays = {k: np.stack([r[k] for r in rows]) if k in ("depth", "mask")
               else np.asarray([r[k] for r in rows]) for k in per_obs}
     arrays["owner"] = np.concatenate([np.full(len(r["labels"]), i) for i, r in enumerate(rows)])

@@ -222,21 +222,10 @@ def save(path: Path, model, cfg: GraspTrainConfig, extra: dict[str, Any]) -> Pat
 
 def load(path: Path | None = None):
     """(model in eval mode, payload); a missing or foreign checkpoint is refused."""
-    import torch
+    from dfgrasp.learned.checkpoint import read_checked
 
     path = checkpoint_path() if path is None else Path(path)
-    if not path.exists():
-        raise refuse(path, "does not exist")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for a truncated or foreign file
-        raise refuse(path, f"cannot be read ({type(exc).__name__}: {exc})") from None
-    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
-        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise refuse(path, f"is format {found!r}, this code reads format {CHECKPOINT_FORMAT}")
-    if payload.get("input") != input_spec():
-        raise refuse(path, f"was made for inputs {payload.get('input')}, this code feeds "
-                           f"{input_spec()}")
+    payload = read_checked(path, CHECKPOINT_FORMAT, input_spec(), refuse)
     model = build_ggcnn(tuple(payload["config"]["filters"]))
     try:
         model.load_state_dict(payload["state"])

@@ -31,6 +31,7 @@ class GraspResult:
     rect: GraspRect | None
     pose: GraspPose | None
     reason: str | None = None  # why there is no grasp
+    quality: np.ndarray | None = None  # (H, W) per-pixel grasp quality (the learned planner)
 
 
 def centroid_xy(points_m: np.ndarray, table_z_m: float) -> np.ndarray:

@@ -82,6 +82,17 @@ def best_rect(maps: np.ndarray, mask_crop: np.ndarray,
     return np.array([(c + 0.5) / SCALE, (r + 0.5) / SCALE, maps[1, r, c], h_px, w]), float(q[r, c])
 
 
+def quality_image(q: np.ndarray, shape: tuple[int, int], top: int, left: int) -> np.ndarray:
+    """The (NET_PX, NET_PX) quality map placed back into a (H, W) image (0 outside the crop)."""
+    import cv2
+
+    out = np.zeros(shape, np.float32)
+    full = cv2.resize(q, (CROP_PX, CROP_PX), interpolation=cv2.INTER_LINEAR)
+    h, w = out[top:top + CROP_PX, left:left + CROP_PX].shape
+    out[top:top + h, left:left + w] = full[:h, :w]
+    return out
+
+
 @functools.lru_cache(maxsize=2)
 def _model(path: str | None):
     from dfgrasp.learned.grasp_net import load
@@ -120,6 +131,7 @@ def plan_learned(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
         return GraspResult(None, None, f"the learned planner's best quality on the target is "
                                        f"{q:.2f}, below {MIN_QUALITY}")
     rect, _ = best
+    quality = quality_image(maps[0], mask.shape, top, left)
     one = np.zeros_like(mask)
     r = int(np.clip(round(rect[1]) + top, 0, mask.shape[0] - 1))
     c = int(np.clip(round(rect[0]) + left, 0, mask.shape[1] - 1))
@@ -133,13 +145,15 @@ def plan_learned(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
     pad_w, pad_h = gripper.pad_size_m
     centre, span, width = pinch_at(points_m, xy, yaw, z, pad_w / 2, pad_h / 2)
     if not np.isfinite(span):
-        return GraspResult(None, None, "the learned pinch line misses the target's cloud")
+        return GraspResult(None, None, "the learned pinch line misses the target's cloud",
+                           quality)
     depth_m = float(filled[r, c])
     net_opening = float(rect[4]) * depth_m / frame.intrinsics.fx
     opening = max(net_opening, span + 2 * clearance_m)
     if opening > gripper.max_opening_m:
         return GraspResult(None, None, f"the learned pinch needs {opening * 1000:.0f} mm; the "
-                                       f"gripper opens {gripper.max_opening_m * 1000:.0f} mm")
+                                       f"gripper opens {gripper.max_opening_m * 1000:.0f} mm",
+                           quality)
     pose = GraspPose((float(centre[0]), float(centre[1]), float(z)), float(yaw), float(opening),
                      float(width))
-    return GraspResult(grasp_rect(pose, gripper, frame), pose)
+    return GraspResult(grasp_rect(pose, gripper, frame), pose, quality=quality)

@@ -138,5 +138,6 @@ def perceive(obs: Observation, detector: str | Detector = "segmentation",
         grasp_rect=grasp.rect,
         grasp=grasp.pose,
         no_grasp_reason=grasp.reason,
+        grasp_quality=grasp.quality,
         timings_s=watch.timings(),
     )

@@ -63,7 +63,8 @@ def blueprint(focus_m: np.ndarray, size_m: float) -> rrb.Blueprint:
                          rrb.TimeSeriesView(origin="forces", name="pad forces (N)"),
                          row_shares=[3, 2]),
             rrb.Vertical(
-                rrb.Spatial2DView(origin=IMAGE, contents=["$origin/rgb", "$origin/grasp_rect"],
+                rrb.Spatial2DView(origin=IMAGE, contents=["$origin/rgb", "$origin/grasp_quality",
+                                                           "$origin/grasp_rect"],
                                   name="RGB and grasp rectangle"),
                 rrb.Horizontal(
                     rrb.Spatial2DView(origin=DEPTH, name="depth"),
@@ -111,12 +112,21 @@ def _log_scene(rec: rr.RecordingStream, g: geo.SceneGeometry) -> None:
 
 def _rect_corners(rect: GraspRect) -> np.ndarray:
     """(5, 2) closed outline: w along the pinch axis, h across it (image pixels)."""
-    u = np.array([np.cos(rect.theta_rad), np.sin(rect.theta_rad)])
-    v = np.array([-u[1], u[0]])
-    c = np.array([rect.x_px, rect.y_px])
-    corners = [c + sw * rect.w_px / 2 * u + sh * rect.h_px / 2 * v
-               for sw, sh in ((-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1))]
-    return np.array(corners)
+    from dfgrasp.learned.grasp_data import cornell_corners
+
+    corners = cornell_corners(np.array([rect.x_px, rect.y_px, rect.theta_rad, rect.h_px,
+                                        rect.w_px]))
+    return np.vstack([corners, corners[:1]])
+
+
+def _quality_rgba(quality: np.ndarray) -> np.ndarray:
+    """(H, W, 4) uint8 heat map of a grasp-quality image, transparent where it is 0 or below."""
+    from matplotlib import colormaps
+
+    q = np.clip(quality, 0.0, 1.0)
+    rgba = (colormaps["inferno"](q) * 255).astype(np.uint8)
+    rgba[..., 3] = np.where(quality > 0, (160 * q).astype(np.uint8) + 60, 0)
+    return rgba
 
 
 def _pinhole(k: CameraIntrinsics, stride: int = 1) -> rr.Pinhole:
@@ -145,6 +155,9 @@ def _log_perception(rec: rr.RecordingStream, perception: Perception) -> None:
     if perception.grasp_rect is not None:
         rec.log(f"{IMAGE}/grasp_rect", rr.LineStrips2D([_rect_corners(perception.grasp_rect)],
                                                        colors=[(0, 255, 0)], radii=1.5),
+                static=True)
+    if perception.grasp_quality is not None:
+        rec.log(f"{IMAGE}/grasp_quality", rr.Image(_quality_rgba(perception.grasp_quality)),
                 static=True)
     clouds = {"points": (perception.points_m, (255, 200, 0)),  # the primary view: the box's
               "fused": (perception.fused_points_m, (0, 170, 255))}  # all views: the grasp's

@@ -202,3 +202,31 @@ def test_the_learned_volume_does_not_see_the_recorded_truth(leakage_run, tmp_pat
         assert a["true_volume_m3"] == pytest.approx(2 * r["true_volume_m3"])  # the change took
         assert (a["est_volume_m3"], a["volumes"], a["predicted_force_n"]) == \
             (r["est_volume_m3"], r["volumes"], r["predicted_force_n"])
+
+
+def test_the_learned_grasp_planner_reads_no_simulator_truth(generated):
+    """The planner gets the detector's mask, the depth and the fused cloud (``GraspInput``); the
+    one channel of truth a frame carries, the simulator's segmentation, is not read: replacing
+    it with noise plans the same pinch."""
+    import numpy as np
+
+    from dfgrasp.perception.grasp import GRASP_PLANNERS, GraspInput
+    from dfgrasp.perception.pipeline import perceive
+    from dfgrasp.produce.catalog import catalog, label
+    from dfgrasp.sim.camera import Cameras
+    from dfgrasp.sim.observe import observe
+    from dfgrasp.sim.scene import Placement, Scene
+
+    scene = Scene("tabletop", [Placement(generated["apple"], (0.0, 0.0), 0.0)])
+    scene.settle()
+    with Cameras(scene, 640, 480) as cams:
+        obs = observe(scene, cams, tuple(label(n) for n in catalog()))
+    p = perceive(obs)  # the geometric default; its mask and cloud are the planner's inputs
+    frame = obs.frames[0]
+    noisy = dataclasses.replace(frame, segmentation=np.random.default_rng(0).integers(
+        0, 4, frame.segmentation.shape).astype(frame.segmentation.dtype))
+    plan = GRASP_PLANNERS.get("learned")
+    a = plan(GraspInput(p.fused_points_m, obs.table_z_m, obs.gripper, frame, p.mask))
+    b = plan(GraspInput(p.fused_points_m, obs.table_z_m, obs.gripper, noisy, p.mask))
+    assert a.pose is not None, a.reason
+    assert (a.pose, a.rect, a.reason) == (b.pose, b.rect, b.reason)

@@ -1,0 +1,65 @@
+"""The learned grasp planner: bad input, and the planner end to end in an episode."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from dfgrasp.perception import grasp_learned
+from dfgrasp.perception.grasp import GRASP_PLANNERS, GraspInput
+from dfgrasp.perception.pipeline import PerceptionConfig, perceive
+
+
+def test_an_empty_depth_crop_is_no_grasp_with_its_reason(sphere_scene):
+    _, obs = sphere_scene
+    frame = obs.frames[0]
+    mask = frame.segmentation == 1
+    blank = dataclasses.replace(frame, depth_m=np.zeros_like(frame.depth_m))
+    points = np.array([[0.0, 0.0, 0.02]] * 10)
+    out = GRASP_PLANNERS.get("learned")(GraspInput(points, obs.table_z_m, obs.gripper, blank, mask))
+    assert out.pose is None and out.reason == "the depth crop around the target has no valid depth"
+
+
+def test_unknown_planner_is_refused_with_the_known_ones():
+    from dfgrasp.bench.suite import PerceptionSettings, Suite
+    from dfgrasp.errors import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="geometric, learned"):
+        Suite(perception=PerceptionSettings(grasp_planner="vmgnet")).validate()
+
+
+def test_learned_planner_plans_on_the_target(sphere_scene):
+    """Perception with the packaged GG-CNN: a pose on the sphere, or no grasp with a reason."""
+    scene, obs = sphere_scene
+    p = perceive(obs, config=PerceptionConfig(grasp_planner="learned"))
+    assert p.grasp is not None, p.no_grasp_reason
+    com = scene.data.xipos[scene.target_body]
+    assert np.linalg.norm(np.asarray(p.grasp.position_m[:2]) - com[:2]) < 0.03
+    assert p.grasp.opening_m <= obs.gripper.max_opening_m
+
+
+def test_the_learned_planner_runs_in_an_episode(generated, tmp_path, monkeypatch):
+    from dfgrasp.bench.results import read_rows
+    from dfgrasp.bench.runner import run
+    from dfgrasp.bench.suite import PerceptionSettings, Suite
+    from dfgrasp.produce.store import write_meta
+    from tests.bench.hermetic import copy_instances, offline_env
+
+    offline_env(monkeypatch, tmp_path)
+    calls = []
+    real = grasp_learned.plan_learned
+    monkeypatch.setattr(grasp_learned, "plan_learned",
+                        lambda *a, **k: calls.append(1) or real(*a, **k))
+    assets = tmp_path / "assets"
+    for inst in copy_instances(generated, ["apple"], assets).values():
+        force = 1.05 * inst.mass_kg * 9.81 / (2 * inst.friction)  # stand-in F_min: not measured
+        write_meta(dataclasses.replace(inst, ref_force_n=force),
+                   extra={"reference_force": {"force_n": force, "reason": "test stand-in"}})
+    suite = Suite(name="learned-grasp", produce=("apple",), instances=1, methods=("oracle",),
+                  perception=PerceptionSettings(grasp_planner="learned")).validate()
+    run(suite, tmp_path / "run", workers=1, progress=False, asset_root=assets)
+    (row,) = read_rows(tmp_path / "run")
+    assert calls, "the episode did not plan with the learned planner"
+    assert row["outcome"] != "error", row
