@@ -45,7 +45,7 @@ def save_checkpoint(path: Path, payload: dict[str, Any]) -> Path:
     import torch
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({"format": CHECKPOINT_FORMAT, "torch": torch.__version__, "input": input_spec(),
+    torch.save({"format": CHECKPOINT_FORMAT, "torch": str(torch.__version__), "input": input_spec(),
                 **payload}, path)
     return path
 

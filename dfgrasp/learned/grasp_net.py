@@ -110,8 +110,23 @@ def flip(x: np.ndarray, y: np.ndarray, horizontal: bool, vertical: bool) -> tupl
     return np.ascontiguousarray(x), np.ascontiguousarray(y)
 
 
+POSITIVE_WEIGHT = 20.0  # positive pixels are a few percent of a crop: unweighted, the net
+# learned the empty map (quality 0.03 everywhere on the 52 training crops)
+
+
+def map_loss(out, target):
+    """Quality MSE with positive pixels weighted ``POSITIVE_WEIGHT``; angle and width MSE on the
+    positive pixels only (elsewhere they mean nothing)."""
+    positive = (target[:, 0] > 0).float()
+    weight = 1.0 + (POSITIVE_WEIGHT - 1.0) * positive
+    quality = (weight * (out[:, 0] - target[:, 0]) ** 2).sum() / weight.sum()
+    count = positive.sum().clamp(min=1.0)
+    rest = ((out[:, 1:] - target[:, 1:]) ** 2).sum(dim=1)
+    return quality + (positive * rest).sum() / count
+
+
 def fit(x: np.ndarray, y: np.ndarray, cfg: GraspTrainConfig, epochs: int):
-    """Seeded Adam on the summed per-map MSE (GG-CNN's loss); returns (model, epoch losses)."""
+    """Seeded Adam on ``map_loss`` (GG-CNN's per-map MSE, weighted); returns (model, losses)."""
     import torch
 
     from dfgrasp.learned.train import deterministic
@@ -128,9 +143,7 @@ def fit(x: np.ndarray, y: np.ndarray, cfg: GraspTrainConfig, epochs: int):
         for start in range(0, len(x), cfg.batch_size):
             idx = order[start:start + cfg.batch_size]
             xb, yb = flip(x[idx], y[idx], bool(rng.integers(2)), bool(rng.integers(2)))
-            out = model(torch.from_numpy(xb))
-            loss = torch.nn.functional.mse_loss(out, torch.from_numpy(yb), reduction="none")
-            loss = loss.mean(dim=(0, 2, 3)).sum()
+            loss = map_loss(model(torch.from_numpy(xb)), torch.from_numpy(yb))
             opt.zero_grad()
             loss.backward()
             opt.step()
