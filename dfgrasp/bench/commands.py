@@ -193,5 +193,6 @@ def cmd_train(args: argparse.Namespace) -> int:
                                   loco=args.loco))
         return 0
 
-    print(train_command(args.data, args.out, epochs=args.epochs, seed=args.seed, loco=args.loco))
+    print(train_command(args.data, args.out, epochs=args.epochs, seed=args.seed, loco=args.loco,
+                        workers=args.workers))
     return 0
