@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 from pathlib import Path
 
 from dfgrasp.config import override
@@ -115,21 +116,30 @@ def cmd_run(args: argparse.Namespace) -> int:
     if names is not None:
         overrides["instance_names"] = names
     _check_learned_checkpoint()
+    planner = getattr(args, "grasp_planner", None)
     if args.resume is not None:
         given = [*("--" + k.replace("_", "-") for k in overrides),
-                 *(flag for flag, value in (("--suite", args.suite), ("--out", args.out))
+                 *(flag for flag, value in (("--suite", args.suite), ("--out", args.out),
+                                            ("--grasp-planner", planner))
                    if value is not None)]
         if given:
             raise ConfigError(f"--resume continues {args.resume} with its own suite and "
                               f"folder; drop {', '.join(given)}")
-        result = runner.run(_llm_settings(args, suite_of_run(args.resume)), args.resume,
-                            **options)
+        suite = suite_of_run(args.resume)
+        target = dict(run_dir=args.resume)
     else:
         suite = load_suite(args.suite or "default")
         if "produce" in overrides:
             overrides.setdefault("categories", ())
+        if planner is not None:
+            overrides["perception"] = dataclasses.replace(suite.perception, grasp_planner=planner)
         suite = suite.replace(**overrides)
-        result = runner.run(_llm_settings(args, suite), out=_runs_parent(args.out), **options)
+        target = dict(out=_runs_parent(args.out))
+    if suite.perception.grasp_planner == "learned":
+        from dfgrasp.learned.grasp_net import load
+
+        load()  # a missing checkpoint is refused with the commands that build it
+    result = runner.run(_llm_settings(args, suite), **target, **options)
     run_dir = result.run_dir
     print(f"{result.written} episodes written, {result.skipped} already done, in {run_dir}")
     if result.interrupted:
@@ -300,6 +310,18 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 
     suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
     base = SEED_BASE if args.seed_base is None else args.seed_base
+    if args.dataset_command == "grasp":
+        from dfgrasp.learned.grasp_data import GraspDatasetSpec, build_grasp_dataset
+
+        spec = GraspDatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
+                                scenes=tuple(args.scenes), candidates=args.candidates)
+        grasps, failures = build_grasp_dataset(args.out, spec, workers=args.workers,
+                                               progress=not args.no_progress)
+        for why in failures:
+            print(f"skipped: {why}")
+        print(f"{len(grasps)} crops, {len(grasps.labels)} labelled pinches "
+              f"({int(grasps.labels.sum())} positive) of {len(spec.types)} types in {args.out}")
+        return 0
     spec = DatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
                        args.placements)
     cluster = _cluster(args)
@@ -314,6 +336,13 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 
 def cmd_train(args: argparse.Namespace) -> int:
     from dfgrasp.learned.train import train_command
+
+    if args.train_command == "grasp":
+        from dfgrasp.learned.grasp_net import train_grasp_command
+
+        print(train_grasp_command(args.data, args.out, epochs=args.epochs, seed=args.seed,
+                                  loco=args.loco))
+        return 0
 
     print(train_command(args.data, args.out, epochs=args.epochs, seed=args.seed, loco=args.loco,
                         workers=args.workers))

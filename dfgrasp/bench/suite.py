@@ -62,14 +62,17 @@ class ExecutorSettings:
 @dataclass(frozen=True)
 class PerceptionSettings:
     detector: str = "segmentation"
+    grasp_planner: str = "geometric"  # perception.grasp.GRASP_PLANNERS
     noise: bool = True  # RealSense-like depth noise
     width: int = 640
     height: int = 480
 
     def validate(self) -> PerceptionSettings:
         from dfgrasp.perception.detection import DETECTORS
+        from dfgrasp.perception.grasp import GRASP_PLANNERS
 
         DETECTORS.canonical(self.detector)
+        GRASP_PLANNERS.canonical(self.grasp_planner)
         if self.width < 1 or self.height < 1:
             raise ConfigError(f"perception width and height must be at least 1 pixel, got "
                               f"{self.width} x {self.height}")

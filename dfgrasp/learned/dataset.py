@@ -155,6 +155,27 @@ def asdict_arrays(ds: VolumeDataset) -> dict[str, np.ndarray]:
     return {f: getattr(ds, f) for f in VolumeDataset.__dataclass_fields__}
 
 
+def map_jobs(fn, jobs: list, workers: int, bar, cluster=None) -> list:
+    """``fn`` over ``jobs`` in order, on the Ray ``cluster`` when one is given, else in
+    ``workers`` spawned processes, ticking ``bar``."""
+    results = []
+    with contextlib.ExitStack() as stack:
+        if cluster is not None:
+            done = cluster.map(fn, jobs)
+        elif workers > 1 and len(jobs) > 1:
+            # spawn, not fork: coacd's OpenMP threads deadlock a forked child (as in generate_set)
+            pool = stack.enter_context(ProcessPoolExecutor(
+                workers, mp_context=multiprocessing.get_context("spawn")))
+            done = pool.map(fn, jobs)
+        else:
+            done = map(fn, jobs)
+        for result in done:
+            results.append(result)
+            bar.update()
+    bar.close()
+    return results
+
+
 def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
                   progress: bool = True, cluster=None) -> tuple[VolumeDataset, list[str]]:
     """Render and perceive every (type, seed, placement); write ``DIR/volume.npz`` and
@@ -170,22 +191,9 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     out_dir.mkdir(parents=True, exist_ok=True)
     # seed-major: a build stopped early has every type's first seeds
     jobs = [(t, s, spec, out_dir) for s in spec.seeds for t in spec.types]
-    bar = tqdm(total=len(jobs), desc="dataset", unit="inst", disable=not progress)
-    results = []
-    with contextlib.ExitStack() as stack:
-        if cluster is not None:
-            observed = cluster.map(_observe_instance, jobs)
-        elif workers > 1 and len(jobs) > 1:
-            # spawn, not fork: coacd's OpenMP threads deadlock a forked child (as in generate_set)
-            pool = stack.enter_context(ProcessPoolExecutor(
-                workers, mp_context=multiprocessing.get_context("spawn")))
-            observed = pool.map(_observe_instance, jobs)
-        else:
-            observed = map(_observe_instance, jobs)
-        for result in observed:
-            results.append(result)
-            bar.update()
-    bar.close()
+    results = map_jobs(_observe_instance, jobs, workers,
+                       tqdm(total=len(jobs), desc="dataset", unit="inst", disable=not progress),
+                       cluster)
     rows = [r for rs, _ in results for r in rs]
     failures = [f for _, fs in results for f in fs]
     if not rows:
