@@ -4,7 +4,7 @@ Draws ``--sample`` labelled pinches from a grasp dataset (half positive, half ne
 negatives among those the statics refused: geometric refusals are not simulated), replays
 each observation's scene (``grasp_data.observation_scene``) and runs the whole episode
 (approach, guarded close, lift, hold, shake) at ``grasp_data.episode_force`` with
-``sim.episode.execute``. Prints each pinch, the confusion counts and the agreement.
+``dfgrasp.env.hold`` (the benchmark's episode). Prints each pinch, the confusion counts and the agreement.
 
     python benchmarks/grasp_labels.py --data /work/data/grasp --sample 12
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.learned.grasp_data import episode_force, load_grasp_dataset, observation_scene
-from dfgrasp.sim.episode import execute
+from dfgrasp.env import hold
 from dfgrasp.sim.reference import holds
 from dfgrasp.types import ExecutionConfig, GraspPose
 
@@ -31,8 +31,8 @@ def replay(ds, data_dir: Path, c: int, types: tuple[str, ...]) -> bool:
     x, y, z, yaw, opening, width = (float(v) for v in ds.poses[c])
     cfg = ExecutionConfig(release=False)
     inst = scene.target
-    trace = execute(scene, GraspPose((x, y, z), yaw, opening, width),
-                    episode_force(inst.mass_kg, inst.friction), cfg, record_every=10**9)
+    trace = hold(scene, GraspPose((x, y, z), yaw, opening, width),
+                 episode_force(inst.mass_kg, inst.friction), cfg, record=False)
     return holds(trace, cfg)
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dfgrasp.learned.grasp_data import episode_force, label_force, label_pinch, scene_truth
-from dfgrasp.sim.episode import execute
+from dfgrasp.env import hold
 from dfgrasp.sim.reference import holds, reference_pose
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig
@@ -34,8 +34,8 @@ def test_label_agrees_with_full_episodes_on_and_off_the_centre(apple_scene):
         cand = label_pinch(truth, np.asarray(pose.position_m[:2]) + offset * across, pose.yaw_rad,
                            force, rng)
         scene.restore(start)
-        trace = execute(scene, cand.pose, episode_force(truth.mass_kg, truth.friction), cfg,
-                        record_every=10**9)
+        trace = hold(scene, cand.pose, episode_force(truth.mass_kg, truth.friction), cfg,
+                     record=False)
         held = holds(trace, cfg)
         outcomes.append((cand.label, held, cand.reason))
     assert outcomes[0][:2] == (True, True), outcomes
