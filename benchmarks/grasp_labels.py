@@ -4,7 +4,8 @@ Draws ``--sample`` labelled pinches from a grasp dataset (half positive, half ne
 negatives among those the statics refused: geometric refusals are not simulated), replays
 each observation's scene (``grasp_data.observation_scene``) and runs the whole episode
 (approach, guarded close, lift, hold, shake) at ``grasp_data.episode_force`` with
-``dfgrasp.env.hold`` (the benchmark's episode). Prints each pinch, the confusion counts and the agreement.
+``dfgrasp.env.hold`` (the benchmark's episode). Prints each pinch, the confusion counts
+and the agreement.
 
     python benchmarks/grasp_labels.py --data /work/data/grasp --sample 12
 """
