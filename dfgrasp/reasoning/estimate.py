@@ -48,32 +48,11 @@ def perception_fusion(
     pad_material: str,
     box_extents_m: Vec3,
     coarse_volume_m3: float,
-    *,
-    samples: int = 1,
-    temperature: float = 0.0,
-    seed: int = 0,
-    max_parse_retries: int = 2,
+    **options,
 ) -> PhysicalEstimate:
     """The paper's pipeline: friction, volume correction factor and density from the LLM."""
-    if not (math.isfinite(coarse_volume_m3) and coarse_volume_m3 > 0):
-        raise PerceptionError(f"coarse volume must be positive, got {coarse_volume_m3!r} m^3")
-    inputs = PromptInputs(label, pad_material, tuple(box_extents_m))
-    agents = (FRICTION_AGENT, ADJUST_AGENT, DENSITY_AGENT)
-    per_sample = _ask_all(client, agents, inputs, samples, temperature, seed, max_parse_retries)
-    friction = [s[0].values[0] for s in per_sample]
-    factor = [s[1].values[0] for s in per_sample]
-    density = [s[2].values[0] for s in per_sample]
-    masses = tuple(rho * k * coarse_volume_m3 for rho, k in zip(density, factor))
-    return PhysicalEstimate(
-        label=label,
-        mass_kg=fmean(masses),
-        friction=fmean(friction),
-        correction_factor=fmean(factor),
-        density_kg_m3=fmean(density),
-        volume_m3=coarse_volume_m3,
-        mass_samples_kg=masses,
-        calls=_calls(per_sample),
-    )
+    return _agents_on_volume(client, label, pad_material, coarse_volume_m3, box_extents_m,
+                             "coarse volume", **options)
 
 
 def learned_volume_fusion(
@@ -81,26 +60,47 @@ def learned_volume_fusion(
     label: str,
     pad_material: str,
     volume_m3: float,
+    **options,
+) -> PhysicalEstimate:
+    """The paper's pipeline on a learned volume of the item itself: FrictionAgent and
+    DensityAgent, m = rho V. No box, so no AdjustAgent; the factor is recorded as 1."""
+    return _agents_on_volume(client, label, pad_material, volume_m3, None, "learned volume",
+                             **options)
+
+
+def _agents_on_volume(
+    client: LLMClient,
+    label: str,
+    pad_material: str,
+    volume_m3: float,
+    box_extents_m: Vec3 | None,
+    what: str,
     *,
     samples: int = 1,
     temperature: float = 0.0,
     seed: int = 0,
     max_parse_retries: int = 2,
 ) -> PhysicalEstimate:
-    """The paper's pipeline on a learned volume of the item itself: FrictionAgent and
-    DensityAgent, m = rho V. No box, so no AdjustAgent; the factor is recorded as 1."""
+    """FrictionAgent and DensityAgent, and with a box the AdjustAgent's factor k of it:
+    m = rho k V (k = 1 without a box)."""
     if not (math.isfinite(volume_m3) and volume_m3 > 0):
-        raise PerceptionError(f"learned volume must be positive, got {volume_m3!r} m^3")
-    inputs = PromptInputs(label, pad_material)
-    agents = (FRICTION_AGENT, DENSITY_AGENT)
+        raise PerceptionError(f"{what} must be positive, got {volume_m3!r} m^3")
+    if box_extents_m is None:
+        inputs = PromptInputs(label, pad_material)
+        agents = (FRICTION_AGENT, DENSITY_AGENT)
+    else:
+        inputs = PromptInputs(label, pad_material, tuple(box_extents_m))
+        agents = (FRICTION_AGENT, ADJUST_AGENT, DENSITY_AGENT)
     per_sample = _ask_all(client, agents, inputs, samples, temperature, seed, max_parse_retries)
-    density = [s[1].values[0] for s in per_sample]
-    masses = tuple(rho * volume_m3 for rho in density)
+    friction = [s[0].values[0] for s in per_sample]
+    factor = [s[1].values[0] if box_extents_m is not None else 1.0 for s in per_sample]
+    density = [s[-1].values[0] for s in per_sample]
+    masses = tuple(rho * k * volume_m3 for rho, k in zip(density, factor))
     return PhysicalEstimate(
         label=label,
         mass_kg=fmean(masses),
-        friction=fmean(s[0].values[0] for s in per_sample),
-        correction_factor=1.0,
+        friction=fmean(friction),
+        correction_factor=fmean(factor),
         density_kg_m3=fmean(density),
         volume_m3=volume_m3,
         mass_samples_kg=masses,
