@@ -17,7 +17,8 @@ BASELINE = benchmarks_dir() / "baselines" / "smoke.json"
 # (model, method, force law) as the report names them: "-" for no model or the method's own law
 SERIES = {("table", "paper", "paper"), ("table", "paper", "coulomb"),
           ("table", "reasoning-only", "paper"), ("table", "reasoning-only", "coulomb"),
-          ("table", "deligrasp", "deligrasp"), ("-", "fixed-force", "-"),
+          ("table", "deligrasp", "deligrasp"), ("table", "learned", "paper"),
+          ("table", "learned", "coulomb"), ("-", "fixed-force", "-"),
           ("-", "oracle", "paper"), ("-", "oracle", "coulomb")}
 
 
