@@ -202,7 +202,7 @@ def test_errored_episodes_exit_1_with_their_messages_unless_allowed(assets, tmp_
     def broken(*args, **kwargs):
         raise RuntimeError("the gripper fell off")
 
-    monkeypatch.setattr(episodes, "execute", broken)
+    monkeypatch.setattr(episodes, "run_policy", broken)
     args = ["run", "--produce", "strawberry", "--instances", "1", "--methods",
             "fixed-force,oracle", "--workers", "1", "--no-progress", "--out", str(tmp_path / "r")]
     assert main(args) == 1
@@ -242,7 +242,7 @@ BAD_RUNS = {
     "unreadable suite": (lambda t: ["--suite", str((t / "dir.toml").mkdir() or t / "dir.toml")],
                          "cannot read config file"),
     "out is a file": (lambda t: ["--out", str((t / "f").write_text("x") and t / "f")],
-                      "is a file; give a folder"),
+                      "not a folder); set --out to a folder you can write to"),
     "zero workers": (lambda t: ["--workers", "0"], "--workers must be at least 1, got 0"),
     "negative limit": (lambda t: ["--limit", "-1"], "--limit must be 0 or more episodes, got -1"),
     "empty produce": (lambda t: ["--suite", _toml(t, "produce = []\n")],

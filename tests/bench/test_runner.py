@@ -35,15 +35,15 @@ TINY_TOML = """\
 produce = ["strawberry", "apple"]
 instances = 1
 models = ["table"]
-methods = ["paper", "reasoning-only", "deligrasp", "fixed-force", "oracle"]
+methods = ["paper", "reasoning-only", "deligrasp", "learned", "fixed-force", "oracle"]
 force_laws = ["coulomb"]
 """
 # (model, method, force law) of every episode of an instance; deligrasp keeps its own law and
 # fixed-force has none, the others take the suite's
 SERIES = {("table", "paper", "coulomb"), ("table", "reasoning-only", "coulomb"),
-          ("table", "deligrasp", "deligrasp"), ("-", "fixed-force", None),
-          ("-", "oracle", "coulomb")}
-LLM_METHODS = {"paper", "reasoning-only", "deligrasp"}
+          ("table", "deligrasp", "deligrasp"), ("table", "learned", "coulomb"),
+          ("-", "fixed-force", None), ("-", "oracle", "coulomb")}
+LLM_METHODS = {"paper", "reasoning-only", "deligrasp", "learned"}
 EXECUTED = {"success", "slip", "crush"}
 
 
@@ -240,7 +240,7 @@ def test_cli_limit_writes_n_rows_and_resume_completes(workspace, tmp_path, monke
     fresh = by_key(workspace.rows)
     assert list(by_key(read_rows(run_dir)).values()) == list(fresh.values())[:3]
     assert main(["run", "--resume", str(run_dir), *args]) == 0
-    assert "7 episodes written, 3 already done" in capsys.readouterr().out
+    assert "9 episodes written, 3 already done" in capsys.readouterr().out
     assert by_key(read_rows(run_dir)) == fresh
 
 
