@@ -233,7 +233,8 @@ def score(ds: VolumeDataset, keep: np.ndarray, volumes: dict[str, np.ndarray]) -
     """The perception report's summary (MAPE, STD, median per category) of each estimator."""
     idx = np.flatnonzero(keep)
     rows = [VolumeRow(instance=f"{ds.produce[i]}-{ds.seed[i]:03d}/{ds.placement[i]}",
-                      produce=str(ds.produce[i]), category=str(ds.category[i]), estimator=name,
+                      produce=str(ds.produce[i]), category=str(ds.category[i]),
+                      source="generated", estimator=name,
                       true_volume_m3=float(ds.volume[i]), volume_m3=float(v[j]),
                       ratio=float(v[j] / ds.volume[i]), occupancy=None, box_to_true_box=None)
             for name, v in volumes.items() for j, i in enumerate(idx)]
