@@ -14,12 +14,14 @@ from pathlib import Path
 
 from dfgrasp.bench.results import read_rows
 from dfgrasp.bench.runner import run
-from dfgrasp.bench.suite import ALL_METHODS, Suite
+from dfgrasp.bench.suite import Suite
 from dfgrasp.produce.generate import generate_set
 
 # Slips, drops, DeliGrasp's force steps and a crush (fixed 5 N on the strawberry) all occur.
+# The methods that existed on that commit (the learned one came later).
+BEFORE_METHODS = ("paper", "reasoning-only", "deligrasp", "fixed-force", "oracle")
 SUITE = Suite(name="rows", produce=("strawberry", "banana", "lettuce"), instances=1,
-              models=("table",), methods=ALL_METHODS, force_laws=("paper", "coulomb"))
+              models=("table",), methods=BEFORE_METHODS, force_laws=("paper", "coulomb"))
 FIELDS = ("outcome", "reason", "predicted_force_n", "executed_force_n", "peak_force_n",
           "slip_m", "lift_height_m", "in_safe_window", "ref_force_n")
 
