@@ -64,12 +64,27 @@ class Method:
 
 
 class MethodRegistry(Registry[Method]):
-    """The registry of methods, which also resolves ``policy:MODULE:FUNCTION`` names."""
+    """The registry of methods, which also resolves ``policy:MODULE:FUNCTION`` names.
+
+    A user policy is loaded on first use and kept apart from the built-in methods, so the
+    listings and every loop over the registry see the built-in methods only (a policy run
+    earlier in the same process does not join them)."""
+
+    def __init__(self, kind: str) -> None:
+        super().__init__(kind)
+        self._policies: dict[str, Method] = {}
 
     def canonical(self, name: str) -> str:
-        if name.startswith(POLICY_PREFIX) and name not in self:
-            self.add(name, user_method(name))
+        if name.startswith(POLICY_PREFIX):
+            if name not in self._policies:
+                self._policies[name] = user_method(name)
+            return name
         return super().canonical(name)
+
+    def get(self, name: str) -> Method:
+        if name.startswith(POLICY_PREFIX):
+            return self._policies[self.canonical(name)]
+        return super().get(name)
 
 
 def user_method(name: str) -> Method:
