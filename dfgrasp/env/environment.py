@@ -19,6 +19,11 @@ a `GraspTask` turns actions into commands and the schedule's sensors into observ
   ``-(peak force growth / crush force)``, so slipping and squeezing cost as they happen.
 - `step` after the last step raises until `reset`; `reset` restores the settled scene, so every
   episode from one environment with the same actions is the same, bit for bit.
+- `repeat(action, n)` is ``n`` steps of one action in one call (to the episode's end by
+  default): the same episode, bit for bit, as the loop of `step`, without building the
+  observations in between. `run_policy` uses it for a policy that says its action never
+  depends on the observation (``open_loop = True``, as `HoldForce`, the benchmark's planned
+  forces): the episode's phases then run in a few `mujoco.rollout` calls.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from dfgrasp.sim.scene import Scene
 from dfgrasp.types import (EpisodeScore, ExecutionConfig, ExecutionTrace, GraspPose, Outcome,
                            Perception, ProduceInstance)
 
+_UNTIL_THE_END = 10**9  # control steps: far more than any schedule has
 LABELS: tuple[str, ...] = tuple(label(name) for name in catalog().names())
 REWARDS = ("outcome", "shaped")
 OUTCOME_REWARD = {Outcome.SUCCESS: 1.0, Outcome.CRUSH: -1.0}
@@ -102,7 +108,7 @@ def observation_spec(perceived: bool = True, frame_shape: tuple[int, int] | None
 
 
 class GraspPhysics(dm_mujoco.Physics):
-    """dm_control physics over a Scene's MjData; one `step` is one control step of the
+    """dm_control physics over a Scene's MjData; one `step` is whole control steps of the
     schedule (the substeps run inside it, in `mujoco.rollout` where they are open-loop)."""
 
     episode: GraspEpisode | None = None
@@ -112,10 +118,11 @@ class GraspPhysics(dm_mujoco.Physics):
     def step(self, nstep: int = 1) -> None:
         if self.episode is None:
             raise SimulationError("reset() the environment before stepping it")
-        if nstep != self.episode.substeps:
-            raise SimulationError(f"a grasp physics step is one control step of "
-                                  f"{self.episode.substeps} physics steps, not {nstep}")
-        self.episode.advance(self.command, self.palm_speed)
+        n = self.episode.substeps
+        if nstep < n or nstep % n:
+            raise SimulationError(f"a grasp physics step is whole control steps of {n} "
+                                  f"physics steps, not {nstep}")
+        self.episode.advance(self.command, self.palm_speed, nstep // n)
 
 
 class GraspTask(base.Task):
@@ -242,6 +249,23 @@ class GraspEnvironment(control.Environment):
                                   "before step()")
         return super().step(action)
 
+    def repeat(self, action, control_steps: int | None = None):
+        """`step` with ``action`` ``control_steps`` times (None: until the episode ends) in
+        one call; returns the last `TimeStep`, its reward the steps' rewards summed (the
+        shaped terms telescope). The episode is the one the loop of `step` gives, bit for bit."""
+        if control_steps is None:
+            control_steps = _UNTIL_THE_END
+        elif (isinstance(control_steps, bool) or not isinstance(control_steps, int | np.integer)
+              or control_steps < 1):
+            raise ConfigError(f"control_steps must be a whole number >= 1 or None, got "
+                              f"{control_steps!r}")
+        single = self._n_sub_steps  # dm_control's physics steps per `step`
+        self._n_sub_steps = single * int(control_steps)
+        try:
+            return self.step(action)
+        finally:
+            self._n_sub_steps = single
+
     @property
     def episode(self) -> GraspEpisode:
         if self.physics.episode is None:
@@ -285,8 +309,11 @@ def hold(scene: Scene, pose: GraspPose, force_n: float, cfg: ExecutionConfig | N
 
 
 def run_policy(env: GraspEnvironment, policy) -> ExecutionTrace:
-    """One episode of ``policy`` (observation -> action) from reset to the last step."""
+    """One episode of ``policy`` (observation -> action) from reset to the last step; a
+    policy with ``open_loop = True`` is asked once and its action held (`repeat`)."""
     step = env.reset()
+    if getattr(policy, "open_loop", False):
+        step = env.repeat(policy(step.observation))
     while not step.last():
         step = env.step(policy(step.observation))
     return env.trace()

@@ -6,6 +6,10 @@ A policy is any callable ``policy(observation) -> action`` for one episode. Ever
 pads feel slip (`SlipStepForce`, from the observation's ``slip_speed`` only). The oracle's
 plan was made with the truth, outside the observation; its policy only holds that force.
 
+A policy whose action never depends on the observation may say so with ``open_loop = True``
+(`HoldForce` does): `run_policy` then asks it once and holds its action to the episode's end in
+one `GraspEnvironment.repeat`, the same episode as stepping it, without the per-step overhead.
+
 A user policy for ``bench run --policy MODULE:FUNCTION`` (or ``path/to/file.py:FUNCTION``) is a
 factory ``make_policy(label, perception) -> policy`` called once per episode with the task's
 produce label and what perception saw (`dfgrasp.types.Perception`).
@@ -18,6 +22,7 @@ import importlib.util
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import ClassVar
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +43,7 @@ class HoldForce:
     """One force for the whole episode."""
 
     force_n: float
+    open_loop: ClassVar[bool] = True
 
     def __call__(self, observation) -> np.ndarray:
         return np.array([self.force_n])

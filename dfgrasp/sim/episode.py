@@ -7,10 +7,16 @@ of the benchmark, the reference-force search and the examples run through it.
 
 Pad forces are read at every physics step (2 ms), so the recorded peak is the true peak, not a
 control-rate sample. The open-loop phases (ramp, settle, lift, hold, shake, release) run their
-physics steps in `mujoco.rollout`, which returns the sensor data of every substep; only the
-guarded approach (a finger servo and a strike check at every step) and the guarded close (a
-contact check at every step) step in Python. Slip, drops and the recorded series are sampled at
-control steps (10 ms by default: slip is millimetres over tenths of a second).
+physics steps in `mujoco.rollout`, which returns the state and sensor data of every substep;
+only the guarded approach (a finger servo and a strike check at every step) and the guarded
+close (a contact check at every step) step in Python. Slip, drops and the recorded series are
+sampled where each control step ends (10 ms by default: slip is millimetres over tenths of a
+second), from the rollout's per-step sensors (`names.EPISODE_SENSORS`).
+
+`advance` may run several control steps with one command (`GraspEnvironment.repeat`: a policy
+that holds its force): a phase then runs in one rollout call however many control steps it
+spans, and the episode is the same, bit for bit, as when stepped one control step at a time (a
+drop found inside a call re-runs that call up to the step where the item fell).
 """
 
 from __future__ import annotations
@@ -150,6 +156,8 @@ class GraspEpisode:
         # rollout's outputs, one pair per segment length (at most ``substeps`` of them)
         self._out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._roller = rollout.Rollout(nthread=0)
+        self._sensors = scene.episode_sensors  # a rigid target's (a flex steps in Python)
+        self._qpos = slice(1, 1 + self.m.nq)  # FULLPHYSICS state: time, qpos, qvel, ...
         self._mark("approach")
 
     # ------------------------------------------------------------------ sensing
@@ -195,37 +203,78 @@ class GraspEpisode:
             top = left if left > right else right
             if top > self.peak:
                 self.peak = top
+        if self.step_count % self.substeps == 0:
+            self._sample_data()
         return left if left < right else right
 
+    def _sample_data(self) -> None:
+        """Where a control step ends, from the data: the series and, while holding, the slip."""
+        d = self.d
+        if self.phase in HOLDING:
+            self._track_slip(self.rel_pos()[None])
+        if self.record:
+            pos, quat = self.s.item_pose(1)
+            self._record(np.array([d.time]), self.pads[None], np.array([self.finger_ctrl]),
+                         pos[None], quat[None], d.site_xpos[self.ids.grasp_site][None],
+                         d.qpos[self.ids.finger_qpos][None])
+
     def _open_loop(self, ctrl: np.ndarray) -> None:
-        """Physics steps with these controls (n, nu), in one `mujoco.rollout` call."""
-        m, d = self.m, self.d
-        n = len(ctrl)
+        """Physics steps with these controls (n, nu): in one `mujoco.rollout` call, or in
+        Python for a flex (its deformation is tracked at every step)."""
         if self.tracker is not None:
             for row in ctrl:
-                d.ctrl[:] = row
+                self.d.ctrl[:] = row
+                self.finger_ctrl = float((row[self.fingers][0] + row[self.fingers][1]) / 2)
                 self._one_step(row[self.fingers])
-        else:
+                self.index += 1
+                if self.done:  # dropped
+                    return
+            return
+        states, sensors = self._rollout(ctrl, restart=False)
+        used = len(ctrl)
+        # the steps that end a control step
+        ends = np.arange(self.substeps - 1 - self.step_count % self.substeps, used,
+                         self.substeps)
+        if ends.size and self.phase in HOLDING:
+            at = self._sensors
+            ends = ends[:self._track_slip(np.einsum(  # rel_pos: site_xmat.T @ (com - site)
+                "nkj,nj->nk", sensors[ends, at["ep_grasp_axes"]].reshape(-1, 3, 3),
+                sensors[ends, at["ep_item_com"]] - sensors[ends, at["ep_grasp_pos"]]))]
+            if self.done and ends[-1] + 1 < used:  # dropped inside the call: end there
+                used = int(ends[-1]) + 1
+                self._rollout(ctrl[:used], restart=True)
+        pads = sensors[:used][:, [self.left_adr, self.right_adr]]
+        fingers = ctrl[:used, self.fingers].mean(axis=1)
+        if self.record and ends.size:
+            at = self._sensors
+            self._record(states[ends, 0], pads[ends], fingers[ends],
+                         sensors[ends, at["ep_item_pos"]], sensors[ends, at["ep_item_quat"]],
+                         sensors[ends, at["ep_grasp_pos"]],
+                         states[ends, self._qpos][:, self.ids.finger_qpos])
+        self.pads[:] = pads[used - 1]
+        self.finger_ctrl = float(fingers[used - 1])
+        if self.scoring:
+            top = float(pads[:used].max())
+            if top > self.peak:
+                self.peak = top
+        self.step_count += used
+        self.index += used
+        self.last_phase = self.phase
+
+    def _rollout(self, ctrl: np.ndarray, restart: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``len(ctrl)`` physics steps in `mujoco.rollout` from the data's state (``restart``:
+        from the state the previous call started at); returns their states and sensors."""
+        m, d, n = self.m, self.d, len(ctrl)
+        if not restart:
             mujoco.mj_getState(m, d, self._state[0], self._state_spec)
             self._warm[0] = d.qacc_warmstart
-            out = self._out.get(n)
-            if out is None:
-                out = self._out[n] = (np.empty((1, n, self._state.shape[1])),
-                                      np.empty((1, n, m.nsensordata)))
-            self._roller.rollout([m], [d], self._state, ctrl[None], skip_checks=True, nstep=n,
-                                 initial_warmstart=self._warm, state=out[0], sensordata=out[1])
-            sensors = out[1][0]
-            self.pads[0] = sensors[-1, self.left_adr]
-            self.pads[1] = sensors[-1, self.right_adr]
-            if self.scoring:
-                top = max(sensors[:, self.left_adr].max(), sensors[:, self.right_adr].max())
-                if top > self.peak:
-                    self.peak = float(top)
-            self.step_count += n
-            self.last_phase = self.phase
-        self.index += n
-        last = ctrl[-1, self.fingers]
-        self.finger_ctrl = float((last[0] + last[1]) / 2)
+        out = self._out.get(n)
+        if out is None:
+            out = self._out[n] = (np.empty((1, n, self._state.shape[1])),
+                                  np.empty((1, n, m.nsensordata)))
+        self._roller.rollout([m], [d], self._state, ctrl[None], skip_checks=True, nstep=n,
+                             initial_warmstart=self._warm, state=out[0], sensordata=out[1])
+        return out[0][0], out[1][0]
 
     def _controls(self, n: int, fingers: np.ndarray | float, palm: np.ndarray | None = None
                   ) -> np.ndarray:
@@ -235,17 +284,26 @@ class GraspEpisode:
             ctrl[:, self.palm_xyz] = palm
         return ctrl
 
-    def advance(self, command_n: float, palm_speed_m_s: float = 0.0) -> None:
-        """One control step: the schedule runs ``substeps`` physics steps (fewer if it ends)."""
+    def advance(self, command_n: float, palm_speed_m_s: float = 0.0,
+                control_steps: int = 1) -> None:
+        """``control_steps`` control steps with this command: the schedule runs ``substeps``
+        physics steps each (fewer if it ends). A moving palm (``palm_control``) is advanced
+        one control step at a time."""
         if self.done:
             raise SimulationError("the episode has ended; start a new one")
+        if self.palm_control and palm_speed_m_s and control_steps > 1:
+            for _ in range(control_steps):
+                self.advance(command_n, palm_speed_m_s)
+                if self.done:
+                    return
+            return
         t0 = time.perf_counter()
         if self.last_phase in HOLDING and command_n > self.command:
             self.force_steps += 1  # the policy raised its grip while holding
         self.command = float(command_n)
         if self.palm_control and self.phase in HOLDING:
             self.palm_z_offset += float(palm_speed_m_s) * self.substeps * self.dt
-        left, idle = self.substeps, 0
+        left, idle = self.substeps * control_steps, 0
         try:
             while left and not self.done:
                 ran = self._segment(left)
@@ -256,8 +314,6 @@ class GraspEpisode:
         except SimulationError as exc:
             self.error = str(exc)
             self._end()
-        if self.record and self.step_count % self.substeps == 0:
-            self._record()
         self.wall_s += time.perf_counter() - t0
 
     def _segment(self, budget: int) -> int:
@@ -323,8 +379,6 @@ class GraspEpisode:
             offset = cfg.shake_amplitude_m * envelope * np.sin(2 * np.pi * cfg.shake_hz * t)
             self._open_loop(self._controls(k, self.command, self._hold_palm(k)
                                            + offset[:, None] * self.across))
-        if k > 0 and self.step_count % self.substeps == 0:
-            self._track_slip()
         if self.done or self.index < n:
             return
         if phase == "lift":
@@ -421,40 +475,46 @@ class GraspEpisode:
                 return done
         return budget
 
-    def _track_slip(self) -> None:
-        """At the end of a control step in lift, hold or shake: the slip so far, the
-        pad-relative speed over the step (what a tactile slip sensor reads) and drops."""
-        rel = self.rel_pos()
-        self.slip = max(self.slip, float(np.linalg.norm(rel - self.rel_ref)))
-        self.slip_speed = (0.0 if self.prev_rel is None else
-                           float(np.linalg.norm(rel - self.prev_rel)) / (self.substeps * self.dt))
-        self.prev_rel = rel
-        if self.slip > DROP_DISTANCE_M:
+    def _track_slip(self, rel: np.ndarray) -> int:
+        """At consecutive control-step ends in lift, hold or shake, with the item's centre in
+        the grasp frame there (`rel_pos`, (k, 3)): the slip so far, the pad-relative speed over
+        the last step (what a tactile slip sensor reads) and a drop, which ends the episode at
+        its step. Returns how many of the k steps the episode lived to see."""
+        dist = np.linalg.norm(rel - self.rel_ref, axis=1)
+        over = np.flatnonzero(dist > DROP_DISTANCE_M)
+        k = int(over[0]) + 1 if over.size else len(rel)
+        self.slip = max(self.slip, float(dist[:k].max()))
+        prev = rel[k - 2] if k > 1 else self.prev_rel
+        self.slip_speed = (0.0 if prev is None else
+                           float(np.linalg.norm(rel[k - 1] - prev)) / (self.substeps * self.dt))
+        self.prev_rel = rel[k - 1]
+        if over.size:
             self.dropped = True
             self._end()
+        return k
 
-    def _record(self) -> None:
-        s, d, out = self.s, self.d, self.series
-        out["time"].append(d.time - self.t_start)
-        out["force"].append(self.pads.copy())
-        out["command"].append(self.finger_ctrl)
-        pos, quat = s.item_pose(1)
-        out["obj_pos"].append(pos)
-        out["obj_quat"].append(quat)
-        out["palm_pos"].append(d.site_xpos[self.ids.grasp_site].copy())
-        out["fingers"].append(d.qpos[self.ids.finger_qpos].copy())
+    def _record(self, t: np.ndarray, pads: np.ndarray, command: np.ndarray, pos: np.ndarray,
+                quat: np.ndarray, palm: np.ndarray, fingers: np.ndarray) -> None:
+        """The series at control-step ends, one row each ((k,) or (k, ...) arrays)."""
+        for key, rows in (("time", t - self.t_start), ("force", pads), ("command", command),
+                          ("obj_pos", pos), ("obj_quat", quat), ("palm_pos", palm),
+                          ("fingers", fingers)):
+            self.series[key].append(np.array(rows, dtype=np.float64))
 
     # ------------------------------------------------------------------ result
     def trace(self) -> ExecutionTrace:
-        rec = self.series
+        width = {"time": (), "command": (), "force": (2,), "obj_pos": (3,), "obj_quat": (4,),
+                 "palm_pos": (3,), "fingers": (2,)}
+        rec = {k: np.concatenate(v) if v else np.empty((0, *width[k]))
+               for k, v in self.series.items()}
         return ExecutionTrace(
-            time_s=np.array(rec["time"]),
-            pad_force_n=np.array(rec["force"]).reshape(-1, 2),
-            command_n=np.array(rec["command"]),
-            object_pos_m=np.array(rec["obj_pos"]).reshape(-1, 3),
-            object_quat_wxyz=np.array(rec["obj_quat"]).reshape(-1, 4),
-            palm_pos_m=np.array(rec["palm_pos"]).reshape(-1, 3),
-            finger_travel_m=np.array(rec["fingers"]).reshape(-1, 2),
+            time_s=rec["time"],
+            pad_force_n=rec["force"],
+            command_n=rec["command"],
+            object_pos_m=rec["obj_pos"],
+            object_quat_wxyz=rec["obj_quat"],
+            palm_pos_m=rec["palm_pos"],
+            finger_travel_m=rec["fingers"],
             palm_yaw_rad=self.palm_yaw,
             phases=tuple(self.phases),
             peak_force_n=self.peak,

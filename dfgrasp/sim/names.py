@@ -21,6 +21,17 @@ PALM_BODY = "palm"
 GRASP_SITE = "grasp_centre"
 TABLE_GEOM = "table_top"
 CAMERAS = ("primary", "left", "right")
+# What a rigid target's episode reads after every physics step inside `mujoco.rollout`: the
+# item's frame and centre of mass and the grasp centre's frame (its axes are the columns of its
+# rotation matrix), all in the world frame as MuJoCo computed them for that step.
+EPISODE_SENSORS = (
+    ("ep_item_pos", "framepos", "xbody"), ("ep_item_quat", "framequat", "xbody"),
+    ("ep_item_com", "framepos", "body"), ("ep_grasp_pos", "framepos", "site"),
+    ("ep_grasp_x", "framexaxis", "site"), ("ep_grasp_y", "frameyaxis", "site"),
+    ("ep_grasp_z", "framezaxis", "site"),
+)
+# the three axes are consecutive in sensordata: together, the site's rotation matrix transposed
+GRASP_AXES = ("ep_grasp_x", "ep_grasp_y", "ep_grasp_z")
 
 
 def item_body(index: int) -> str:

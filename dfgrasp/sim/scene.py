@@ -141,6 +141,24 @@ def _add_texture(spec: mujoco.MjSpec, geom: mujoco.MjsGeom, name: str, png: Path
     geom.rgba = [1.0, 1.0, 1.0, 1.0]  # the material's colour, not a tint over it
 
 
+_SENSOR_TYPES = {"framepos": mujoco.mjtSensor.mjSENS_FRAMEPOS,
+                 "framequat": mujoco.mjtSensor.mjSENS_FRAMEQUAT,
+                 "framexaxis": mujoco.mjtSensor.mjSENS_FRAMEXAXIS,
+                 "frameyaxis": mujoco.mjtSensor.mjSENS_FRAMEYAXIS,
+                 "framezaxis": mujoco.mjtSensor.mjSENS_FRAMEZAXIS}
+_SENSOR_OBJECTS = {"xbody": (mujoco.mjtObj.mjOBJ_XBODY, names.item_body(1)),
+                   "body": (mujoco.mjtObj.mjOBJ_BODY, names.item_body(1)),
+                   "site": (mujoco.mjtObj.mjOBJ_SITE, names.GRASP_SITE)}
+
+
+def _add_episode_sensors(spec: mujoco.MjSpec) -> None:
+    """`names.EPISODE_SENSORS` on a rigid target and the grasp centre (they feed no force
+    back: the physics is the same with or without them)."""
+    for name, kind, obj in names.EPISODE_SENSORS:
+        objtype, objname = _SENSOR_OBJECTS[obj]
+        spec.add_sensor(name=name, type=_SENSOR_TYPES[kind], objtype=objtype, objname=objname)
+
+
 class Scene:
     """A compiled scene with its MjData. Item 1 is the target.
 
@@ -161,6 +179,8 @@ class Scene:
                 _add_flex_item(spec, i, placement, resolution)
             else:
                 _add_item(spec, i, placement)
+        if not deformable:
+            _add_episode_sensors(spec)
         try:
             self.model = spec.compile()
         except ValueError as exc:
@@ -177,6 +197,17 @@ class Scene:
         for i, body in enumerate(self.item_bodies, start=1):
             self.geom_item[self.model.geom_bodyid == body] = i
         self.flex = FlexItem.of(self.model, 1, resolution) if deformable else None
+        # sensordata slice of each episode sensor (rigid targets only)
+        self.episode_sensors: dict[str, slice] = {}
+        for name, _, _ in names.EPISODE_SENSORS if not deformable else ():
+            sensor = self.model.sensor(name)
+            self.episode_sensors[name] = slice(int(sensor.adr[0]),
+                                               int(sensor.adr[0] + sensor.dim[0]))
+        if self.episode_sensors:
+            axes = [self.episode_sensors[n] for n in names.GRASP_AXES]
+            if axes[0].stop != axes[1].start or axes[1].stop != axes[2].start:
+                raise SimulationError("the grasp-centre axis sensors must be consecutive")
+            self.episode_sensors["ep_grasp_axes"] = slice(axes[0].start, axes[2].stop)
         # settling watches the free joints of the rigid items and the slides of the flex nodes
         rigid = self.item_bodies[1:] if deformable else self.item_bodies
         adr = self.model.body_dofadr[rigid]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from dm_env import StepType, specs
@@ -74,6 +76,52 @@ def test_seeded_resets_reproduce_episodes_bit_for_bit(apple, assets):
                                   run_policy(same_seed, HoldForce(2.5)).object_pos_m)
     other = make("apple", root=assets, seed=1)  # placed elsewhere
     assert other.setup.pose.position_m != apple.setup.pose.position_m
+
+
+def _same_trace(a, b) -> None:
+    for field in dataclasses.fields(a):
+        if field.name != "wall_s":
+            x, y = getattr(a, field.name), getattr(b, field.name)
+            if isinstance(x, np.ndarray):
+                np.testing.assert_array_equal(x, y, err_msg=field.name)
+            else:
+                assert x == y, field.name
+
+
+@pytest.mark.parametrize("force", [2.5, 0.05, 60.0])  # held, dropped mid-phase, crushed
+def test_repeat_is_the_loop_of_steps_bit_for_bit(apple, force):
+    stepped = _episode(apple, HoldForce(force))
+    trace, extras = apple.trace(), apple.extras()
+    start = apple.reset()
+    last = apple.repeat([force])
+    assert last.last() and start.first()
+    _same_trace(trace, apple.trace())
+    assert apple.extras() == extras
+    assert last.reward == sum(s.reward for s in stepped[1:])
+    for name, value in stepped[-1].observation.items():
+        np.testing.assert_array_equal(value, last.observation[name])
+    # part of the episode repeated, the rest stepped: still the same episode
+    apple.reset()
+    middle = apple.repeat([force], control_steps=40)
+    assert middle.mid() or middle.last()
+    while not middle.last():
+        middle = apple.step([force])
+    _same_trace(trace, apple.trace())
+    if force == 0.05:
+        assert extras["outcome"] == "slip" and trace.dropped
+        assert trace.steps < stepped_steps_without_drop(apple)
+
+
+def stepped_steps_without_drop(env) -> int:
+    """Physics steps of an episode that holds on (a drop ends it earlier)."""
+    return run_policy(env, HoldForce(2.5)).steps
+
+
+def test_repeat_refuses_what_is_not_a_number_of_control_steps(apple):
+    apple.reset()
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ConfigError, match="control_steps must be a whole number >= 1"):
+            apple.repeat([3.0], control_steps=bad)
 
 
 def test_a_crush_pays_minus_one_and_shaped_rewards_pay_as_it_happens(assets):
