@@ -430,14 +430,18 @@ class GraspEpisode:
             d.ctrl[ids.palm_ctrl] = [*start, self.palm_yaw]
             mujoco.mj_forward(self.m, d)
         n = int(round(APPROACH_S / self.dt))
+        if self.index == 0:  # the palm's path down, one target per step
+            self._descent = start + (goal - start) * min_jerk(np.arange(1, n + 1) / n)[:, None]
+        (lq, rq), (lv, rv) = ids.finger_qpos.tolist(), ids.finger_dof.tolist()  # scalars
+        qpos, qvel = d.qpos, d.qvel
         for done in range(1, budget + 1):
-            i = self.index
-            d.ctrl[self.palm_xyz] = start + (goal - start) * min_jerk((i + 1) / n)
-            q = d.qpos[ids.finger_qpos]
-            hold = np.clip(FINGER_KP * (travel - q) - FINGER_DAMPING * d.qvel[ids.finger_dof],
-                           -20.0, 20.0)
-            self.finger_ctrl = float(np.mean(hold))
-            self._one_step(hold)
+            d.ctrl[self.palm_xyz] = self._descent[self.index]
+            left = min(max(FINGER_KP * (travel - qpos[lq]) - FINGER_DAMPING * qvel[lv],
+                           -20.0), 20.0)
+            right = min(max(FINGER_KP * (travel - qpos[rq]) - FINGER_DAMPING * qvel[rv],
+                            -20.0), 20.0)
+            self.finger_ctrl = (left + right) / 2
+            self._one_step((left, right))
             self.index += 1
             if self.pads.max() > APPROACH_CONTACT_N:
                 self.attempt += 1

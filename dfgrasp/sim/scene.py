@@ -277,10 +277,13 @@ class Scene:
         return self.data.xpos[body].copy(), self.data.xquat[body].copy()
 
 
+_WARNINGS = tuple((name[7:], int(w)) for name, w in mujoco.mjtWarning.__members__.items()
+                  if w != mujoco.mjtWarning.mjNWARNING)
+
+
 def check_stable(data: mujoco.MjData, phase: str) -> None:
     """Raise if MuJoCo flagged a numerical problem (the episode becomes an `error`)."""
-    bad = [name[7:] for name, w in mujoco.mjtWarning.__members__.items()
-           if w != mujoco.mjtWarning.mjNWARNING and data.warning[int(w)].number > 0]
+    bad = [name for name, w in _WARNINGS if data.warning[w].number > 0]
     if bad or not np.isfinite(data.qacc).all():
         which = ", ".join(bad) or "non-finite accelerations"
         raise SimulationError(f"simulation unstable during {phase}: {which}")
