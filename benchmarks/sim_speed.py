@@ -1,13 +1,15 @@
 """Simulator speed: a grasp episode through the environment against raw MuJoCo stepping of the
 same physics, and environment steps per second, single and vectorised.
 
-The episode runs through `dfgrasp.env` (dm_control's control loop, a hold-force policy, one
-control step of 10 ms = 5 physics steps at a time). The baseline replays exactly the
-episode's controls from its first step's state, so both do the same contact work: once with
-`mujoco.rollout` (all in C) and once as a bare Python loop of `mj_step`. The figure is episode
-time over rollout time (goal at most 1.3). Then the reference-force search per instance, and
-the Gymnasium env's steps per second alone and as `make_vec(num_envs=2, "async")` (resets
-included: every episode is ~320 control steps).
+The episode runs through `dfgrasp.env` with a hold-force policy twice: *held*, as the
+benchmark's planned-force methods and the reference-force search run it (`run_policy` holds an
+``open_loop`` policy's action in one `GraspEnvironment.repeat`), and *stepped*, one dm_control
+`step` per control step of 10 ms = 5 physics steps, as a closed-loop policy (DeliGrasp, a
+user's) runs. The baseline replays exactly the episode's controls from its first step's state,
+so all do the same contact work: once with `mujoco.rollout` (all in C) and once as a bare
+Python loop of `mj_step`. The figures are episode time over rollout time (goal at most 1.3).
+Then the reference-force search per instance, and the Gymnasium env's steps per second alone
+and as `make_vec(num_envs=2, "async")` (resets included: every episode is ~600 control steps).
 
     python benchmarks/sim_speed.py [--produce apple,strawberry,banana,lettuce] [--repeats 5]
 """
@@ -79,9 +81,12 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
     env = GraspEnvironment(EpisodeSetup(scene, start, pose, label(name), inst), cfg,
                            control_timestep=control_timestep)
     trace, (first, warm), controls = _recorded(env, force)
-    episode_s, rollout_s, loop_s, control_steps = [], [], [], 0
+    held_s, episode_s, rollout_s, loop_s, control_steps = [], [], [], [], 0
     m, d = scene.model, scene.data
     for _ in range(repeats):
+        t0 = time.perf_counter()
+        run_policy(env, HoldForce(force))
+        held_s.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         step = env.reset()
         control_steps = 0
@@ -102,9 +107,9 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
     t0 = time.perf_counter()
     ref = find_reference_force(inst)
     ref_s = time.perf_counter() - t0
-    ep, roll, loop = (float(np.median(x)) for x in (episode_s, rollout_s, loop_s))
-    return {"steps": len(controls), "episode_s": ep, "rollout_s": roll, "loop_s": loop,
-            "ratio": ep / roll, "steps_per_s": len(controls) / ep,
+    held, ep, roll, loop = (float(np.median(x)) for x in (held_s, episode_s, rollout_s, loop_s))
+    return {"steps": len(controls), "held_s": held, "episode_s": ep, "rollout_s": roll,
+            "loop_s": loop, "held_ratio": held / roll, "ratio": ep / roll,
             "env_steps_per_s": control_steps / ep, "ref_s": ref_s, "ref_evals": ref.evaluations}
 
 
@@ -135,15 +140,16 @@ def main() -> None:
     ap.add_argument("--control-timestep", type=float, default=CONTROL_TIMESTEP_S)
     ap.add_argument("--vector-steps", type=int, default=1000, help="0 skips the vector figures")
     args = ap.parse_args()
-    print(f"{'produce':18s} {'steps':>6s} {'episode s':>10s} {'rollout s':>10s} {'loop s':>8s} "
-          f"{'ratio':>6s} {'steps/s':>8s} {'env steps/s':>12s} {'F_min search s':>15s} "
-          f"{'evals':>6s}")
+    print(f"{'produce':18s} {'steps':>6s} {'held s':>7s} {'stepped s':>10s} {'rollout s':>10s} "
+          f"{'loop s':>8s} {'held ratio':>11s} {'stepped ratio':>14s} {'env steps/s':>12s} "
+          f"{'F_min search s':>15s} {'evals':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.produce.split(","):
             r = measure(name, Path(tmp), args.repeats, args.control_timestep)
-            print(f"{name:18s} {r['steps']:6d} {r['episode_s']:10.3f} {r['rollout_s']:10.3f} "
-                  f"{r['loop_s']:8.3f} {r['ratio']:6.2f} {r['steps_per_s']:8.0f} "
-                  f"{r['env_steps_per_s']:12.0f} {r['ref_s']:15.2f} {r['ref_evals']:6d}")
+            print(f"{name:18s} {r['steps']:6d} {r['held_s']:7.3f} {r['episode_s']:10.3f} "
+                  f"{r['rollout_s']:10.3f} {r['loop_s']:8.3f} {r['held_ratio']:11.2f} "
+                  f"{r['ratio']:14.2f} {r['env_steps_per_s']:12.0f} {r['ref_s']:15.2f} "
+                  f"{r['ref_evals']:6d}")
         if args.vector_steps:
             os.environ["DFGRASP_ASSETS_DIR"] = tmp  # the gym env makes its instance there
             name = args.produce.split(",")[0]

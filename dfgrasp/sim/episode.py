@@ -157,7 +157,8 @@ class GraspEpisode:
         self._out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._roller = rollout.Rollout(nthread=0)
         self._sensors = scene.episode_sensors  # a rigid target's (a flex steps in Python)
-        self._qpos = slice(1, 1 + self.m.nq)  # FULLPHYSICS state: time, qpos, qvel, ...
+        self._finger_state = 1 + ids.finger_qpos  # FULLPHYSICS state: time, qpos, qvel, ...
+        self.pad_sensors = _contiguous(ids.pad_sensor_adr, "pad touch sensors")
         self._mark("approach")
 
     # ------------------------------------------------------------------ sensing
@@ -231,26 +232,26 @@ class GraspEpisode:
                     return
             return
         states, sensors = self._rollout(ctrl, restart=False)
-        used = len(ctrl)
-        # the steps that end a control step
-        ends = np.arange(self.substeps - 1 - self.step_count % self.substeps, used,
-                         self.substeps)
-        if ends.size and self.phase in HOLDING:
-            at = self._sensors
-            ends = ends[:self._track_slip(np.einsum(  # rel_pos: site_xmat.T @ (com - site)
-                "nkj,nj->nk", sensors[ends, at["ep_grasp_axes"]].reshape(-1, 3, 3),
-                sensors[ends, at["ep_item_com"]] - sensors[ends, at["ep_grasp_pos"]]))]
-            if self.done and ends[-1] + 1 < used:  # dropped inside the call: end there
-                used = int(ends[-1]) + 1
-                self._rollout(ctrl[:used], restart=True)
-        pads = sensors[:used][:, [self.left_adr, self.right_adr]]
-        fingers = ctrl[:used, self.fingers].mean(axis=1)
-        if self.record and ends.size:
-            at = self._sensors
-            self._record(states[ends, 0], pads[ends], fingers[ends],
-                         sensors[ends, at["ep_item_pos"]], sensors[ends, at["ep_item_quat"]],
-                         sensors[ends, at["ep_grasp_pos"]],
-                         states[ends, self._qpos][:, self.ids.finger_qpos])
+        used, n = len(ctrl), self.substeps
+        first = n - 1 - self.step_count % n
+        ends = slice(first, used, n)  # the steps that end a control step
+        sampled, at = sensors[ends], self._sensors
+        if len(sampled) and self.phase in HOLDING:
+            kept = self._track_slip(np.einsum(  # rel_pos: site_xmat.T @ (com - site)
+                "nkj,nj->nk", sampled[:, at["ep_grasp_axes"]].reshape(-1, 3, 3),
+                sampled[:, at["ep_item_com"]] - sampled[:, at["ep_grasp_pos"]]))
+            if self.dropped:  # the episode ends at the step where the item fell
+                ends, sampled = slice(first, first + (kept - 1) * n + 1, n), sampled[:kept]
+                if ends.stop < used:
+                    used = ends.stop
+                    self._rollout(ctrl[:used], restart=True)
+        pads = sensors[:used, self.pad_sensors]
+        fingers = ctrl[:used, self.fingers]
+        fingers = (fingers[:, 0] + fingers[:, 1]) / 2
+        if self.record and len(sampled):
+            self._record(states[ends, 0], pads[ends], fingers[ends], sampled[:, at["ep_item_pos"]],
+                         sampled[:, at["ep_item_quat"]], sampled[:, at["ep_grasp_pos"]],
+                         states[ends][:, self._finger_state])
         self.pads[:] = pads[used - 1]
         self.finger_ctrl = float(fingers[used - 1])
         if self.scoring:

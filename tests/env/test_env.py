@@ -90,6 +90,8 @@ def _same_trace(a, b) -> None:
 
 @pytest.mark.parametrize("force", [2.5, 0.05, 60.0])  # held, dropped mid-phase, crushed
 def test_repeat_is_the_loop_of_steps_bit_for_bit(apple, force):
+    """One call over many control steps samples slip and the series the way one call a
+    control step does (vectorised over the steps), and a drop inside a call ends there."""
     stepped = _episode(apple, HoldForce(force))
     trace, extras = apple.trace(), apple.extras()
     start = apple.reset()
