@@ -24,7 +24,7 @@ def _default_workers() -> int:
 
 def _add_executor(p: argparse.ArgumentParser) -> None:
     p.add_argument("--executor", choices=["process", "ray"],
-                   help="where episodes run: worker processes here (default) or Ray")
+                   help="where the work runs: worker processes here (default) or Ray")
     p.add_argument("--ray-address", metavar="HOST:PORT",
                    help="with --executor ray: the cluster to use (default: a local Ray "
                         "started for the run, of --workers CPUs)")
@@ -155,6 +155,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="scenes each instance is placed in (default tabletop,clutter)")
     dgr.add_argument("--candidates", type=int, default=40, help="pinch candidates per crop")
     dgr.add_argument("--workers", type=int, default=_default_workers())
+    _add_executor(dgr)
     dgr.add_argument("--no-progress", action="store_true")
 
     train = sub.add_parser("train", help="train a learned estimator")

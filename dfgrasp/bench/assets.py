@@ -16,13 +16,13 @@ import dataclasses
 import difflib
 import functools
 import re
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 from tqdm import tqdm
 
+from dfgrasp.bench.executor import iter_jobs, jobs_executor
 from dfgrasp.errors import ConfigError, SimulationError, UnknownNameError
 from dfgrasp.paths import ASSETS_VAR, produce_dir, writable
 from dfgrasp.produce.catalog import catalog
@@ -83,10 +83,6 @@ def measure_reference(directory: Path, details: dict | None = None,
         inst = dataclasses.replace(inst, ref_force_n=details["force_n"])
     write_meta(inst, extra={_reference_key(deformable)[0]: details})
     return load_instance(directory)
-
-
-def _measure_flex_reference(directory: Path) -> ProduceInstance:
-    return measure_reference(directory, deformable=True)
 
 
 def _needs_reference(inst: ProduceInstance, deformable: bool = False) -> bool:
@@ -207,43 +203,28 @@ def ensure(refs: list[InstanceRef], root: Path | None = None, workers: int = 1,
     """The instances of ``refs``, generating those missing and measuring reference forces.
 
     ``measure``: the names whose F_min is needed (default: all); the others are only made
-    (a clutter scene's distractors). ``deformable``: the flex variants' F_min too. With a
-    :class:`~dfgrasp.bench.ray_executor.RayCluster` the forces are measured on its workers;
-    this process writes them into the instances' meta.
+    (a clutter scene's distractors). ``deformable``: the flex variants' F_min too. Both run on
+    the executor (``bench.executor``): ``workers`` worker processes, or the Ray ``cluster``'s
+    workers (a :class:`~dfgrasp.bench.ray_executor.RayCluster`); this process alone writes the
+    instances and their meta, each as its job ends, so Ctrl-C keeps what was done.
     """
     jobs = [(r.produce, r.seed) for r in refs if r.source == "generated"]
     if any(not (r.directory / META_FILE).exists() for r in refs if r.source == "generated"):
         writable(root or produce_dir(), ASSETS_VAR)
     made = {}
     if jobs:
-        made = {i.name: i for i in generate_jobs(jobs, root, workers, progress)}
+        made = {i.name: i for i in generate_jobs(jobs, root, workers, progress, cluster)}
     instances = [made.get(r.name) or load_instance(r.directory) for r in refs]
     passes = [False, True] if deformable else [False]
     for flex in passes:
         todo = [i.directory for i in instances
                 if (measure is None or i.name in measure) and _needs_reference(i, flex)]
-        if not todo:
-            continue
-        done: dict[Path, ProduceInstance] = {}
         bar = tqdm(total=len(todo), desc="flex reference forces" if flex else "reference forces",
-                   unit="inst", disable=not progress)
-        if cluster is not None:
-            details = cluster.map_instances(functools.partial(reference_details, deformable=flex),
-                                            todo)
-            for directory, found in zip(todo, details):
-                done[directory] = measure_reference(directory, found, deformable=flex)
-                bar.update()
-        elif workers > 1:
-            with ProcessPoolExecutor(workers) as pool:
-                measure_one = _measure_flex_reference if flex else measure_reference
-                for directory, inst in zip(todo, pool.map(measure_one, todo)):
-                    done[directory] = inst
-                    bar.update()
-        else:
-            for directory in todo:
-                done[directory] = measure_reference(directory, deformable=flex)
-                bar.update()
-        bar.close()
+                   unit="inst", disable=not progress or not todo)
+        done: dict[Path, ProduceInstance] = {}
+        for k, details in iter_jobs(functools.partial(reference_details, deformable=flex), todo,
+                                    jobs_executor(workers, len(todo), cluster), bar, folder=True):
+            done[todo[k]] = measure_reference(todo[k], details, deformable=flex)
         instances = [done.get(i.directory, i) for i in instances]
     return instances
 

@@ -310,13 +310,15 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 
     suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
     base = SEED_BASE if args.seed_base is None else args.seed_base
+    cluster = _cluster(args)
     if args.dataset_command == "grasp":
         from dfgrasp.learned.grasp_data import GraspDatasetSpec, build_grasp_dataset
 
         spec = GraspDatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
                                 scenes=tuple(args.scenes), candidates=args.candidates)
-        grasps, failures = build_grasp_dataset(args.out, spec, workers=args.workers,
-                                               progress=not args.no_progress)
+        with cluster or contextlib.nullcontext():
+            grasps, failures = build_grasp_dataset(args.out, spec, workers=args.workers,
+                                                   progress=not args.no_progress, cluster=cluster)
         for why in failures:
             print(f"skipped: {why}")
         print(f"{len(grasps)} crops, {len(grasps.labels)} labelled pinches "
@@ -324,7 +326,6 @@ def cmd_dataset(args: argparse.Namespace) -> int:
         return 0
     spec = DatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
                        args.placements)
-    cluster = _cluster(args)
     with cluster or contextlib.nullcontext():
         data, failures = build_dataset(args.out, spec, workers=args.workers,
                                        progress=not args.no_progress, cluster=cluster)

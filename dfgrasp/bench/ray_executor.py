@@ -1,14 +1,16 @@
-"""Instance tasks on Ray: a local Ray started for the run, or an existing cluster.
+"""Tasks on Ray: a local Ray started for the run, or an existing cluster.
 
 :class:`RayExecutor` is the second implementation of :class:`dfgrasp.bench.executor.Executor`
-(submit instance tasks, stream rows back, cancel). A task is one instance, as with the process
-pool: its scene compiled once, its episodes in sequence, each row streamed back to the driver
-as its episode ends (a Ray streaming generator). Only the driver writes the run's files.
+(submit tasks, stream their results back, cancel). A run's task is one instance, as with the
+process pool: its scene compiled once, its episodes in sequence, each row streamed back to the
+driver as its episode ends (a Ray streaming generator). Only the driver writes the run's files.
+The jobs of ``executor.run_jobs`` (instance generation, reference forces, dataset building)
+run the same way, one Ray task each.
 
 What a worker needs travels through Ray's object store: each instance folder (``meta.json``
-and its meshes) is put there once and unpacked on a worker's node into a temporary folder
-named by its content digest, so a worker needs the package installed but none of the run's
-files. The suite travels inside the task.
+and its meshes) is put there once per version and unpacked on a worker's node into a temporary
+folder named by its content digest, so a worker needs the package installed but none of the
+run's files. The suite travels inside the task; a generated instance comes back as bytes.
 
 LLM calls: a model with a remote endpoint is served by one Ray actor on the driver's node
 that owns the model's only client, so its response cache, its concurrency limit and its
@@ -25,7 +27,6 @@ rows with the reason.
 from __future__ import annotations
 
 import functools
-import hashlib
 import importlib.util
 import logging
 import os
@@ -40,7 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from dfgrasp.bench.episodes import InstanceTask
-from dfgrasp.bench.executor import TaskFailed, task_results
+from dfgrasp.bench.executor import InstancePack, Job, TaskFailed, pack_instance, task_results
 from dfgrasp.errors import ConfigError
 from dfgrasp.types import EpisodeResult
 
@@ -57,39 +58,11 @@ ASSET_CACHE = "dfgrasp-ray-assets"  # under the worker node's temp folder
 # ---------------------------------------------------------------- instance folders as objects
 
 
-@dataclass(frozen=True)
-class InstancePack:
-    """An instance folder's files by name, and the digest that names its copy on a worker."""
-
-    produce: str
-    name: str
-    files: dict[str, bytes]
-    digest: str
-
-
-def pack_instance(directory: Path) -> InstancePack:
-    directory = Path(directory)
-    files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
-    h = hashlib.sha256()
-    for name, data in files.items():
-        h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
-    return InstancePack(directory.parent.name, directory.name, files, h.hexdigest()[:24])
-
-
 def unpack_instance(pack: InstancePack) -> Path:
-    """The pack's folder on this node, written once per node (atomically: a rename)."""
+    """The pack's folder on this node, written once per node and digest."""
     root = Path(tempfile.gettempdir()) / ASSET_CACHE / pack.digest
     target = root / pack.produce / pack.name
-    if not target.exists():
-        (root / pack.produce).mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{pack.name}-", dir=root / pack.produce))
-        for name, data in pack.files.items():
-            (staging / name).write_bytes(data)
-        try:
-            staging.rename(target)
-        except OSError:  # another worker of this node unpacked it first
-            shutil.rmtree(staging, ignore_errors=True)
-    return target
+    return target if target.exists() else pack.write(root, replace=False)
 
 
 # ---------------------------------------------------------------- what runs on a worker
@@ -162,73 +135,78 @@ class ModelServer:
         return self._client.complete(messages, **kwargs)
 
 
-def _run_on_worker(body: Callable[[InstanceTask], Iterable], versions: _Versions,
-                   servers: dict[str, tuple[str, Any]], task: InstanceTask,
-                   target: InstancePack, *distractors: InstancePack) -> Iterator:
-    """One instance's rows, from its unpacked folder (a Ray streaming generator's body)."""
+def _folders(task: InstanceTask | Job) -> tuple[Path, ...]:
+    """The instance folders a task reads (they travel to its worker)."""
+    if isinstance(task, Job):
+        return task.folders
+    return (task.instance_dir, *task.distractor_dirs)
+
+
+def _at(task: InstanceTask | Job, folders: tuple[Path, ...]) -> InstanceTask | Job:
+    """The task reading ``folders``, its folders' copies on the worker's node."""
+    if isinstance(task, Job):
+        return task.at(folders)
+    return replace(task, instance_dir=folders[0], distractor_dirs=folders[1:])
+
+
+def _run_on_worker(body: Callable[[Any], Iterable], versions: _Versions,
+                   servers: dict[str, tuple[str, Any]], task: InstanceTask | Job,
+                   *packs: InstancePack) -> Iterator:
+    """A task's results, from its folders unpacked on this node (a Ray streaming generator's
+    body)."""
     versions.check()
     from dfgrasp.reasoning.models import serve_clients
 
     serve_clients({model: ServedClient(name, actor) for model, (name, actor) in servers.items()})
-    local = replace(task, instance_dir=unpack_instance(target),
-                    distractor_dirs=tuple(unpack_instance(p) for p in distractors))
-    for item in body(local):
+    for item in body(_at(task, tuple(unpack_instance(p) for p in packs))):
         yield item.reason if isinstance(item, TaskFailed) else item
-
-
-def _call(fn: Callable[[Any], Any], item: Any) -> Any:
-    return fn(item)
-
-
-def _apply(fn: Callable[[Path], Any], pack: InstancePack) -> Any:
-    return fn(unpack_instance(pack))
 
 
 # ---------------------------------------------------------------- the driver side
 
 
 @dataclass
-class _Job:
-    task: InstanceTask
+class _Attempt:
+    task: InstanceTask | Job
     attempt: int = 0
-    written: set[str] = field(default_factory=set)
+    written: set[str] = field(default_factory=set)  # keys of the episode rows that came back
 
 
 class RayExecutor:
-    """Instance tasks as Ray tasks of one CPU each, on the Ray this process is connected to.
+    """Tasks as Ray tasks of one CPU each, on the Ray this process is connected to.
 
-    ``body`` is what a worker runs for a task (``task_results``: the instance's rows, or the
-    reason it could not start).
+    ``body`` is what a worker runs for a task: ``task_results`` (an instance task's rows, or
+    the reason it could not start) or ``job_results`` (a job of ``run_jobs``).
     """
 
-    def __init__(self, cluster: RayCluster,
-                 body: Callable[[InstanceTask], Iterable] = task_results,
+    def __init__(self, cluster: RayCluster, body: Callable[[Any], Iterable] = task_results,
                  setup: Callable[[], object] | None = None) -> None:
         self._cluster = cluster
         self._body = body
         self._setup = setup  # for the model actors: the run's shared circuit breakers
-        self._pending: list[InstanceTask] = []
-        self._running: dict[Any, _Job] = {}  # streaming generator -> its job
+        self._pending: list[InstanceTask | Job] = []
+        self._running: dict[Any, _Attempt] = {}  # streaming generator -> its attempt
 
-    def submit(self, task: InstanceTask) -> None:
+    def submit(self, task: InstanceTask | Job) -> None:
         self._pending.append(task)
 
-    def _start(self, job: _Job) -> None:
-        task = job.task
+    def _start(self, job: _Attempt) -> None:
+        task, servers = job.task, {}
         if job.written:  # a retry runs only the episodes the dead worker did not finish
             task = replace(task, specs=tuple(s for s in task.specs if s.key not in job.written))
-        refs = [self._cluster.put_instance(d) for d in (task.instance_dir, *task.distractor_dirs)]
-        servers = self._cluster.model_servers(task.suite, self._setup)
+        if not isinstance(task, Job):
+            servers = self._cluster.model_servers(task.suite, self._setup)
+        refs = [self._cluster.put_instance(d) for d in _folders(task)]
         gen = self._cluster.remote_run.remote(self._body, self._cluster.versions, servers,
                                               task, *refs)
         self._running[gen] = job
 
-    def results(self) -> Iterator[EpisodeResult | TaskFailed]:
+    def results(self) -> Iterator[Any]:
         if self._pending:
             self._cluster.start()
         ray = self._cluster.ray
         while self._pending:
-            self._start(_Job(self._pending.pop(0)))
+            self._start(_Attempt(self._pending.pop(0)))
         while self._running:
             ready, _ = ray.wait(list(self._running), num_returns=1, timeout=WAIT_S)
             for gen in ready:
@@ -255,7 +233,8 @@ class RayExecutor:
                     del self._running[gen]
                     yield TaskFailed(job.task, item)
                     continue
-                job.written.add(item.key)
+                if isinstance(item, EpisodeResult):
+                    job.written.add(item.key)
                 yield item
 
     def cancel(self) -> None:
@@ -296,7 +275,7 @@ class RayCluster:
         self._env: dict[str, str | None] = {}
         self._token_dir: str | None = None
         self.ray: Any = None  # the ray module, once started
-        self._packs: dict[Path, Any] = {}
+        self._packs: dict[tuple[Path, int], Any] = {}
         self._servers: dict[str, tuple[str, Any]] = {}
         self.versions = _Versions.here()
         self.remote_run: Any = None  # the Ray remote function of a task, made once Ray runs
@@ -346,11 +325,14 @@ class RayCluster:
         os.environ[key] = value
 
     def put_instance(self, directory: Path) -> Any:
-        """The instance folder in the object store, put there once per run (the driver
-        writes no instance folder while its episodes run)."""
-        if directory not in self._packs:
-            self._packs[directory] = self.ray.put(pack_instance(directory))
-        return self._packs[directory]
+        """The instance folder in the object store, put there once per version of its
+        ``meta.json`` (which the driver rewrites after measuring a reference force)."""
+        from dfgrasp.produce.store import META_FILE
+
+        key = (Path(directory), (Path(directory) / META_FILE).stat().st_mtime_ns)
+        if key not in self._packs:
+            self._packs[key] = self.ray.put(pack_instance(directory))
+        return self._packs[key]
 
     def model_servers(self, suite, setup: Callable[[], object] | None = None
                       ) -> dict[str, tuple[str, Any]]:
@@ -384,30 +366,9 @@ class RayCluster:
             scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=True),
         ).remote(model, settings, setup)
 
-    def executor(self, body: Callable[[InstanceTask], Iterable] = task_results,
+    def executor(self, body: Callable[[Any], Iterable] = task_results,
                  setup: Callable[[], object] | None = None) -> RayExecutor:
         return RayExecutor(self, body, setup)
-
-    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
-        """``fn(item)`` as one Ray task of one CPU per item, results in order (a worker that
-        dies is retried once by Ray). ``fn`` and the items must pickle."""
-        self.start()
-        remote = self.ray.remote(num_cpus=1, max_retries=RETRIES)(_call)
-        refs = [remote.remote(fn, item) for item in items]
-        try:
-            for ref in refs:
-                yield self.ray.get(ref)
-        finally:  # an interrupted map leaves no task running
-            for ref in refs:
-                self.ray.cancel(ref, force=True)
-
-    def map_instances(self, fn: Callable[[Path], Any], directories: list[Path]) -> Iterator[Any]:
-        """``fn(folder)`` for each instance folder, on a worker that has it unpacked: ``fn``
-        must only read it (its results come back here; this process writes)."""
-        self.start()
-        # put apart from the run's packs: ``fn``'s results usually change the folder
-        packs = [self.ray.put(pack_instance(d)) for d in directories]
-        return self.map(functools.partial(_apply, fn), packs)
 
     def close(self) -> None:
         """Stop the Ray this object started (by its own handle, never ``ray stop``)."""

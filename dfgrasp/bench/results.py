@@ -298,8 +298,6 @@ def create_run_dir(base: Path, name: str) -> Path:
     """A new run folder ``base/<UTC time>-<name>``, created exclusively: two runs started in the
     same second get ``...-<name>`` and ``...-<name>-2``."""
     base = Path(base)
-    if base.exists() and not base.is_dir():
-        raise ConfigError(f"--out {base} is a file; give a folder (it is made if missing)")
     base.mkdir(parents=True, exist_ok=True)
     stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
     for n in itertools.count(1):

@@ -110,17 +110,38 @@ def _handling(handler, keep_ignored: bool) -> Iterator[None]:
             signal.signal(sig, previous)
 
 
-@contextmanager
-def _stop_on_signals() -> Iterator[dict]:
-    """SIGINT and SIGTERM raise KeyboardInterrupt; ``got["signal"]`` says which came."""
-    got = {"signal": signal.SIGINT}
+class _Stop:
+    """SIGINT and SIGTERM raise KeyboardInterrupt (``signal`` says which came), except inside
+    :meth:`held`, which they leave whole: it raises once it is done."""
 
-    def stop(signum, frame) -> None:
-        got["signal"] = signum
+    def __init__(self) -> None:
+        self.signal = signal.SIGINT
+        self._holding = False
+        self._pending = False
+
+    def __call__(self, signum, frame) -> None:
+        self.signal = signum
+        if self._holding:
+            self._pending = True
+            return
         raise KeyboardInterrupt
 
+    @contextmanager
+    def held(self) -> Iterator[None]:
+        self._holding = True
+        try:
+            yield
+        finally:
+            self._holding = False
+        if self._pending:
+            raise KeyboardInterrupt
+
+
+@contextmanager
+def _stop_on_signals() -> Iterator[_Stop]:
+    stop = _Stop()
     with _handling(stop, keep_ignored=True):
-        yield got
+        yield stop
 
 
 def _prepare(refs: list[InstanceRef], targets: set[str], suite: Suite, root: Path | None,
@@ -246,17 +267,19 @@ def _execute(executor: Executor, by_instance: dict[str, list[EpisodeSpec]],
     written: set[str] = set()
     bar = tqdm(total=pending, desc="episodes", unit="ep", disable=not progress)
 
-    def sink(row: EpisodeResult) -> None:
-        try:
-            writer.write(row)
-        except OSError as exc:
-            raise _WriteFailed(exc) from exc
-        written.add(row.key)
-        bar.update()
-
     interrupted, write_error = 0, None
     try:
-        with _stop_on_signals() as got:
+        with _stop_on_signals() as stop:
+
+            def sink(row: EpisodeResult) -> None:
+                with stop.held():  # a row written is a row counted, whenever a signal comes
+                    try:
+                        writer.write(row)
+                    except OSError as exc:
+                        raise _WriteFailed(exc) from exc
+                    written.add(row.key)
+                    bar.update()
+
             try:
                 for item in executor.results():
                     if isinstance(item, TaskFailed):
@@ -267,7 +290,7 @@ def _execute(executor: Executor, by_instance: dict[str, list[EpisodeSpec]],
                     else:
                         sink(item)
             except KeyboardInterrupt:
-                interrupted = got["signal"]
+                interrupted = stop.signal
     except _WriteFailed as failed:
         write_error = failed.error
     finally:

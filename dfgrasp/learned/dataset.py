@@ -13,12 +13,9 @@ the same file for any number of workers. Instances and each instance's observati
 
 from __future__ import annotations
 
-import contextlib
 import json
-import multiprocessing
 import pickle
 import zlib
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -156,24 +153,12 @@ def asdict_arrays(ds: VolumeDataset) -> dict[str, np.ndarray]:
 
 
 def map_jobs(fn, jobs: list, workers: int, bar, cluster=None) -> list:
-    """``fn`` over ``jobs`` in order, on the Ray ``cluster`` when one is given, else in
-    ``workers`` spawned processes, ticking ``bar``."""
-    results = []
-    with contextlib.ExitStack() as stack:
-        if cluster is not None:
-            done = cluster.map(fn, jobs)
-        elif workers > 1 and len(jobs) > 1:
-            # spawn, not fork: coacd's OpenMP threads deadlock a forked child (as in generate_set)
-            pool = stack.enter_context(ProcessPoolExecutor(
-                workers, mp_context=multiprocessing.get_context("spawn")))
-            done = pool.map(fn, jobs)
-        else:
-            done = map(fn, jobs)
-        for result in done:
-            results.append(result)
-            bar.update()
-    bar.close()
-    return results
+    """``fn`` over ``jobs`` in order, on the benchmark's executor (``bench.executor``): the Ray
+    ``cluster`` when one is given, else ``workers`` worker processes; ticks and closes ``bar``.
+    Ctrl-C cancels the remaining jobs and stops the workers."""
+    from dfgrasp.bench.executor import jobs_executor, run_jobs
+
+    return run_jobs(fn, jobs, jobs_executor(workers, len(jobs), cluster), bar)
 
 
 def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,

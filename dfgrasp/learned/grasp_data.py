@@ -331,7 +331,7 @@ class GraspDataset:
 
 
 def build_grasp_dataset(out_dir: Path, spec: GraspDatasetSpec, workers: int = 1,
-                        progress: bool = True) -> tuple[GraspDataset, list[str]]:
+                        progress: bool = True, cluster=None) -> tuple[GraspDataset, list[str]]:
     from tqdm import tqdm
 
     from dfgrasp.produce.generate import generate_set
@@ -339,11 +339,13 @@ def build_grasp_dataset(out_dir: Path, spec: GraspDatasetSpec, workers: int = 1,
     spec = spec.validate()
     out_dir = Path(out_dir)
     root = out_dir / "instances"
-    generate_set(list(spec.types), list(spec.seeds), root, workers=workers, progress=progress)
+    generate_set(list(spec.types), list(spec.seeds), root, workers=workers, progress=progress,
+                 cluster=cluster)
     jobs = [(t, s, scene, k, spec, root, spec.types) for t in spec.types for s in spec.seeds
             for scene in spec.scenes for k in range(spec.placements)]
     results = map_jobs(_observe, jobs, workers,
-                       tqdm(total=len(jobs), desc="grasp dataset", unit="obs", disable=not progress))
+                       tqdm(total=len(jobs), desc="grasp dataset", unit="obs", disable=not progress),
+                       cluster)
     rows = [r for r, _ in results if r is not None]
     failures = [f for _, f in results if f]
     if not rows:

@@ -9,12 +9,11 @@ instance's notes say so (``data/DECISIONS.md`` sums this up).
 
 from __future__ import annotations
 
-import multiprocessing
+import tempfile
 import zlib
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import trimesh
@@ -27,6 +26,9 @@ from dfgrasp.produce.sampling import around_nominal, truncated_normal
 from dfgrasp.produce.shapes import shape_spec
 from dfgrasp.produce.shapes.parts import Shape
 from dfgrasp.types import ProduceInstance, ProduceType
+
+if TYPE_CHECKING:
+    from dfgrasp.bench.executor import InstancePack
 
 OVERALL_SIGMA, OVERALL_LIMIT = 0.04, 0.10  # whole-item size: sigma and truncation, as fractions
 AXIS_SIGMA, AXIS_LIMIT = 0.025, 0.06  # per-axis proportions on top of it
@@ -160,38 +162,41 @@ def _current(directory: Path) -> bool:
         return False
 
 
-def _generate_one(job: tuple[str, int, Path | None]) -> Path:
-    type_name, seed, root = job
-    return generate_instance(type_name, seed, root).directory
+def _generate_pack(job: tuple[str, int]) -> InstancePack:
+    """Generate (type, seed) in a temporary folder and return its files: the caller alone
+    writes the store (the worker that generated it may be another machine's)."""
+    from dfgrasp.bench.executor import pack_instance
+
+    type_name, seed = job
+    with tempfile.TemporaryDirectory(prefix="dfgrasp-generate-") as tmp:
+        return pack_instance(generate_instance(type_name, seed, Path(tmp)).directory)
 
 
 def generate_set(
-    type_names: list[str], seeds: list[int], root: Path | None = None, workers: int = 1, progress: bool = True
+    type_names: list[str], seeds: list[int], root: Path | None = None, workers: int = 1,
+    progress: bool = True, cluster=None,
 ) -> list[ProduceInstance]:
     """Every (type, seed) pair, skipping instances already present from this generator version."""
     names = [produce_type(t).name for t in type_names]
-    return generate_jobs([(t, s) for t in names for s in seeds], root, workers, progress)
+    return generate_jobs([(t, s) for t in names for s in seeds], root, workers, progress, cluster)
 
 
 def generate_jobs(
-    jobs: list[tuple[str, int]], root: Path | None = None, workers: int = 1, progress: bool = True
+    jobs: list[tuple[str, int]], root: Path | None = None, workers: int = 1, progress: bool = True,
+    cluster=None,
 ) -> list[ProduceInstance]:
-    """The (type, seed) instances in ``jobs``, generating those missing or from another version."""
+    """The (type, seed) instances in ``jobs``, generating those missing or from another version,
+    on ``workers`` worker processes or the Ray ``cluster`` (``bench.executor``); this process
+    writes each into the store as it comes, so a stopped generation keeps what was made."""
     from tqdm import tqdm
 
+    from dfgrasp.bench.executor import iter_jobs, jobs_executor
+
     dirs = {job: store.instance_dir(instance_name(*job), job[0], root) for job in jobs}
-    todo = [(t, s, root) for (t, s) in jobs if not _current(dirs[(t, s)])]
+    todo = [job for job in dict.fromkeys(jobs) if not _current(dirs[job])]
     bar = tqdm(
-        total=len(jobs), initial=len(jobs) - len(todo), desc="produce", unit="inst", disable=not progress
+        total=len(dirs), initial=len(dirs) - len(todo), desc="produce", unit="inst", disable=not progress
     )
-    if workers > 1 and len(todo) > 1:
-        # spawn, not fork: a child forked after coacd started its OpenMP threads deadlocks in coacd
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for _ in pool.map(_generate_one, todo):
-                bar.update()
-    else:
-        for job in todo:
-            _generate_one(job)
-            bar.update()
-    bar.close()
+    for k, pack in iter_jobs(_generate_pack, todo, jobs_executor(workers, len(todo), cluster), bar):
+        pack.write(dirs[todo[k]].parent.parent)
     return [store.load_instance(dirs[job]) for job in jobs]

@@ -1,4 +1,5 @@
-"""`bench run --executor ray`: the process pool's rows from Ray workers, retries, Ctrl-C, resume.
+"""`--executor ray`: the process pool's rows, instances and datasets from Ray workers; retries,
+Ctrl-C, resume.
 
 One local Ray for the module (starting one costs seconds and ~470 MB), bound to 127.0.0.1 with
 usage statistics off and its own auth token, stopped at the end by ``ray.shutdown()``. Each run
@@ -18,16 +19,18 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 ray = pytest.importorskip("ray", reason="Ray is the optional extra: pip install -e '.[ray]'")
 
 from dfgrasp.bench import ray_executor  # noqa: E402
-from dfgrasp.bench.executor import TaskFailed, task_results  # noqa: E402
+from dfgrasp.bench.executor import (TaskFailed, iter_jobs, jobs_executor,  # noqa: E402
+                                    task_results)
 from dfgrasp.bench.ray_executor import ASSET_CACHE, RayCluster, RayExecutor  # noqa: E402
 from dfgrasp.bench.results import EPISODES_FILE, read_calls, read_rows  # noqa: E402
 from dfgrasp.bench.runner import run  # noqa: E402
-from dfgrasp.bench.suite import Suite  # noqa: E402
+from dfgrasp.bench.suite import Suite, load_suite  # noqa: E402
 from dfgrasp.cli import main  # noqa: E402
 from dfgrasp.errors import ConfigError  # noqa: E402
 from dfgrasp.produce.generate import generate_set  # noqa: E402
@@ -40,6 +43,8 @@ SMALL = Suite(name="small", produce=TYPES, instances=1, models=("table",),
               methods=("paper", "deligrasp", "fixed-force", "oracle"),
               force_laws=("coulomb",)).validate()
 N_EPISODES = len(TYPES) * len(SMALL.methods)
+# the default suite over TYPES: every method and force law, its perception and settings
+DEFAULT_LIKE = load_suite("default").replace(produce=TYPES, categories=(), instances=1)
 
 
 @pytest.fixture(scope="module")
@@ -80,17 +85,30 @@ def _assets(pool, tmp_path: Path, measured: bool = True) -> Path:
     return Path(shutil.copytree(source, tmp_path / "assets"))
 
 
+def _files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}
+
+
 def test_ray_gives_the_process_pools_rows_and_reference_forces(pool, tmp_path):
-    assets = _assets(pool, tmp_path, measured=False)
-    outcome = run(SMALL, tmp_path / "run", workers=2, progress=False, asset_root=assets,
-                  executor="ray")
-    assert (outcome.written, outcome.skipped, outcome.interrupted) == (N_EPISODES, 0, 0)
-    assert by_key(read_rows(tmp_path / "run")) == pool.rows
-    assert calls_by_episode(read_calls(tmp_path / "run")) == pool.calls
-    for t in TYPES:  # measured on the Ray workers, written here, equal to the pool's
-        meta = read_meta(assets / t / f"{t}-000")["reference_force"]
-        assert meta == read_meta(pool.root / "pool-assets" / t / f"{t}-000")["reference_force"]
-        assert meta["force_n"] > 0
+    """The default suite's methods and laws; the reference forces measured on each executor."""
+    runs = {}
+    for kind in ("process", "ray"):
+        assets = Path(shutil.copytree(pool.root / "made", tmp_path / kind / "assets"))
+        outcome = run(DEFAULT_LIKE, tmp_path / kind / "run", workers=2, progress=False,
+                      asset_root=assets, executor=kind)
+        runs[kind] = (outcome, by_key(read_rows(tmp_path / kind / "run")),
+                      calls_by_episode(read_calls(tmp_path / kind / "run")), _files(assets))
+    (outcome, rows, calls, files), pool_run = runs["ray"], runs["process"]
+    assert (outcome.written, outcome.skipped, outcome.interrupted) == (len(rows), 0, 0)
+    assert {r["method"] for r in rows.values()} == set(DEFAULT_LIKE.methods)
+    assert {r["force_law"] for r in rows.values()} >= set(DEFAULT_LIKE.force_laws)
+    assert len(rows) == pool_run[0].written > N_EPISODES
+    assert rows == pool_run[1] and calls == pool_run[2]
+    assert files == pool_run[3]  # meta.json with its reference force, byte for byte
+    for t in TYPES:
+        assert read_meta(tmp_path / "ray" / "assets" / t / f"{t}-000")["reference_force"][
+            "force_n"] > 0
 
 
 def _where_it_ran(task):
@@ -166,9 +184,9 @@ def test_ctrl_c_cancels_the_tasks_and_resume_completes(pool, tmp_path):
     threading.Thread(target=interrupt_after_first_row, daemon=True).start()
     outcome = run(SMALL, run_dir, workers=2, progress=False, asset_root=assets, executor="ray")
     stopped_s = time.monotonic() - sent["at"]
-    # counted from the file: the signal may land between a row's write and its count
     kept = len(read_rows(run_dir))
     assert outcome.interrupted == signal.SIGINT and 1 <= kept < N_EPISODES, (outcome, kept)
+    assert outcome.written == kept  # a row written is a row counted
     assert stopped_s < 10, stopped_s  # "within seconds", not after the remaining episodes
     deadline = time.monotonic() + 10  # the cancelled tasks' workers were killed: CPUs free
     while ray.available_resources().get("CPU", 0) < 2 and time.monotonic() < deadline:
@@ -245,15 +263,76 @@ def test_a_suite_file_names_its_executor(tmp_path, capsys):
     assert "unknown executor 'dask'; known: process, ray" in capsys.readouterr().err
 
 
-def test_assets_generate_measures_reference_forces_on_ray(pool, tmp_path, monkeypatch, capsys):
-    assets = _assets(pool, tmp_path, measured=False)
+def _ray_jobs(monkeypatch) -> list[str]:
+    """The names of the functions whose jobs go to Ray, as they are submitted."""
+    names: list[str] = []
+    submit = RayExecutor.submit
+
+    def spy(self, task):
+        fn = getattr(task, "fn", None)
+        if fn is not None:
+            names.append(getattr(fn, "func", fn).__name__)
+        submit(self, task)
+
+    monkeypatch.setattr(RayExecutor, "submit", spy)
+    return names
+
+
+def test_assets_generate_makes_and_measures_instances_on_ray(pool, tmp_path, monkeypatch,
+                                                               capsys):
+    """Generated and measured by Ray workers, written here: the files the pool's run made."""
+    assets = tmp_path / "assets"
     monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
+    jobs = _ray_jobs(monkeypatch)
     assert main(["assets", "generate", "--produce", ",".join(TYPES), "--instances", "1",
                  "--executor", "ray", "--workers", "2"]) == 0
-    for t in TYPES:
-        meta = read_meta(assets / t / f"{t}-000")["reference_force"]
-        assert meta == read_meta(pool.root / "pool-assets" / t / f"{t}-000")["reference_force"]
+    assert jobs == ["_generate_pack"] * 2 + ["reference_details"] * 2
+    assert _files(assets) == _files(pool.root / "pool-assets")
     assert "apple-000" in capsys.readouterr().out
+
+
+def _dataset_arrays(folder: Path) -> dict[str, np.ndarray]:
+    (data,) = folder.glob("*.npz")
+    with np.load(data) as arrays:
+        return dict(arrays)
+
+
+@pytest.mark.parametrize("kind", ["volume", "grasp"])
+def test_a_dataset_built_on_ray_is_the_process_pools(cluster, tmp_path, monkeypatch, kind):
+    args = {"volume": ["--seeds", "2", "--placements", "1"],
+            "grasp": ["--seeds", "2", "--scenes", "tabletop", "--candidates", "4"]}[kind]
+    jobs = _ray_jobs(monkeypatch)
+    built = {}
+    for executor in ("process", "ray"):
+        assert main(["dataset", kind, "--out", str(tmp_path / executor), "--produce", "apple",
+                     *args, "--workers", "2", "--executor", executor, "--no-progress"]) == 0
+        built[executor] = _dataset_arrays(tmp_path / executor)
+        assert len(jobs) == {"process": 0, "ray": 2 if kind == "volume" else 4}[executor], jobs
+    pool_arrays, ray_arrays = built["process"], built["ray"]
+    assert pool_arrays.keys() == ray_arrays.keys() and len(pool_arrays["seed"]) == 2
+    for name, value in pool_arrays.items():
+        np.testing.assert_array_equal(ray_arrays[name], value, err_msg=name)
+
+
+def _sleep(seconds: float) -> float:
+    time.sleep(seconds)
+    return seconds
+
+
+def test_ctrl_c_cancels_the_remaining_ray_jobs(cluster):
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    got = []
+    with pytest.raises(KeyboardInterrupt):
+        for item in iter_jobs(_sleep, [0.1] + [60.0] * 4, jobs_executor(2, 5, cluster)):
+            got.append(item)
+            t0 = time.monotonic()  # Ctrl-C while the driver waits for the long jobs
+            threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
+    assert time.monotonic() - t0 < 10  # not after the sleeps
+    assert got == [(0, 0.1)]
+    deadline = time.monotonic() + 10  # the cancelled jobs' workers were killed: CPUs free
+    while ray.available_resources().get("CPU", 0) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert ray.available_resources().get("CPU", 0) == 2
 
 
 def test_a_worker_with_other_versions_refuses_the_task():
