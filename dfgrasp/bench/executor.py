@@ -92,8 +92,12 @@ class InstancePack:
         target = Path(root) / self.produce / self.name
         target.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{self.name}-", dir=target.parent))
-        for name, data in self.files.items():
-            (staging / name).write_bytes(data)
+        try:
+            for name, data in self.files.items():
+                (staging / name).write_bytes(data)
+        except BaseException:  # a full disk, Ctrl-C: no half instance is left behind
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
         old = None
         if replace and target.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{self.name}-old-", dir=target.parent))

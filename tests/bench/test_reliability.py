@@ -165,6 +165,24 @@ def test_ctrl_c_while_an_llm_call_waits_stops_within_seconds(assets, tmp_path):
     assert "continue with: bench run --resume" in out and "Traceback" not in err, err
 
 
+def test_a_signal_just_after_a_row_is_written_still_counts_the_row(assets, tmp_path,
+                                                                   monkeypatch):
+    from dfgrasp.bench.runner import run
+    from dfgrasp.bench.suite import Suite
+
+    write = results.EpisodeWriter.write
+
+    def write_then_ctrl_c(self, result):
+        write(self, result)
+        os.kill(os.getpid(), signal.SIGINT)  # handled here, before the runner counts the row
+
+    monkeypatch.setattr(results.EpisodeWriter, "write", write_then_ctrl_c)
+    suite = Suite(produce=tuple(TYPES), instances=1, methods=("fixed-force", "oracle")).validate()
+    outcome = run(suite, tmp_path / "run", workers=1, progress=False, asset_root=assets)
+    assert outcome.interrupted == signal.SIGINT
+    assert outcome.written == len(read_rows(tmp_path / "run")) == 1
+
+
 def test_a_full_disk_ends_with_one_line_and_keeps_what_was_written(assets, tmp_path, monkeypatch,
                                                                   capsys):
     monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
