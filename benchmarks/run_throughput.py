@@ -11,6 +11,11 @@ first pass fills the response cache. The rows of the timed runs are checked to b
         [--workers 1,2] [--models table] [--suite default] [--root DIR]
         [--executors process,ray]
 
+The whole default suite (26 types x 3 instances) on both executors at 2 CPUs, in one command:
+
+    python benchmarks/run_throughput.py --suite default --produce all --workers 2 \
+        --executors process,ray
+
 With Ray, the local Ray is started once before the timed runs (its start-up, printed apart,
 is paid once per `bench run`) and each run connects to it. Per-task overhead is what a task
 costs beyond its own work: (wall x workers - the seconds the workers spent in the instances'
@@ -149,8 +154,10 @@ def main() -> None:
     if "process" in executors and "ray" in executors:
         for w in workers:
             (n_p, wall_p), (n_r, wall_r) = results["process", w], results["ray", w]
-            print(f"ray / process at {w} workers: {(n_r / wall_r) / (n_p / wall_p):.2f}x "
-                  "episodes/s")
+            ratio = (n_r / wall_r) / (n_p / wall_p)
+            print(f"ray / process at {w} workers: {ratio:.2f}x episodes/s (process "
+                  f"{n_p / wall_p:.2f}, ray {n_r / wall_r:.2f}); within the 15% target: "
+                  f"{'yes' if ratio >= 0.85 else 'no'}")
 
 
 if __name__ == "__main__":
