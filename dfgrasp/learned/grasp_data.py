@@ -4,23 +4,21 @@ Each (type, seed) instance (seeds apart from the suites', as for the volume data
 alone and in the clutter scene, settled and rendered with the D435 depth noise. Around the
 target the primary view is cropped to ``CROP_PX`` square; ``candidates`` antipodal pinch
 candidates are drawn over the target's pixels (centre pixel, random pinch-axis angle) and each
-is labelled from the simulator's true geometry and statics (the cheap check):
+pinch is set on the target's true geometry (``geometry.pinch_at`` over its collision hulls:
+centre on the chord, opening the column the fingers sweep plus the clearance).
 
-- the open fingers clear the target's collision hulls on the way down (the column the
-  fingers sweep, as ``geometry.pinch_at`` measures it) and open no wider than the gripper;
-- no neighbour's hull lies in the volume the fingers sweep (clutter);
-- both pads touch the target, and the quasi-static minimum grip force of those contacts
-  (``sim.statics.minimal_grip_force``, mass, friction and centre of mass from the instance)
-  is at most the label force.
+**The label is the benchmark's episode.** A pinch whose pads' band misses the target or that
+needs more than the gripper's opening is a negative as it stands; every other pinch runs the
+whole episode (approach, guarded close, lift, hold, shake: ``dfgrasp.env``'s environment over
+the settled scene, reset to it for each pinch) at ``episode_force``, the force the ``oracle``
+method plans (the suite default's Coulomb safety factor times m g / (2 mu) of the true mass and
+friction), and the benchmark's scoring decides: a positive is a ``success`` (held, no crush),
+a negative keeps its outcome and reason (``no_grasp`` when a pad strikes, ``slip``, ``crush``).
 
-The dataset's instances have no measured F_min (a bisection is about a dozen full episodes
-per instance), so the statics compares pinches with the canonical one
-(``sim.reference.reference_pose``, the pinch F_min is measured at): a pinch is positive when it
-needs at most ``LABEL_MARGIN`` times the canonical pinch's statics force (the label force,
-``label_force``). The episode that checks a label runs at ``episode_force``: ``LABEL_MARGIN``
-times a stand-in F_min, ``COULOMB_TO_FMIN`` times m g / (2 mu). How often the label agrees
-with that full episode (approach, close, lift, hold, shake) is measured by
-``benchmarks/grasp_labels.py`` on a sample.
+The cheap label of the first build (the quasi-static minimum grip force of the pads' contacts,
+``sim.statics.minimal_grip_force``, at most ``LABEL_MARGIN`` times the canonical pinch's) is
+still computed for every pinch and stored beside the episode's (``cheap_labels``, ``forces``):
+``benchmarks/grasp_labels.py`` measures where it disagrees with the episodes.
 
 Rectangles are stored in the Cornell/Jacquard convention (``DIR/cornell``: per crop a
 float32 depth ``.tiff`` and ``cpos.txt``/``cneg.txt`` with four ``x y`` corner lines per
@@ -39,12 +37,11 @@ import numpy as np
 from dfgrasp.errors import ConfigError, DfgraspError
 from dfgrasp.learned.dataset import DatasetSpec, map_jobs
 
-GRASP_DATASET_VERSION = 1
+GRASP_DATASET_VERSION = 2  # 2: labels from full episodes
 CROP_PX = 300
 DATA_FILE = "grasp.npz"
 META_FILE = "grasp_dataset.json"
-LABEL_MARGIN = 1.25  # the label force over the canonical pinch's statics force
-COULOMB_TO_FMIN = 1.05  # median F_min / (m g / 2 mu) of the benchmark's instances (README)
+LABEL_MARGIN = 1.25  # the cheap label's force over the canonical pinch's statics force
 FINGER_M = 0.012  # finger thickness outside each pad face (placement.GAP_M leaves room for it)
 CONTACT_BAND_M = 0.001  # surface samples this close to a pad's first touch are its contacts
 CONTACTS_PER_PAD = 6
@@ -150,9 +147,12 @@ def strikes_neighbour(others: np.ndarray, centre_xy: np.ndarray, yaw: float, z: 
 @dataclass(frozen=True)
 class Candidate:
     pose: object  # GraspPose
-    label: bool
+    label: bool  # the cheap label
     force_n: float  # statics force of the pinch (inf: no hold)
     reason: str  # why a negative is negative ("" for a positive)
+
+
+GEOMETRIC_REFUSALS = ("the pads' band misses the target", "too wide for the gripper")
 
 
 def label_pinch(truth: Truth, centre_xy: np.ndarray, yaw: float, label_force_n: float,
@@ -199,10 +199,36 @@ def label_force(truth: Truth, scene) -> float:
 
 
 def episode_force(mass_kg: float, friction: float) -> float:
-    """The force a full episode checks a label at: ``LABEL_MARGIN`` x the stand-in F_min."""
+    """The force a label's episode grasps at: the ``oracle`` method's (the Coulomb law with the
+    suite default's safety factor over the true mass and friction)."""
+    from dfgrasp.methods.base import MethodSettings
     from dfgrasp.sim.reference import coulomb_force
 
-    return LABEL_MARGIN * COULOMB_TO_FMIN * coulomb_force(mass_kg, friction)
+    return MethodSettings.coulomb_safety * coulomb_force(mass_kg, friction)
+
+
+def label_environment(scene):
+    """The benchmark's environment over ``scene``'s current (settled) state, aimed per pinch
+    (no release after the shake: the outcome is decided before it)."""
+    from dfgrasp.env import EpisodeSetup, GraspEnvironment
+    from dfgrasp.produce.catalog import label
+    from dfgrasp.types import ExecutionConfig
+
+    setup = EpisodeSetup(scene, scene.state(), None, label(scene.target.produce), scene.target)
+    return GraspEnvironment(setup, ExecutionConfig(release=False), record=False)
+
+
+def episode_label(env, cand: Candidate, force_n: float) -> tuple[bool, str]:
+    """(success, "outcome: reason") of ``cand``'s pinch in a full episode at ``force_n``; the
+    geometric refusals are negatives without one."""
+    from dfgrasp.env import HoldForce, run_policy
+
+    if cand.reason in GEOMETRIC_REFUSALS:
+        return False, f"no_grasp: {cand.reason}"
+    env.aim(cand.pose)
+    run_policy(env, HoldForce(force_n))
+    score = env.score
+    return score.outcome.value == "success", f"{score.outcome.value}: {score.reason}"
 
 
 def image_to_world_yaw(frame, theta_px: float) -> float:
@@ -255,9 +281,11 @@ def _observe(job: tuple[str, int, str, int, GraspDatasetSpec, Path, tuple[str, .
     top, left = crop_box(mask)
     truth = scene_truth(scene)
     force_ref = label_force(truth, scene)
+    force_ep = episode_force(inst.mass_kg, inst.friction)
+    env = label_environment(scene)
     rows, cols = np.nonzero(mask)
     pick = rng.choice(len(rows), size=spec.candidates, replace=len(rows) < spec.candidates)
-    rects, labels, forces, poses, reasons = [], [], [], [], []
+    rects, labels, cheap, forces, poses, reasons = [], [], [], [], [], []
     for r, c in zip(rows[pick], cols[pick]):
         one = np.zeros_like(mask)
         one[r, c] = True
@@ -267,12 +295,14 @@ def _observe(job: tuple[str, int, str, int, GraspDatasetSpec, Path, tuple[str, .
         xy = to_world(hit, frame.cam_to_world)[0, :2]
         theta = float(rng.uniform(-np.pi / 2, np.pi / 2))
         cand = label_pinch(truth, xy, image_to_world_yaw(frame, theta), force_ref, rng)
+        positive, why = episode_label(env, cand, force_ep)
         g = grasp_rect(cand.pose, GRIPPER, frame)
         rects.append((g.x_px - left, g.y_px - top, g.theta_rad, g.h_px, g.w_px))
-        labels.append(cand.label)
+        labels.append(positive)
+        cheap.append(cand.label)
         forces.append(cand.force_n)
         poses.append((*cand.pose.position_m, cand.pose.yaw_rad, cand.pose.opening_m, cand.pose.width_m))
-        reasons.append(cand.reason)
+        reasons.append(why)
     if not rects:
         return None, f"{where}: every candidate pixel is a depth hole"
     crop = np.zeros((CROP_PX, CROP_PX), np.float32)
@@ -281,8 +311,10 @@ def _observe(job: tuple[str, int, str, int, GraspDatasetSpec, Path, tuple[str, .
     mask_crop = np.zeros((CROP_PX, CROP_PX), bool)
     mask_crop[:piece.shape[0], :piece.shape[1]] = mask[top:top + CROP_PX, left:left + CROP_PX]
     return dict(depth=crop, mask=mask_crop, rects=np.asarray(rects, np.float32),
-                labels=np.asarray(labels), forces=np.asarray(forces),
-                poses=np.asarray(poses), reasons=reasons, label_force=force_ref,
+                labels=np.asarray(labels), cheap_labels=np.asarray(cheap),
+                forces=np.asarray(forces), poses=np.asarray(poses), reasons=reasons,
+                outcomes=np.asarray([w.split(":")[0] for w in reasons]), label_force=force_ref,
+                episode_force=force_ep,
                 produce=inst.produce, category=inst.category, instance=inst.name, seed=seed,
                 scene=scene_name, placement=k, crop_origin=(top, left)), ""
 
@@ -319,10 +351,13 @@ class GraspDataset:
     seed: np.ndarray
     scene: np.ndarray
     placement: np.ndarray
-    label_force: np.ndarray  # (K,)
+    label_force: np.ndarray  # (K,) the cheap label's statics threshold
+    episode_force: np.ndarray  # (K,) the force the labels' episodes grasped at
     owner: np.ndarray  # (C,) observation of each candidate
     rects: np.ndarray  # (C, 5) x, y (crop pixels), theta, h, w
-    labels: np.ndarray  # (C,) bool
+    labels: np.ndarray  # (C,) bool: the episode's outcome is success
+    outcomes: np.ndarray  # (C,) the episode's outcome (no_grasp, slip, crush, success)
+    cheap_labels: np.ndarray  # (C,) bool: the statics label
     forces: np.ndarray  # (C,) statics force, inf: no hold
     poses: np.ndarray  # (C, 6) x, y, z, yaw, opening, width
 
@@ -351,20 +386,22 @@ def build_grasp_dataset(out_dir: Path, spec: GraspDatasetSpec, workers: int = 1,
     for i, row in enumerate(rows):
         _write_cornell(out_dir / "cornell", i, row)
     per_obs = ("depth", "mask", "produce", "category", "instance", "seed", "scene", "placement",
-               "label_force")
+               "label_force", "episode_force")
     arrays = {k: np.stack([r[k] for r in rows]) if k in ("depth", "mask")
               else np.asarray([r[k] for r in rows]) for k in per_obs}
     arrays["owner"] = np.concatenate([np.full(len(r["labels"]), i) for i, r in enumerate(rows)])
-    for k in ("rects", "labels", "forces", "poses"):
+    for k in ("rects", "labels", "outcomes", "cheap_labels", "forces", "poses"):
         arrays[k] = np.concatenate([r[k] for r in rows])
     np.savez_compressed(out_dir / DATA_FILE, **arrays)
     reasons: dict[str, int] = {}
     for r in rows:
         for why in r["reasons"]:
-            reasons[why or "positive"] = reasons.get(why or "positive", 0) + 1
+            key = why.split(":")[0] if why.startswith(("success", "slip", "crush")) else why
+            reasons[key] = reasons.get(key, 0) + 1
     meta = dict(version=GRASP_DATASET_VERSION, spec=asdict(spec), observations=len(rows),
                 candidates=int(len(arrays["labels"])), positives=int(arrays["labels"].sum()),
-                outcomes=reasons, label_margin=LABEL_MARGIN, failures=failures)
+                outcomes=reasons, cheap_positives=int(arrays["cheap_labels"].sum()),
+                label_margin=LABEL_MARGIN, failures=failures)
     (out_dir / META_FILE).write_text(json.dumps(meta, indent=1) + "\n")
     return load_grasp_dataset(out_dir), failures
 

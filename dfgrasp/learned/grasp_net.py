@@ -1,9 +1,12 @@
 """The learned grasp stage: a GG-CNN over a depth crop, its training maps, training and checkpoint.
 
-``GGCNN`` is Morrison et al.'s generative grasping CNN at the same widths (three strided
-convolutions, three transposed ones, four 1 x 1 heads: per-pixel quality, cos 2 theta,
-sin 2 theta and opening), about 62k parameters, on a ``NET_PX`` square: the ``CROP_PX`` depth
-crop inpainted and resized by ``perception.grasp_learned.preprocess``. Training maps follow
+``GGCNN`` is Morrison et al.'s generative grasping CNN (three strided convolutions, three
+transposed ones, four 1 x 1 heads: per-pixel quality, cos 2 theta, sin 2 theta and opening) on a
+``NET_PX`` square: the ``CROP_PX`` depth crop inpainted and resized by
+``perception.grasp_learned.preprocess``. Its widths are GG-CNN's (32, 16, 8) but for the last
+transposed convolution, which widens to ``head_width`` (8) instead of 32 channels: at the full
+output resolution that layer was 9 of the 13 ms the forward pass took on one core
+(``benchmarks/grasp_inference.py``). Training maps follow
 GG-CNN: each positive rectangle paints quality 1, its angle and its opening over its middle
 third along the opening; negatives leave quality 0.
 """
@@ -24,7 +27,7 @@ from dfgrasp.learned.grasp_data import CROP_PX, GraspDataset, load_grasp_dataset
 NET_PX = 150
 SCALE = NET_PX / CROP_PX
 WIDTH_NORM_PX = 150.0  # opening in crop pixels / this = the width map (GG-CNN's 150)
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2  # 2: the last transposed convolution's width is the config's head_width
 PACKAGED = Path(__file__).parent / "data" / "grasp.pt"
 ENV = "DFGRASP_GRASP_CHECKPOINT"
 REBUILD = "bench dataset grasp --out /work/data/grasp && bench train grasp --data /work/data/grasp"
@@ -36,16 +39,17 @@ class GraspTrainConfig:
     batch_size: int = 8
     lr: float = 1e-3
     filters: tuple[int, int, int] = (32, 16, 8)
-    test_fraction: float = 0.5  # of the instance seeds
+    head_width: int = 8  # channels of the last transposed convolution (GG-CNN: 32)
+    test_fraction: float = 0.2  # of the instance seeds (5 seeds: the last one)
     threads: int = 1
     seed: int = 0
 
 
-def build_ggcnn(filters: tuple[int, int, int]):
+def build_ggcnn(cfg: GraspTrainConfig):
     import torch
     from torch import nn
 
-    a, b, c = filters
+    (a, b, c), head_width = cfg.filters, cfg.head_width
 
     class GGCNN(nn.Module):
         def __init__(self) -> None:
@@ -56,9 +60,9 @@ def build_ggcnn(filters: tuple[int, int, int]):
                 nn.Conv2d(b, c, 3, stride=2, padding=1), nn.ReLU(),
                 nn.ConvTranspose2d(c, c, 3, stride=2, padding=1), nn.ReLU(),
                 nn.ConvTranspose2d(c, b, 5, stride=2, padding=2, output_padding=1), nn.ReLU(),
-                nn.ConvTranspose2d(b, a, 9, stride=3, padding=3), nn.ReLU(),
+                nn.ConvTranspose2d(b, head_width, 9, stride=3, padding=3), nn.ReLU(),
             )
-            self.heads = nn.Conv2d(a, 4, 1)
+            self.heads = nn.Conv2d(head_width, 4, 1)
 
         def forward(self, depth: torch.Tensor) -> torch.Tensor:
             """(B, 1, NET_PX, NET_PX) -> (B, 4, NET_PX, NET_PX): quality, cos 2t, sin 2t, width."""
@@ -134,7 +138,7 @@ def fit(x: np.ndarray, y: np.ndarray, cfg: GraspTrainConfig, epochs: int):
     deterministic(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    model = build_ggcnn(cfg.filters)
+    model = build_ggcnn(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     losses = []
     for _ in range(epochs):
@@ -234,17 +238,20 @@ def save(path: Path, model, cfg: GraspTrainConfig, extra: dict[str, Any]) -> Pat
 
 
 def load(path: Path | None = None):
-    """(model in eval mode, payload); a missing or foreign checkpoint is refused."""
+    """(model in eval mode, payload with its config as ``cfg``); a missing or foreign
+    checkpoint is refused."""
     from dfgrasp.learned.checkpoint import read_checked
 
     path = checkpoint_path() if path is None else Path(path)
     payload = read_checked(path, CHECKPOINT_FORMAT, input_spec(), refuse)
-    model = build_ggcnn(tuple(payload["config"]["filters"]))
+    config = payload["config"]
+    cfg = GraspTrainConfig(**{**config, "filters": tuple(config["filters"])})
+    model = build_ggcnn(cfg)
     try:
         model.load_state_dict(payload["state"])
     except RuntimeError as exc:
         raise refuse(path, f"does not fit the network: {exc}") from None
-    return model.eval(), payload
+    return model.eval(), {**payload, "cfg": cfg}
 
 
 def train_grasp_command(data_dir: Path, out: Path | None = None, epochs: int | None = None,

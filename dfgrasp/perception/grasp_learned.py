@@ -54,7 +54,7 @@ def run_net(model, net_input: np.ndarray) -> np.ndarray:
 
     from dfgrasp.learned.grasp_net import WIDTH_NORM_PX
 
-    with torch.no_grad():
+    with torch.inference_mode():
         out = model(torch.from_numpy(net_input)[None, None])[0].numpy()
     q = cv2.GaussianBlur(out[0], (0, 0), 2.0)
     angle = 0.5 * np.arctan2(cv2.GaussianBlur(out[2], (0, 0), 1.0),

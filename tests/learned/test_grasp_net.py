@@ -92,8 +92,8 @@ def test_training_twice_gives_the_same_weights():
 def test_ggcnn_size_and_shape():
     from dfgrasp.learned.models import parameter_count
 
-    model = gn.build_ggcnn(gn.GraspTrainConfig().filters)
-    assert 55_000 < parameter_count(model) < 70_000  # GG-CNN's ~62k
+    model = gn.build_ggcnn(gn.GraspTrainConfig())
+    assert parameter_count(model) == 30_812  # GG-CNN's 62,036 less 3/4 of its last layer
     out = model(torch.zeros(2, 1, gn.NET_PX, gn.NET_PX))
     assert out.shape == (2, 4, gn.NET_PX, gn.NET_PX)
 
@@ -101,7 +101,7 @@ def test_ggcnn_size_and_shape():
 def test_checkpoint_round_trip(tmp_path):
     cfg = gn.GraspTrainConfig(seed=5)
     torch.manual_seed(5)
-    model = gn.build_ggcnn(cfg.filters).eval()
+    model = gn.build_ggcnn(cfg).eval()
     path = gn.save(tmp_path / "grasp.pt", model, cfg, {"command": "test"})
     loaded, payload = gn.load(path)
     x = torch.randn(1, 1, gn.NET_PX, gn.NET_PX)
@@ -131,7 +131,7 @@ def test_best_rect_stays_inside_the_target_mask():
 
 
 def test_run_net_returns_smoothed_maps():
-    model = gn.build_ggcnn(gn.GraspTrainConfig().filters).eval()
+    model = gn.build_ggcnn(gn.GraspTrainConfig()).eval()
     maps = run_net(model, np.zeros((gn.NET_PX, gn.NET_PX), np.float32))
     assert maps.shape == (4, gn.NET_PX, gn.NET_PX)
     assert np.abs(maps[1]).max() <= np.pi / 2 + 1e-6
