@@ -231,11 +231,21 @@ def episode_label(env, cand: Candidate, force_n: float) -> tuple[bool, str]:
     return score.outcome.value == "success", f"{score.outcome.value}: {score.reason}"
 
 
-def image_to_world_yaw(frame, theta_px: float) -> float:
-    """World yaw of a pinch axis drawn at ``theta_px`` in the (overhead) image."""
-    d_cam = np.array([np.cos(theta_px), np.sin(theta_px), 0.0])
-    d = frame.cam_to_world[:3, :3] @ d_cam
-    return float(np.arctan2(d[1], d[0]))
+def pixel_on_plane(frame, u: float, v: float, z: float) -> np.ndarray:
+    """(3,) world point where pixel (u, v)'s ray meets the horizontal plane at height ``z``."""
+    k = frame.intrinsics
+    ray = frame.cam_to_world[:3, :3] @ np.array([(u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0])
+    origin = frame.cam_to_world[:3, 3]
+    return origin + (z - origin[2]) / ray[2] * ray
+
+
+def image_to_world_yaw(frame, theta_px: float, u: float, v: float, z: float) -> float:
+    """World yaw of the horizontal line at height ``z`` that the image shows through pixel
+    (u, v) at angle ``theta_px``: the inverse of ``perception.grasp.grasp_rect``'s angle. The
+    primary view looks 55 degrees down, so the image foreshortens the lines along its view."""
+    a = pixel_on_plane(frame, u, v, z)
+    b = pixel_on_plane(frame, u + 10 * np.cos(theta_px), v + 10 * np.sin(theta_px), z)
+    return float(np.arctan2(b[1] - a[1], b[0] - a[0]))
 
 
 def observation_scene(type_name: str, seed: int, scene_name: str, k: int, root: Path,
@@ -292,9 +302,10 @@ def _observe(job: tuple[str, int, str, int, GraspDatasetSpec, Path, tuple[str, .
         hit = unproject(frame.depth_m, frame.intrinsics, one)
         if not len(hit):  # a depth hole
             continue
-        xy = to_world(hit, frame.cam_to_world)[0, :2]
+        point = to_world(hit, frame.cam_to_world)[0]
         theta = float(rng.uniform(-np.pi / 2, np.pi / 2))
-        cand = label_pinch(truth, xy, image_to_world_yaw(frame, theta), force_ref, rng)
+        yaw = image_to_world_yaw(frame, theta, c, r, point[2])
+        cand = label_pinch(truth, point[:2], yaw, force_ref, rng)
         positive, why = episode_label(env, cand, force_ep)
         g = grasp_rect(cand.pose, GRIPPER, frame)
         rects.append((g.x_px - left, g.y_px - top, g.theta_rad, g.h_px, g.w_px))

@@ -5,9 +5,12 @@ Preprocessing as GG-CNN's: the D435 model's holes (depth 0) are inpainted with O
 ``NET_PX`` (area interpolation), and depth becomes height above the crop's median (the table)
 in units of ``DEPTH_SCALE_M``, clipped to [-1, 1]. The output maps are smoothed with OpenCV's
 Gaussian (quality sigma 2, angle and width sigma 1, GG-CNN's post-processing); the best
-quality inside the detected target mask gives the rectangle. Its centre and pinch axis become
-the pose; the pad height is the geometric planner's (half the bulk's height), and the opening
-the network's, never below what the cloud's column needs plus the clearance.
+quality inside the detected target mask gives the rectangle. The pad height is the geometric
+planner's (half the bulk's height); the rectangle's centre and pinch axis become the pose where
+their rays meet the horizontal plane at that height (the training rectangles are the poses'
+projections, and the primary view looks 55 degrees down: the surface seen at the centre pixel
+lies 25 mm nearer the camera than the pinch centre on an apple, 9 mm on a strawberry). The
+opening is the network's, never below what the cloud's column needs plus the clearance.
 """
 
 from __future__ import annotations
@@ -116,8 +119,8 @@ def plan_learned(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
                  checkpoint: str | None = None):
     """A top-down pinch from the network, or the reason there is none (a ``GraspResult``)."""
     from dfgrasp.geometry import pinch_at, wrap_half_turn
-    from dfgrasp.learned.grasp_data import image_to_world_yaw
-    from dfgrasp.perception.cloud import to_world, unproject
+    from dfgrasp.learned.grasp_data import image_to_world_yaw, pixel_on_plane
+    from dfgrasp.perception.cloud import to_camera
     from dfgrasp.perception.grasp import GraspResult, grasp_height_z, grasp_rect
 
     depth, sub, (top, left) = crop_of(frame, mask)
@@ -132,23 +135,17 @@ def plan_learned(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
                                        f"{q:.2f}, below {MIN_QUALITY}")
     rect, _ = best
     quality = quality_image(maps[0], mask.shape, top, left)
-    one = np.zeros_like(mask)
-    r = int(np.clip(round(rect[1]) + top, 0, mask.shape[0] - 1))
-    c = int(np.clip(round(rect[0]) + left, 0, mask.shape[1] - 1))
-    one[r, c] = True
-    filled = frame.depth_m.copy()
-    filled[top:top + CROP_PX, left:left + CROP_PX] = inpaint(depth)[:filled.shape[0] - top,
-                                                                    :filled.shape[1] - left]
-    xy = to_world(unproject(filled, frame.intrinsics, one), frame.cam_to_world)[0, :2]
-    yaw = wrap_half_turn(image_to_world_yaw(frame, float(rect[2])))
     z = grasp_height_z(points_m, table_z_m, gripper)
+    u, v = float(rect[0]) + left, float(rect[1]) + top
+    point = pixel_on_plane(frame, u, v, z)
+    yaw = wrap_half_turn(image_to_world_yaw(frame, float(rect[2]), u, v, z))
     pad_w, pad_h = gripper.pad_size_m
-    centre, span, width = pinch_at(points_m, xy, yaw, z, pad_w / 2, pad_h / 2)
+    centre, span, width = pinch_at(points_m, point[:2], yaw, z, pad_w / 2, pad_h / 2)
     if not np.isfinite(span):
         return GraspResult(None, None, "the learned pinch line misses the target's cloud",
                            quality)
-    depth_m = float(filled[r, c])
-    net_opening = float(rect[4]) * depth_m / frame.intrinsics.fx
+    range_m = float(to_camera(point[None], frame.cam_to_world)[0, 2])
+    net_opening = float(rect[4]) * range_m / frame.intrinsics.fx
     opening = max(net_opening, span + 2 * clearance_m)
     if opening > gripper.max_opening_m:
         return GraspResult(None, None, f"the learned pinch needs {opening * 1000:.0f} mm; the "

@@ -135,3 +135,38 @@ def test_run_net_returns_smoothed_maps():
     maps = run_net(model, np.zeros((gn.NET_PX, gn.NET_PX), np.float32))
     assert maps.shape == (4, gn.NET_PX, gn.NET_PX)
     assert np.abs(maps[1]).max() <= np.pi / 2 + 1e-6
+
+
+def oblique_frame():
+    """The tabletop's primary view: 0.55 m from the workspace, looking 55 degrees down."""
+    from dfgrasp.types import CameraFrame, CameraIntrinsics
+
+    pos, target = np.array([0.32, 0.0, 0.45]), np.array([0.0, 0.0, 0.03])
+    forward = (target - pos) / np.linalg.norm(target - pos)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    pose = np.eye(4)
+    pose[:3, :3] = np.stack([right, np.cross(forward, right), forward], axis=1)
+    pose[:3, 3] = pos
+    k = CameraIntrinsics(640, 480, 625.0, 625.0, 319.5, 239.5)
+    return CameraFrame("primary", np.zeros((480, 640, 3), np.uint8), np.zeros((480, 640), np.float32),
+                       np.zeros((480, 640), np.int32), k, pose)
+
+
+def test_a_rectangle_maps_back_to_its_pinch_through_the_oblique_view():
+    """Regression: the learned planner took the pinch centre from the surface seen at the
+    rectangle's centre pixel (25 mm nearer the camera than the pinch on an apple) and
+    the yaw from rotating the image direction (11 degrees off at 45 degrees in the image)."""
+    from dfgrasp.learned.grasp_data import image_to_world_yaw, pixel_on_plane
+    from dfgrasp.perception.grasp import grasp_rect
+    from dfgrasp.sim.gripper import GRIPPER
+    from dfgrasp.types import GraspPose
+
+    frame = oblique_frame()
+    for yaw in np.linspace(-1.5, 1.5, 7):
+        pose = GraspPose((0.01, -0.02, 0.05), float(yaw), 0.06, 0.01)
+        g = grasp_rect(pose, GRIPPER, frame)
+        point = pixel_on_plane(frame, g.x_px, g.y_px, 0.05)
+        assert point == pytest.approx([0.01, -0.02, 0.05], abs=1e-9)
+        back = image_to_world_yaw(frame, g.theta_rad, g.x_px, g.y_px, 0.05)
+        assert gn.angle_gap(back, yaw) < 1e-6
