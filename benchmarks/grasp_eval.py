@@ -1,14 +1,24 @@
-"""Grasp planner against grasp planner in the benchmark: per category no_grasp, slip and success
-rates at the oracle force, on the tabletop and in the clutter scene.
+"""Grasp planner against grasp planner: per category no_grasp, slip and success rates at the
+oracle force and the rectangle metric, on the tabletop and in the clutter scene.
 
-Each planner runs the ``oracle`` method (true mass and friction, Coulomb force: the force is
-right, so what fails is the grasp) over the same instances. The benchmark's instance seeds
+With ``--data``: the grasp dataset's held-out observations (``dfgrasp.learned.grasp_eval``:
+each scene replayed, perceived in full with each planner, the rectangle scored against the
+simulator's positives and the pinch run at the oracle's force); the rows go to
+``--out``/heldout.json.
+
+    python benchmarks/grasp_eval.py --data /work/data/grasp2 --workers 2
+
+With ``--produce``: the benchmark's own runs. Each planner runs the ``oracle`` method (true
+mass and friction, Coulomb force: the force is right, so what fails is the grasp) over the
+same instances. The benchmark's instance seeds
 (0 .. instances - 1) are apart from the grasp dataset's (1000 up), so every instance here is a
 held-out seed for the learned planner. Reference forces are measured on first use (about a
 dozen episodes per instance), as in any run.
 
     python benchmarks/grasp_eval.py --produce apple,banana,strawberry --instances 1 \\
         --scenes tabletop,clutter --out runs/grasp-eval
+
+(no rectangle metric there: the benchmark's instances have no simulator positives).
 
 Imported scans: the suite selects instances by type and count; once ``--instance-names`` /
 ``--imported`` exist (helper "own-objects"), pass them through ``Suite`` here.
@@ -17,12 +27,14 @@ Imported scans: the suite selects instances by type and count; once ``--instance
 from __future__ import annotations
 
 import argparse
+import json
 from collections import defaultdict
 from pathlib import Path
 
 from dfgrasp.bench.results import read_rows
 from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import PerceptionSettings, Suite
+from dfgrasp.learned.grasp_eval import evaluate_planners, planner_table
 
 PLANNERS = ("geometric", "learned")
 
@@ -36,14 +48,18 @@ def rates(rows: list[dict]) -> dict[str, dict[str, float]]:
             for cat, o in sorted(by.items())}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--produce", required=True, help="types, comma-separated")
-    ap.add_argument("--instances", type=int, default=1)
-    ap.add_argument("--scenes", default="tabletop,clutter")
-    ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=Path("runs/grasp-eval"))
-    args = ap.parse_args()
+def heldout(args: argparse.Namespace) -> None:
+    seeds = [int(x) for x in args.seeds.split(",")] if args.seeds else None
+    rows = evaluate_planners(args.data, seeds, workers=args.workers)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "heldout.json").write_text(json.dumps(rows, indent=1) + "\n")
+    seeds = sorted({r["seed"] for r in rows})
+    for scene in sorted({r["scene"] for r in rows}, reverse=True):
+        print(f"\n{args.data}, held-out seeds {seeds}, {scene}: oracle force, geometric / learned\n")
+        print(planner_table(rows, scene))
+
+
+def benchmark_runs(args: argparse.Namespace) -> None:
     produce = tuple(p for p in args.produce.split(",") if p)
     for scene in args.scenes.split(","):
         table = {}
@@ -54,13 +70,31 @@ def main() -> None:
             run_dir = args.out / f"{planner}-{scene}"
             run(suite, run_dir, workers=args.workers, progress=False)
             table[planner] = rates(read_rows(run_dir))
-        print(f"\n{scene}: oracle force, rates per category (geometric | learned)\n")
+        print(f"\n{scene}: oracle force, rates per category (geometric / learned)\n")
         print("| category | n | no_grasp | slip | success |\n|---|---|---|---|---|")
         for cat in table["geometric"]:
             g, lrn = table["geometric"][cat], table["learned"].get(cat, {})
             cells = [f"{g[k]:.2f} / {lrn.get(k, float('nan')):.2f}"
                      for k in ("no_grasp", "slip", "success")]
             print(f"| {cat} | {g['n']} | " + " | ".join(cells) + " |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, help="a grasp dataset: score its held-out observations")
+    ap.add_argument("--seeds", help="held-out seeds, comma-separated (default: the checkpoint's)")
+    ap.add_argument("--produce", help="types, comma-separated: the benchmark's runs")
+    ap.add_argument("--instances", type=int, default=1)
+    ap.add_argument("--scenes", default="tabletop,clutter")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=Path("runs/grasp-eval"))
+    args = ap.parse_args()
+    if args.data is None and args.produce is None:
+        ap.error("give --data (held-out observations) and/or --produce (benchmark runs)")
+    if args.data is not None:
+        heldout(args)
+    if args.produce is not None:
+        benchmark_runs(args)
 
 
 if __name__ == "__main__":

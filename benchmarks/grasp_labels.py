@@ -1,45 +1,67 @@
-"""Does the grasp dataset's cheap label (geometry and statics) agree with full episodes?
+"""Do the grasp dataset's labels agree with the benchmark's episodes, and where did the cheap
+statics label not?
 
-Draws ``--sample`` labelled pinches from a grasp dataset (half positive, half negative, the
-negatives among those the statics refused: geometric refusals are not simulated), replays
-each observation's scene (``grasp_data.observation_scene``) and runs the whole episode
-(approach, guarded close, lift, hold, shake) at ``grasp_data.episode_force`` with
-``dfgrasp.env.hold`` (the benchmark's episode). Prints each pinch, the confusion counts
-and the agreement.
+1. Replay: draws ``--sample`` labelled pinches (half positive, half negative: the geometric
+   refusals, labelled without an episode, among them), replays each observation's scene afresh
+   (``grasp_data.observation_scene``) and runs the benchmark's episode and scoring with its
+   default execution (the release included; the labels ran without it) at
+   ``grasp_data.episode_force``;
+   prints each pinch and the agreement of stored label and replayed outcome.
+2. The cheap label (geometry and statics, stored beside every episode label) against the
+   episode labels over the whole dataset, per category and by the episode's outcome.
 
-    python benchmarks/grasp_labels.py --data /work/data/grasp --sample 12
+    python benchmarks/grasp_labels.py --data /work/data/grasp2 --sample 40 --seed 1
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
 from dfgrasp.learned.grasp_data import episode_force, load_grasp_dataset, observation_scene
-from dfgrasp.env import hold
-from dfgrasp.sim.reference import holds
 from dfgrasp.types import ExecutionConfig, GraspPose
 
 
-def replay(ds, data_dir: Path, c: int, types: tuple[str, ...]) -> bool:
-    """Whether candidate ``c`` holds through a full episode at its observation's label force."""
+def replay(ds, data_dir: Path, c: int, types: tuple[str, ...]) -> str:
+    """The outcome of candidate ``c``'s pinch in a fresh replay of its observation's scene."""
+    from dfgrasp.env import EpisodeSetup, GraspEnvironment, HoldForce, run_policy
+    from dfgrasp.produce.catalog import label
+
     i = int(ds.owner[c])
     scene, _ = observation_scene(str(ds.produce[i]), int(ds.seed[i]), str(ds.scene[i]),
                                  int(ds.placement[i]), data_dir / "instances", types)
     x, y, z, yaw, opening, width = (float(v) for v in ds.poses[c])
-    cfg = ExecutionConfig(release=False)
     inst = scene.target
-    trace = hold(scene, GraspPose((x, y, z), yaw, opening, width),
-                 episode_force(inst.mass_kg, inst.friction), cfg, record=False)
-    return holds(trace, cfg)
+    env = GraspEnvironment(EpisodeSetup(scene, scene.state(), GraspPose((x, y, z), yaw, opening, width),
+                                        label(inst.produce), inst), ExecutionConfig(), record=False)
+    run_policy(env, HoldForce(episode_force(inst.mass_kg, inst.friction)))
+    return env.score.outcome.value
+
+
+def cheap_against_episodes(ds) -> None:
+    agree = ds.cheap_labels == ds.labels
+    cats = ds.category[ds.owner]
+    print(f"\ncheap statics label against the episode labels, all {len(ds.labels)} pinches:")
+    print("| category | pinches | episode positives | cheap positives | agreement % |")
+    print("|---|---|---|---|---|")
+    for cat in sorted(set(cats.tolist())) + ["all"]:
+        sel = (cats == cat) | (cat == "all")
+        print(f"| {cat} | {int(sel.sum())} | {int(ds.labels[sel].sum())} | "
+              f"{int(ds.cheap_labels[sel].sum())} | {100 * agree[sel].mean():.0f} |")
+    fp = Counter(ds.outcomes[ds.cheap_labels & ~ds.labels].tolist())
+    fn = np.isfinite(ds.forces[~ds.cheap_labels & ds.labels])
+    print(f"cheap positive, episode negative: {int((ds.cheap_labels & ~ds.labels).sum())} "
+          f"({', '.join(f'{k} {v}' for k, v in fp.most_common())}); cheap negative, episode "
+          f"success: {int((~ds.cheap_labels & ds.labels).sum())} ({int(fn.sum())} needed more "
+          f"than the statics threshold, {int((~fn).sum())} no force held by the statics)")
 
 
 def main() -> None:
-    import json
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, required=True)
     ap.add_argument("--sample", type=int, default=12)
@@ -48,26 +70,22 @@ def main() -> None:
     ds = load_grasp_dataset(args.data)
     types = tuple(json.loads((args.data / "grasp_dataset.json").read_text())["spec"]["types"])
     rng = np.random.default_rng(args.seed)
-    pos = np.flatnonzero(ds.labels)
-    neg = np.flatnonzero(~ds.labels & np.isfinite(ds.forces))  # refused by the statics
+    pos, neg = np.flatnonzero(ds.labels), np.flatnonzero(~ds.labels)
     half = args.sample // 2
     picks = np.concatenate([rng.choice(pos, min(half, len(pos)), replace=False),
                             rng.choice(neg, min(args.sample - half, len(neg)), replace=False)])
-    counts = {(a, b): 0 for a in (True, False) for b in (True, False)}
+    agree = 0
     t0 = time.perf_counter()
     for c in picks:
         i = int(ds.owner[c])
-        held = replay(ds, args.data, int(c), types)
-        counts[bool(ds.labels[c]), held] += 1
-        print(f"{ds.instance[i]:>22} {ds.scene[i]:>8}  label {'+' if ds.labels[c] else '-'}  "
-              f"statics {ds.forces[c]:6.2f} N  label threshold {ds.label_force[i]:6.2f} N  "
-              f"episode {'holds' if held else 'fails'}")
+        outcome = replay(ds, args.data, int(c), types)
+        agree += (outcome == "success") == bool(ds.labels[c])
+        print(f"{ds.instance[i]:>26} {ds.scene[i]:>8}  label {ds.outcomes[c]:>8}  "
+              f"replayed {outcome}")
     n = len(picks)
-    agree = counts[True, True] + counts[False, False]
-    print(f"\n{n} pinches in {time.perf_counter() - t0:.0f} s: label+/episode holds "
-          f"{counts[True, True]}, label+/fails {counts[True, False]}, label-/holds "
-          f"{counts[False, True]}, label-/fails {counts[False, False]}; agreement {agree}/{n} "
-          f"= {100 * agree / n:.0f} %")
+    print(f"\n{n} pinches replayed in {time.perf_counter() - t0:.0f} s: the stored label and the "
+          f"replayed episode agree on {agree}/{n} = {100 * agree / n:.0f} %")
+    cheap_against_episodes(ds)
 
 
 if __name__ == "__main__":
