@@ -30,17 +30,19 @@ WIDTH_NORM_PX = 150.0  # opening in crop pixels / this = the width map (GG-CNN's
 CHECKPOINT_FORMAT = 2  # 2: the last transposed convolution's width is the config's head_width
 PACKAGED = Path(__file__).parent / "data" / "grasp.pt"
 ENV = "DFGRASP_GRASP_CHECKPOINT"
-REBUILD = "bench dataset grasp --out /work/data/grasp && bench train grasp --data /work/data/grasp"
+REBUILD = (
+    "bench dataset grasp --out /work/data/grasp2 --seeds 3 --candidates 16 && "
+    "bench train grasp --data /work/data/grasp2")
 
 
 @dataclass(frozen=True)
 class GraspTrainConfig:
-    epochs: int = 25
+    epochs: int = 50
     batch_size: int = 8
     lr: float = 1e-3
     filters: tuple[int, int, int] = (32, 16, 8)
     head_width: int = 8  # channels of the last transposed convolution (GG-CNN: 32)
-    test_fraction: float = 0.2  # of the instance seeds (5 seeds: the last one)
+    test_fraction: float = 0.2  # of the instance seeds (of 3 to 7 seeds: the last one)
     threads: int = 1
     seed: int = 0
 
