@@ -28,15 +28,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from collections import defaultdict
 from pathlib import Path
 
 from dfgrasp.bench.results import read_rows
 from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import PerceptionSettings, Suite
-from dfgrasp.learned.grasp_eval import evaluate_planners, planner_table
-
-PLANNERS = ("geometric", "learned")
+from dfgrasp.errors import DfgraspError
+from dfgrasp.learned.grasp_eval import PLANNERS, evaluate_planners, planner_table
 
 
 def rates(rows: list[dict]) -> dict[str, dict[str, float]]:
@@ -98,4 +98,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except DfgraspError as exc:
+        sys.exit(f"grasp_eval: error: {exc}")

@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
+from dfgrasp.errors import DfgraspError
 from dfgrasp.learned.grasp_data import episode_force, load_grasp_dataset, observation_scene
 from dfgrasp.types import ExecutionConfig, GraspPose
 
@@ -89,4 +91,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except DfgraspError as exc:
+        sys.exit(f"grasp_labels: error: {exc}")
