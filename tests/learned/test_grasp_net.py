@@ -92,8 +92,8 @@ def test_training_twice_gives_the_same_weights():
 def test_ggcnn_size_and_shape():
     from dfgrasp.learned.models import parameter_count
 
-    model = gn.build_ggcnn(gn.GraspTrainConfig().filters)
-    assert 55_000 < parameter_count(model) < 70_000  # GG-CNN's ~62k
+    model = gn.build_ggcnn(gn.GraspTrainConfig())
+    assert parameter_count(model) == 30_812  # GG-CNN's 62,036 less 3/4 of its last layer
     out = model(torch.zeros(2, 1, gn.NET_PX, gn.NET_PX))
     assert out.shape == (2, 4, gn.NET_PX, gn.NET_PX)
 
@@ -101,7 +101,7 @@ def test_ggcnn_size_and_shape():
 def test_checkpoint_round_trip(tmp_path):
     cfg = gn.GraspTrainConfig(seed=5)
     torch.manual_seed(5)
-    model = gn.build_ggcnn(cfg.filters).eval()
+    model = gn.build_ggcnn(cfg).eval()
     path = gn.save(tmp_path / "grasp.pt", model, cfg, {"command": "test"})
     loaded, payload = gn.load(path)
     x = torch.randn(1, 1, gn.NET_PX, gn.NET_PX)
@@ -131,7 +131,42 @@ def test_best_rect_stays_inside_the_target_mask():
 
 
 def test_run_net_returns_smoothed_maps():
-    model = gn.build_ggcnn(gn.GraspTrainConfig().filters).eval()
+    model = gn.build_ggcnn(gn.GraspTrainConfig()).eval()
     maps = run_net(model, np.zeros((gn.NET_PX, gn.NET_PX), np.float32))
     assert maps.shape == (4, gn.NET_PX, gn.NET_PX)
     assert np.abs(maps[1]).max() <= np.pi / 2 + 1e-6
+
+
+def oblique_frame():
+    """The tabletop's primary view: 0.55 m from the workspace, looking 55 degrees down."""
+    from dfgrasp.types import CameraFrame, CameraIntrinsics
+
+    pos, target = np.array([0.32, 0.0, 0.45]), np.array([0.0, 0.0, 0.03])
+    forward = (target - pos) / np.linalg.norm(target - pos)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    pose = np.eye(4)
+    pose[:3, :3] = np.stack([right, np.cross(forward, right), forward], axis=1)
+    pose[:3, 3] = pos
+    k = CameraIntrinsics(640, 480, 625.0, 625.0, 319.5, 239.5)
+    return CameraFrame("primary", np.zeros((480, 640, 3), np.uint8), np.zeros((480, 640), np.float32),
+                       np.zeros((480, 640), np.int32), k, pose)
+
+
+def test_a_rectangle_maps_back_to_its_pinch_through_the_oblique_view():
+    """Regression: the learned planner took the pinch centre from the surface seen at the
+    rectangle's centre pixel (25 mm nearer the camera than the pinch on an apple) and
+    the yaw from rotating the image direction (11 degrees off at 45 degrees in the image)."""
+    from dfgrasp.learned.grasp_data import image_to_world_yaw, pixel_on_plane
+    from dfgrasp.perception.grasp import grasp_rect
+    from dfgrasp.sim.gripper import GRIPPER
+    from dfgrasp.types import GraspPose
+
+    frame = oblique_frame()
+    for yaw in np.linspace(-1.5, 1.5, 7):
+        pose = GraspPose((0.01, -0.02, 0.05), float(yaw), 0.06, 0.01)
+        g = grasp_rect(pose, GRIPPER, frame)
+        point = pixel_on_plane(frame, g.x_px, g.y_px, 0.05)
+        assert point == pytest.approx([0.01, -0.02, 0.05], abs=1e-9)
+        back = image_to_world_yaw(frame, g.theta_rad, g.x_px, g.y_px, 0.05)
+        assert gn.angle_gap(back, yaw) < 1e-6
