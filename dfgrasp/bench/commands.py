@@ -306,7 +306,8 @@ def cmd_perception(args: argparse.Namespace) -> int:
 
 def cmd_dataset(args: argparse.Namespace) -> int:
     from dfgrasp.bench.suite import Suite
-    from dfgrasp.learned.dataset import SEED_BASE, DatasetSpec, build_dataset
+    from dfgrasp.learned.dataset import (SEED_BASE, DatasetSpec, build_dataset, build_profile,
+                                         dataset_meta)
 
     suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
     base = SEED_BASE if args.seed_base is None else args.seed_base
@@ -331,6 +332,7 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     for why in failures:
         print(f"skipped: {why}")
     print(f"{len(data)} observations of {len(spec.types)} types in {args.out}")
+    print(build_profile(dataset_meta(args.out)))
     return 0
 
 

@@ -17,6 +17,7 @@ import contextlib
 import json
 import multiprocessing
 import pickle
+import time
 import zlib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -26,7 +27,7 @@ import numpy as np
 
 from dfgrasp.errors import ConfigError, DfgraspError
 
-DATASET_VERSION = 1
+DATASET_VERSION = 2  # 2: one scene and one set of cameras per instance
 SEED_BASE = 1000  # instance seeds of the dataset start here; suites use 0 .. instances - 1
 POINTS = 1024  # points stored per cloud
 DATA_FILE = "volume.npz"
@@ -76,7 +77,7 @@ def _part_path(root: Path, spec: DatasetSpec, type_name: str, seed: int) -> Path
     return root / "parts" / f"{type_name}-{seed:04d}-{zlib.crc32(key.encode()):08x}.pkl"
 
 
-def _observe_instance(job: tuple[str, int, DatasetSpec, Path]) -> tuple[list[dict], list[str]]:
+def _observe_instance(job: tuple[str, int, DatasetSpec, Path]) -> Observed:
     """One instance's observations; kept on disk, so a stopped build resumes where it was."""
     type_name, seed, spec, root = job
     part = _part_path(root, spec, type_name, seed)
@@ -90,8 +91,36 @@ def _observe_instance(job: tuple[str, int, DatasetSpec, Path]) -> tuple[list[dic
     return result
 
 
-def _observe(type_name: str, seed: int, spec: DatasetSpec, root: Path) -> tuple[list[dict], list[str]]:
+@dataclass(frozen=True)
+class Observed:
+    """One instance's observations, the placements perception gave up on, and the wall
+    seconds of each stage (summed over the placements)."""
+
+    rows: list[dict]
+    failures: list[str]
+    timings_s: dict[str, float]
+
+
+def _replace_target(scene, placement) -> None:
+    """Reset ``scene`` with its target dropped from ``placement``'s pose: the same start
+    state a scene built for that placement has, without compiling the model again."""
+    import mujoco
+
+    from dfgrasp.sim.scene import _start_pose
+
+    mujoco.mj_resetData(scene.model, scene.data)
+    scene.park_gripper()
+    adr = scene.model.jnt_qposadr[scene.model.body_jntadr[scene.target_body]]
+    pos, quat = _start_pose(placement)
+    scene.data.qpos[adr:adr + 7] = [*pos, *quat]
+    mujoco.mj_forward(scene.model, scene.data)
+
+
+def _observe(type_name: str, seed: int, spec: DatasetSpec, root: Path) -> Observed:
+    """Generate the instance once, compile its scene and open its cameras once, then for
+    every placement: drop the item at the placement's pose, settle, render, perceive."""
     from dfgrasp.perception import perceive
+    from dfgrasp.perception.pipeline import Stopwatch
     from dfgrasp.perception.volume import PAPER_ESTIMATOR
     from dfgrasp.produce.catalog import catalog, label
     from dfgrasp.produce.generate import generate_set
@@ -101,29 +130,40 @@ def _observe(type_name: str, seed: int, spec: DatasetSpec, root: Path) -> tuple[
     from dfgrasp.sim.placement import place
     from dfgrasp.sim.scene import Scene
 
-    (inst,) = generate_set([type_name], [seed], root / "instances", progress=False)
+    watch = Stopwatch()
+    with watch("generate"):
+        (inst,) = generate_set([type_name], [seed], root / "instances", progress=False)
     labels = tuple(label(n) for n in catalog())
+    rngs = [np.random.default_rng([seed, zlib.crc32(type_name.encode()), k])
+            for k in range(spec.placements)]
+    placements = [place("tabletop", inst, [], rng) for rng in rngs]
     rows, failures = [], []
-    for k in range(spec.placements):
-        rng = np.random.default_rng([seed, zlib.crc32(type_name.encode()), k])
-        scene = Scene("tabletop", place("tabletop", inst, [], rng))
-        scene.settle()
-        with Cameras(scene, spec.width, spec.height) as cams:
-            obs = observe(scene, cams, labels, depth_noise=D435 if spec.noise else None, rng=rng)
-        try:
-            p = perceive(obs, estimators=[PAPER_ESTIMATOR])
-        except DfgraspError as exc:
-            failures.append(f"{inst.name} placement {k}: {exc}")
-            continue
-        rows.append(dict(
-            primary=resample(p.points_m, spec.points, rng),
-            fused=resample(p.fused_points_m, spec.points, rng),
-            primary_count=len(p.points_m), fused_count=len(p.fused_points_m),
-            table_z=obs.table_z_m, produce=inst.produce, category=inst.category,
-            label=label(inst.produce), seed=seed, placement=k, volume=inst.volume_m3,
-            mass=inst.mass_kg, occupancy=inst.volume_m3 / p.box.volume_m3,
-        ))
-    return rows, failures
+    with watch("compile"):
+        scene = Scene("tabletop", placements[0])
+        cams = Cameras(scene, spec.width, spec.height)
+    with cams:
+        for k, (rng, placement) in enumerate(zip(rngs, placements)):
+            with watch("settle"):
+                _replace_target(scene, placement[0])
+                scene.settle()
+            with watch("render + depth noise"):
+                obs = observe(scene, cams, labels, depth_noise=D435 if spec.noise else None,
+                              rng=rng)
+            try:
+                with watch("perceive"):
+                    p = perceive(obs, estimators=[PAPER_ESTIMATOR])
+            except DfgraspError as exc:
+                failures.append(f"{inst.name} placement {k}: {exc}")
+                continue
+            rows.append(dict(
+                primary=resample(p.points_m, spec.points, rng),
+                fused=resample(p.fused_points_m, spec.points, rng),
+                primary_count=len(p.points_m), fused_count=len(p.fused_points_m),
+                table_z=obs.table_z_m, produce=inst.produce, category=inst.category,
+                label=label(inst.produce), seed=seed, placement=k, volume=inst.volume_m3,
+                mass=inst.mass_kg, occupancy=inst.volume_m3 / p.box.volume_m3,
+            ))
+    return Observed(rows, failures, dict(watch.timings()))
 
 
 @dataclass(frozen=True)
@@ -191,20 +231,35 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     out_dir.mkdir(parents=True, exist_ok=True)
     # seed-major: a build stopped early has every type's first seeds
     jobs = [(t, s, spec, out_dir) for s in spec.seeds for t in spec.types]
-    results = map_jobs(_observe_instance, jobs, workers,
-                       tqdm(total=len(jobs), desc="dataset", unit="inst", disable=not progress),
-                       cluster)
-    rows = [r for rs, _ in results for r in rs]
-    failures = [f for _, fs in results for f in fs]
+    t0 = time.perf_counter()
+    results: list[Observed] = map_jobs(
+        _observe_instance, jobs, workers,
+        tqdm(total=len(jobs), desc="dataset", unit="inst", disable=not progress), cluster)
+    wall_s = time.perf_counter() - t0
+    rows = [r for res in results for r in res.rows]
+    failures = [f for res in results for f in res.failures]
     if not rows:
         raise DfgraspError(f"no observation could be perceived: {failures[:3]}")
     arrays = {k: np.stack([r[k] for r in rows]) if k in ("primary", "fused")
               else np.asarray([r[k] for r in rows]) for k in rows[0]}
     np.savez_compressed(out_dir / DATA_FILE, **arrays)
+    stages = sorted({k for res in results for k in res.timings_s})
+    timings = {k: round(sum(res.timings_s.get(k, 0.0) for res in results), 2) for k in stages}
     meta = dict(version=DATASET_VERSION, spec=asdict(spec), observations=len(rows),
-                failures=failures)
+                failures=failures, workers=workers, wall_s=round(wall_s, 1), stage_s=timings)
     (out_dir / META_FILE).write_text(json.dumps(meta, indent=1) + "\n")
     return load_dataset(out_dir), failures
+
+
+def build_profile(meta: dict) -> str:
+    """Where a build's time went: its wall time, observations a second, and each stage's
+    seconds summed over the workers (a resumed build counts its kept instances' stages)."""
+    total = sum(meta["stage_s"].values()) or 1.0
+    stages = ", ".join(f"{k} {v:.0f} s ({100 * v / total:.0f}%)"
+                       for k, v in sorted(meta["stage_s"].items(), key=lambda kv: -kv[1]))
+    return (f"{meta['observations']} observations in {meta['wall_s']:.0f} s wall with "
+            f"{meta['workers']} worker(s): {meta['observations'] / max(meta['wall_s'], 1e-9):.1f} obs/s; "
+            f"stage seconds summed over workers: {stages}")
 
 
 def dataset_meta(data_dir: Path) -> dict:

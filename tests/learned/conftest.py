@@ -1,4 +1,4 @@
-"""A tiny volume dataset (two types, two seeds, one placement each), built once per module."""
+"""A tiny volume dataset (two types, two seeds, two placements each), built once per session."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import pytest
 
 from dfgrasp.learned.dataset import DatasetSpec
 
-TINY = DatasetSpec(types=("apple", "banana"), seeds=(1000, 1001), placements=1)
+TINY = DatasetSpec(types=("apple", "banana"), seeds=(1000, 1001), placements=2)
 
 
 @pytest.fixture(scope="session")

@@ -6,21 +6,47 @@ import numpy as np
 import pytest
 
 from dfgrasp.errors import ConfigError
-from dfgrasp.learned.dataset import (SEED_BASE, build_dataset, dataset_meta, load_dataset,
-                                     suite_seeds)
+from dfgrasp.learned.dataset import (SEED_BASE, build_dataset, build_profile, dataset_meta,
+                                     load_dataset, suite_seeds)
 from tests.learned.conftest import TINY
 
 
 def test_dataset_holds_clouds_labels_and_truth(tiny_data):
     root, data = tiny_data
-    assert len(data) == 4
-    assert data.primary.shape == data.fused.shape == (4, TINY.points, 3)
+    assert len(data) == 8
+    assert data.primary.shape == data.fused.shape == (8, TINY.points, 3)
+    assert sorted(set(data.placement.tolist())) == [0, 1]
     assert sorted(set(data.produce.tolist())) == ["apple", "banana"]
     assert (data.fused_count > data.primary_count).all()  # three views see more than one
     assert (data.volume > 0).all() and (data.mass > 0).all() and (data.occupancy > 0).all()
     # the clouds sit on the table, where the instances were placed
     assert (data.primary[..., 2].min(axis=1) >= data.table_z - 0.005).all()
-    assert dataset_meta(root)["spec"]["seeds"] == [1000, 1001]
+    meta = dataset_meta(root)
+    assert meta["spec"]["seeds"] == [1000, 1001]
+    # the build says where its time went
+    assert {"generate", "compile", "settle", "render + depth noise", "perceive"} == set(meta["stage_s"])
+    assert all(v > 0 for v in meta["stage_s"].values()) and meta["wall_s"] > 0
+    assert build_profile(meta).startswith("8 observations in ")
+
+
+def test_placements_reuse_one_scene_and_start_as_a_fresh_scene_would(two_instances):
+    """The builder compiles a scene once per instance and drops the item at each placement's
+    pose; the settled state is that of a scene built for the placement, to float rounding
+    (4e-14 when measured: the two models differ in the body's compiled start pose only)."""
+    from dfgrasp.learned.dataset import _replace_target
+    from dfgrasp.sim.placement import place
+    from dfgrasp.sim.scene import Scene
+
+    banana = two_instances["banana"]
+    placements = [place("tabletop", banana, [], np.random.default_rng(k)) for k in range(3)]
+    reused = Scene("tabletop", placements[0])
+    reused.settle()  # placement 0 has been run before the others are dropped
+    for placement in placements[1:]:
+        fresh = Scene("tabletop", placement)
+        fresh.settle()
+        _replace_target(reused, placement[0])
+        reused.settle()
+        np.testing.assert_allclose(reused.state(), fresh.state(), rtol=0, atol=1e-9)
 
 
 def test_the_same_spec_builds_the_same_arrays(tiny_data, tmp_path):

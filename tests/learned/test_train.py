@@ -51,7 +51,7 @@ def test_checkpoint_round_trip_keeps_config_seeds_metrics_and_predictions(tiny_d
     assert p["data"]["spec"]["types"] == ["apple", "banana"]
     assert p["command"] == f"bench train volume --data {root} --seed 0 --epochs 2"
     held = {(r["group"], r["estimator"]): r for r in p["metrics"]["held_out"]}
-    assert held["all", "learned"]["n"] == 2 and np.isfinite(held["all", "learned"]["mape_pct"])
+    assert held["all", "learned"]["n"] == 4 and np.isfinite(held["all", "learned"]["mape_pct"])
     # the loaded models predict what the metrics were computed from
     inputs = train.model_inputs(data)
     keep = data.seed == 1001
