@@ -19,8 +19,8 @@ from dfgrasp.learned.features import HAND_FEATURES, MODEL_POINTS, SCALE
 CHECKPOINT_FORMAT = 1
 PACKAGED = Path(__file__).parent / "data" / "volume.pt"
 ENV = "DFGRASP_VOLUME_CHECKPOINT"
-REBUILD = ("bench dataset volume --out /work/data/volume && "
-           "bench train volume --data /work/data/volume")
+REBUILD = ("bench dataset volume --out /work/data/volume2 --seeds 10 --placements 8 && "
+           "bench train volume --data /work/data/volume2 --loco")
 MODEL_NAMES = ("learned", "learned-fused", "features")
 
 

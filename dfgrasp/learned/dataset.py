@@ -231,6 +231,7 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     out_dir.mkdir(parents=True, exist_ok=True)
     # seed-major: a build stopped early has every type's first seeds
     jobs = [(t, s, spec, out_dir) for s in spec.seeds for t in spec.types]
+    kept = sum(_part_path(out_dir, spec, t, s).exists() for t, s, *_ in jobs)
     t0 = time.perf_counter()
     results: list[Observed] = map_jobs(
         _observe_instance, jobs, workers,
@@ -246,19 +247,24 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     stages = sorted({k for res in results for k in res.timings_s})
     timings = {k: round(sum(res.timings_s.get(k, 0.0) for res in results), 2) for k in stages}
     meta = dict(version=DATASET_VERSION, spec=asdict(spec), observations=len(rows),
-                failures=failures, workers=workers, wall_s=round(wall_s, 1), stage_s=timings)
+                failures=failures, workers=workers, wall_s=round(wall_s, 1), stage_s=timings,
+                instances=len(jobs), kept_instances=kept)
     (out_dir / META_FILE).write_text(json.dumps(meta, indent=1) + "\n")
     return load_dataset(out_dir), failures
 
 
 def build_profile(meta: dict) -> str:
     """Where a build's time went: its wall time, observations a second, and each stage's
-    seconds summed over the workers (a resumed build counts its kept instances' stages)."""
+    seconds summed over the workers (with the stages of instances kept from an earlier build,
+    whose time the wall time does not include)."""
     total = sum(meta["stage_s"].values()) or 1.0
+    kept = (f" ({meta['kept_instances']} of {meta['instances']} instances kept from an earlier "
+            f"build: not a build rate)" if meta["kept_instances"] else "")
     stages = ", ".join(f"{k} {v:.0f} s ({100 * v / total:.0f}%)"
                        for k, v in sorted(meta["stage_s"].items(), key=lambda kv: -kv[1]))
     return (f"{meta['observations']} observations in {meta['wall_s']:.0f} s wall with "
-            f"{meta['workers']} worker(s): {meta['observations'] / max(meta['wall_s'], 1e-9):.1f} obs/s; "
+            f"{meta['workers']} worker(s): {meta['observations'] / max(meta['wall_s'], 1e-9):.1f} obs/s"
+            f"{kept}; "
             f"stage seconds summed over workers: {stages}")
 
 

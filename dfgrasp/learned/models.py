@@ -23,14 +23,32 @@ def _mlp(sizes: Sequence[int], last_relu: bool) -> nn.Sequential:
 
 
 class PointNet(nn.Module):
-    def __init__(self, widths: Sequence[int] = (32, 64, 128), head: Sequence[int] = (64, 32)):
+    """With ``normalise``, each cloud is re-centred on its footprint and divided by its scale
+    ``s`` (the largest distance of a point from the footprint centre, at the table), the head
+    also sees ``log s``, and the output is a residual over the cube of the scale: the
+    standardised log volume is ``head(...) + 3 log s / target_std``, so the network learns
+    the shape and takes the size from ``s``. Without it, raw centred coordinates go in."""
+
+    def __init__(self, widths: Sequence[int] = (32, 64, 128), head: Sequence[int] = (64, 32),
+                 normalise: bool = False):
         super().__init__()
+        self.normalise = normalise
         self.point_mlp = _mlp([3, *widths], last_relu=True)
-        self.head = _mlp([widths[-1], *head, 1], last_relu=False)
+        self.head = _mlp([widths[-1] + int(normalise), *head, 1], last_relu=False)
+        if normalise:  # the std of the standardised target: set before training, saved with it
+            self.register_buffer("target_std", torch.ones(()))
 
     def forward(self, clouds: torch.Tensor) -> torch.Tensor:
         """(B, N, 3) -> (B,)"""
-        return self.head(self.point_mlp(clouds).max(dim=1).values).squeeze(-1)
+        if not self.normalise:
+            return self.head(self.point_mlp(clouds).max(dim=1).values).squeeze(-1)
+        xy = clouds[..., :2] - clouds[..., :2].mean(dim=1, keepdim=True)
+        x = torch.cat([xy, clouds[..., 2:]], dim=-1)
+        scale = x.norm(dim=-1).amax(dim=1).clamp_min(1e-3)
+        pooled = self.point_mlp(x / scale[:, None, None]).max(dim=1).values
+        log_s = scale.log()
+        residual = self.head(torch.cat([pooled, log_s[:, None]], dim=-1)).squeeze(-1)
+        return residual + 3 * log_s / self.target_std
 
 
 class FeatureMLP(nn.Module):

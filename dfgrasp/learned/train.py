@@ -35,11 +35,12 @@ CM3 = 1e6  # targets are log volumes in cm^3
 @dataclass(frozen=True)
 class TrainConfig:
     epochs: int = 40
-    loco_epochs: int = 25  # each of the eight leave-one-category-out trainings
+    loco_epochs: int = 15  # each of the eight leave-one-category-out trainings (time on 2 cores)
     batch_size: int = 32
     lr: float = 2e-3
     widths: tuple[int, ...] = (32, 64, 128)
     head: tuple[int, ...] = (64, 32)
+    normalise: bool = True  # scale-normalised clouds, a residual over the scale's cube (models)
     feature_hidden: int = 32
     feature_epochs: int = 300
     test_fraction: float = 0.25
@@ -59,7 +60,7 @@ def build_model(kind: str, config: dict[str, Any]):
     from dfgrasp.learned.models import FeatureMLP, PointNet
 
     if kind == "pointnet":
-        return PointNet(config["widths"], config["head"])
+        return PointNet(config["widths"], config["head"], config["normalise"])
     if kind == "mlp":
         return FeatureMLP(len(HAND_FEATURES), config["feature_hidden"])
     raise ConfigError(f"unknown learned model kind {kind!r}; known: pointnet, mlp")
@@ -105,7 +106,9 @@ def fit_pointnet(clouds: np.ndarray, log_v: np.ndarray, cfg: TrainConfig, epochs
     target = Standard.of(log_v)
     x_all = torch.from_numpy(clouds)
     y_all = torch.from_numpy(target.apply(log_v))
-    model = PointNet(cfg.widths, cfg.head)
+    model = PointNet(cfg.widths, cfg.head, cfg.normalise)
+    if cfg.normalise:
+        model.target_std.fill_(float(target.std))
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     steps = epochs * math.ceil(len(x_all) / cfg.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=steps)

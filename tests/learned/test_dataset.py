@@ -27,6 +27,7 @@ def test_dataset_holds_clouds_labels_and_truth(tiny_data):
     assert {"generate", "compile", "settle", "render + depth noise", "perceive"} == set(meta["stage_s"])
     assert all(v > 0 for v in meta["stage_s"].values()) and meta["wall_s"] > 0
     assert build_profile(meta).startswith("8 observations in ")
+    assert meta["instances"] == 4 and meta["kept_instances"] == 0
 
 
 def test_placements_reuse_one_scene_and_start_as_a_fresh_scene_would(two_instances):
@@ -56,6 +57,11 @@ def test_the_same_spec_builds_the_same_arrays(tiny_data, tmp_path):
     keep = first.produce == "banana"
     for name, value in dataclasses.asdict(again).items():
         np.testing.assert_array_equal(value, getattr(first, name)[keep], err_msg=name)
+    # built again in the same folder, every instance comes from DIR/parts, and the profile says so
+    build_dataset(tmp_path, spec, progress=False)
+    meta = dataset_meta(tmp_path)
+    assert meta["kept_instances"] == meta["instances"] == 2
+    assert "2 of 2 instances kept from an earlier build" in build_profile(meta)
 
 
 def test_dataset_seeds_never_meet_the_suites_instance_seeds():

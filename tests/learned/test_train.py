@@ -65,3 +65,34 @@ def test_training_needs_two_seeds_per_type():
     with pytest.raises(ConfigError, match="two seeds"):
         train.held_out_seeds([1000], 0.25)
     assert train.held_out_seeds(list(range(1000, 1010)), 0.25) == [1008, 1009]
+
+
+def test_retraining_reproduces_the_checkpoint_metrics(tiny_data, tiny_checkpoint, tmp_path):
+    """The small-data form of the packaged checkpoint's claim (the full-size retrain is
+    benchmarks/learned_volume.py): the same data, seed and epochs give the same metrics."""
+    root, _ = tiny_data
+    again = tmp_path / "again.pt"
+    train.train_command(root, again, epochs=2, progress=lambda _: None)
+    first, second = load_checkpoint(tiny_checkpoint[0]).payload, load_checkpoint(again).payload
+    assert second["metrics"] == first["metrics"]
+    assert second["config"] == first["config"] and second["config"]["normalise"]
+
+
+def test_the_normalised_pointnet_sees_the_shape_apart_from_the_size():
+    """Scaled by 2 about its footprint, a cloud reaches the per-point MLP unchanged, and the
+    head's side input (log scale) grows by log 2: the size comes from the scale alone."""
+    from dfgrasp.learned.models import PointNet
+
+    torch.manual_seed(0)
+    model = PointNet(normalise=True).eval()
+    seen = {"points": [], "head": []}
+    model.point_mlp.register_forward_hook(lambda _m, inp, _o: seen["points"].append(inp[0]))
+    model.head.register_forward_hook(lambda _m, inp, _o: seen["head"].append(inp[0][:, -1]))
+    clouds, _ = ellipsoid_clouds(4, np.random.default_rng(2))
+    x = torch.from_numpy(centred(clouds, np.zeros(4)))
+    with torch.no_grad():
+        small, big = model(x), model(2 * x)
+    assert torch.allclose(seen["points"][0], seen["points"][1], atol=1e-6)
+    assert torch.allclose(seen["head"][1] - seen["head"][0], torch.full((4,), float(np.log(2))),
+                          atol=1e-5)
+    assert (big > small).all()  # untrained, the 3 log 2 term already makes the larger one larger
