@@ -139,9 +139,10 @@ def _parser() -> argparse.ArgumentParser:
     dvol = dsub.add_parser("volume", help="clouds and true volumes of generated produce")
     dvol.add_argument("--out", type=Path, required=True, help="dataset folder (keep it out of git)")
     _add_selection(dvol)
-    dvol.add_argument("--seeds", type=int, default=8, help="instance seeds per type")
+    dvol.add_argument("--seeds", type=int, default=10, help="instance seeds per type (default 10)")
     dvol.add_argument("--seed-base", type=int, help="first instance seed (default 1000)")
-    dvol.add_argument("--placements", type=int, default=1, help="observations per instance")
+    dvol.add_argument("--placements", type=int, default=8,
+                      help="observations per instance: placements and yaws in one scene (default 8)")
     dvol.add_argument("--workers", type=int, default=_default_workers())
     _add_executor(dvol)
     dvol.add_argument("--no-progress", action="store_true")
