@@ -119,8 +119,10 @@ def vector_rate(produce: str, num_envs: int, steps: int) -> float:
     if num_envs == 1:
         env = gymnasium.make("dfgrasp/Grasp-v0", **kwargs)
     else:
+        # spawned workers: this process has rendered (a forked EGL context hangs its child)
         env = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs,
-                                 vectorization_mode="async", **kwargs)
+                                 vectorization_mode="async",
+                                 vector_kwargs={"context": "spawn"}, **kwargs)
     env.reset(seed=0)
     action = np.full(env.action_space.shape, 3.0)
     t0 = time.perf_counter()
