@@ -1,7 +1,7 @@
 """Deformable produce: speed and accuracy of each flex resolution, and the damage calibration.
 
-    PYTHONPATH=. python benchmarks/deformable_speed.py [--parts speed,convergence,candidates,
-        calibration,generated] [--produce TYPE]
+    PYTHONPATH=. python benchmarks/deformable_speed.py [--parts speed,profile,convergence,
+        candidates,timestep,calibration,generated,fmin] [--produce TYPE]
 
 - speed: a full grasp episode (approach, close, lift, hold, shake, release) of a tomato-sized
   probe, rigid and at each resolution: physics steps per second and episode wall time.
@@ -10,14 +10,23 @@
   resolution; the error is against the finest resolution (the converged model). The generated
   button mushroom (seed 0, filled by TetGen) is studied too; --produce keeps one type's rows. The chosen
   resolution (deformable.RESOLUTION) is the cheapest whose mean indentation error is within 20%.
+- profile: where a full flex episode's time goes (tomato probe at 1.5x its Coulomb force), from
+  MuJoCo's own timers per physics step, and the Python outside `mj_step` (the deformation
+  tracker, mostly).
 - candidates: per-step cost of speed-up candidates on the tomato probe held at its crush force
   (the model copied and changed after compiling), the minimum over interleaved repeats of CPU
   time, with the ratio to the model as built.
+- timestep: the convergence probes' pinches at resolution 5 with a longer physics timestep
+  (fewer steps, each about as dear), against the benchmark's 2 ms: CPU per squeeze and the
+  error of each pinch's peak indentation and strain.
 - calibration: every deformable type's probe pinched at its crush force at the chosen
   resolution, over the Hertz values of scoring.damage: damage.MODEL_RATIOS.
 - generated: the same ratios on generated instances (seeds 0 .. --seeds - 1 of every deformable
   type) pinched at their own crush force: their spread per type, against the probe's ratio.
   --produce keeps the types named.
+- fmin: flex against rigid F_min of the deformable suite's instances (seed 0 of every deformable
+  type) from the instance store, measured there where missing (about ten flex episodes an
+  instance; `bench run --suite deformable` measures and caches them).
 
 Timings are wall clock on one core of whatever machine runs this: compare within one run.
 """
@@ -27,6 +36,7 @@ from __future__ import annotations
 import argparse
 import copy
 import sys
+from dataclasses import replace
 import tempfile
 import time
 from pathlib import Path
@@ -34,6 +44,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from dfgrasp.bench.assets import ensure_instances
 from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
 from dfgrasp.produce.generate import generate_set
@@ -74,36 +85,31 @@ def speed(root: Path) -> None:
               f"{'' if trace.error is None else '  error: ' + trace.error}", flush=True)
 
 
+def _convergence_instances(root: Path, produce_only: str | None = None) -> list:
+    return [generate_set([produce], [0], root=root, progress=False)[0] if shape == "generated"
+            else probe_instance(produce, root, shape)
+            for produce, shape in CONVERGENCE_PROBES
+            if not produce_only or produce in produce_only.split(",")]
+
+
 def convergence(root: Path, produce_only: str | None = None) -> None:
     turns = ", ".join(f"{np.degrees(y):g}" for y in YAW_OFFSETS_RAD)
     print(f"\n== convergence: pinch at the crush force, the pinch turned {turns} degrees")
     worst: dict[int, float] = {}
-    for produce, shape in CONVERGENCE_PROBES:
-        if produce_only and produce not in produce_only.split(","):
-            continue
-        inst = (generate_set([produce], [0], root=root, progress=False)[0] if shape == "generated"
-                else probe_instance(produce, root, shape))
-        rows = {}
-        for resolution in RESOLUTIONS:
-            t0 = time.perf_counter()
-            traces = [squeeze(inst, inst.crush_force_n, resolution, yaw) for yaw in YAW_OFFSETS_RAD]
-            wall = (time.perf_counter() - t0) / len(traces)
-            failed = [t.error for t in traces if t.error or not t.contact]
-            values = None if failed else np.array(
-                [[t.deformation.peak_indentation_m, t.deformation.peak_strain] for t in traces])
-            rows[resolution] = (values, wall, failed)
+    for inst in _convergence_instances(root, produce_only):
+        rows = {resolution: _pinches(inst, resolution=resolution) for resolution in RESOLUTIONS}
         ref = rows[CONVERGED_RESOLUTION][0]
         print(f"-- {inst.name}: F_c {inst.crush_force_n:.0f} N, "
               f"E {elastic.young_modulus_pa(inst) / 1e3:.0f} kPa")
-        print(f"{'res':>4} {'squeeze s':>9} {'indentation mm per pinch':>30} {'err':>6} "
+        print(f"{'res':>4} {'CPU s':>9} {'indentation mm per pinch':>30} {'err':>6} "
               f"{'strain per pinch':>24} {'err':>6}")
         for resolution, (values, wall, failed) in rows.items():
             if values is None:
-                print(f"{resolution:>4} {wall:>9.1f}  failed: {failed[0] or 'no contact'}")
+                print(f"{resolution:>4} {wall:>9.1f}  failed: {failed[0]}")
                 continue
             text = [f"{resolution:>4} {wall:>9.1f}"]
-            for k, scale in ((0, 1e3), (1, 1.0)):
-                cells = " ".join(f"{v * scale:7.3f}" for v in values[:, k])
+            for k in (0, 1):
+                cells = " ".join(f"{v:7.3f}" for v in values[:, k])
                 err = "" if ref is None else f"{np.mean(np.abs(values[:, k] / ref[:, k] - 1)):6.0%}"
                 text.append(f"{cells:>{30 if k == 0 else 24}} {err:>6}")
                 if k == 0 and ref is not None:
@@ -158,6 +164,75 @@ def candidates(root: Path, repeats: int = 4, steps: int = 40) -> None:
     base = best["as built (fan, 5120 tetrahedra)"]
     for name, value in best.items():
         print(f"{name:>38} {value * 1e3:7.2f} ms  {base / value:5.2f}x")
+
+
+def profile(root: Path) -> None:
+    inst = probe_instance("tomato", root)
+    force = 1.5 * inst.mass_kg * 9.81 / (2 * inst.friction)
+    print(f"\n== profile: full episode of {inst.name} at {force:.2f} N, resolution {RESOLUTION}")
+    scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], deformable=True)
+    scene.settle()
+    m = scene.model
+    print(f"model: {m.nv} dofs, {m.flex_nodenum[0]} grid nodes, {m.nflexvert} flex vertices, "
+          f"{m.nflexelem} tetrahedra")
+    mujoco.set_mjcb_time(time.perf_counter)
+    try:
+        trace = hold(scene, reference_pose(scene), force, ExecutionConfig(), record=False)
+    finally:
+        mujoco.set_mjcb_time(None)
+    timer = scene.data.timer
+    steps = timer[mujoco.mjtTimer.mjTIMER_STEP].number
+    tm = mujoco.mjtTimer
+    per = {t: timer[t].duration / steps * 1e3 for t in range(tm.mjNTIMER)}
+    rest = per[int(tm.mjTIMER_FORWARD)] - sum(per[int(t)] for t in (
+        tm.mjTIMER_POSITION, tm.mjTIMER_VELOCITY, tm.mjTIMER_ACTUATION, tm.mjTIMER_CONSTRAINT))
+    total = trace.wall_s / trace.steps * 1e3
+    rows = [("collision (broad + narrow phase)", per[int(tm.mjTIMER_POS_COLLISION)]),
+            ("rest of position (kinematics, flex, inertia)",
+             per[int(tm.mjTIMER_POSITION)] - per[int(tm.mjTIMER_POS_COLLISION)]),
+            ("velocity (incl. passive forces)", per[int(tm.mjTIMER_VELOCITY)]),
+            ("acceleration (discrete integrator's M + hD + h^2 K)", rest),
+            ("constraint solver (Newton in that metric)", per[int(tm.mjTIMER_CONSTRAINT)]),
+            ("advance", per[int(tm.mjTIMER_ADVANCE)] + per[int(tm.mjTIMER_ACTUATION)]),
+            ("Python outside mj_step (deformation tracker)", total - per[int(tm.mjTIMER_STEP)])]
+    print(f"{trace.steps} steps, {trace.wall_s:.1f} s; ms per step:")
+    for name, value in rows:
+        print(f"{name:>52} {value:6.2f} ms {value / total:5.0%}")
+
+
+def _pinches(inst, cfg: ExecutionConfig = SQUEEZE, resolution: int = RESOLUTION):
+    """Peak indentation (mm) and strain (3, 2) of the squeezes turned by YAW_OFFSETS_RAD, the
+    CPU seconds per squeeze, and the failures."""
+    t0 = time.thread_time()
+    traces = [squeeze(inst, inst.crush_force_n, resolution, yaw, cfg) for yaw in YAW_OFFSETS_RAD]
+    cpu = (time.thread_time() - t0) / len(traces)
+    failed = [t.error or "no contact" for t in traces if t.error or not t.contact]
+    values = None if failed else np.array(
+        [[t.deformation.peak_indentation_m * 1e3, t.deformation.peak_strain] for t in traces])
+    return values, cpu, failed
+
+
+TIMESTEPS_S = (0.002, 0.005, 0.01)  # whole fractions of the 10 ms control step
+
+
+def timestep(root: Path, produce_only: str | None = None) -> None:
+    print(f"\n== timestep: the convergence probes at resolution {RESOLUTION}, error against "
+          f"{TIMESTEPS_S[0] * 1e3:g} ms (max over the pinches turned 0, 22.5, 45 degrees)")
+    print(f"{'probe':>30} {'dt ms':>5} {'CPU s':>6} {'indentation mm':>24} {'err':>6} "
+          f"{'strain':>21} {'err':>6}")
+    for inst in _convergence_instances(root, produce_only):
+        base = None
+        for dt in TIMESTEPS_S:
+            values, cpu, failed = _pinches(inst, replace(SQUEEZE, timestep_s=dt))
+            if values is None:
+                print(f"{inst.name:>30} {dt * 1e3:>5g} failed: {failed[0]}")
+                continue
+            base = values if base is None else base
+            err = np.abs(values / base - 1).max(axis=0)
+            print(f"{inst.name:>30} {dt * 1e3:>5g} {cpu:>6.1f} "
+                  f"{' '.join(f'{v:7.4f}' for v in values[:, 0]):>24} {err[0]:>6.1%} "
+                  f"{' '.join(f'{v:6.4f}' for v in values[:, 1]):>21} {err[1]:>6.1%}",
+                  flush=True)
 
 
 def calibration(root: Path) -> None:
@@ -216,8 +291,37 @@ def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> No
         print(f"{produce:>22} {' '.join(cells)}", flush=True)
 
 
-PARTS = {"speed": speed, "convergence": convergence, "candidates": candidates,
-         "calibration": calibration, "generated": generated}
+def fmin(root: Path, produce_only: str | None = None) -> None:
+    del root  # the store's instances: their F_min are cached there
+    types = [t for t in elastic.deformable_types()
+             if not produce_only or t in produce_only.split(",")]
+    rigid = ensure_instances(types, 1, progress=False)
+    flex = ensure_instances(types, 1, progress=False, deformable=True)
+    print("\n== fmin: flex against rigid F_min (bisection to 1%), seed 0 of each type")
+    print(f"{'instance':>24} {'Coulomb N':>9} {'rigid N':>8} {'x C':>5} {'flex N':>8} {'x C':>5} "
+          f"{'flex/rigid':>10}")
+    ratios = []
+    for r, f in zip(rigid, flex):
+        coulomb = r.mass_kg * 9.81 / (2 * r.friction)
+        cells = [f"{'-':>8} {'-':>5}" if v is None else f"{v:>8.3f} {v / coulomb:>5.2f}"
+                 for v in (r.ref_force_n, f.ref_force_n)]
+        ratio = (None if r.ref_force_n is None or f.ref_force_n is None
+                 else f.ref_force_n / r.ref_force_n)
+        if ratio is not None:
+            ratios.append(ratio)
+        print(f"{r.name:>24} {coulomb:>9.3f} {cells[0]} {cells[1]} "
+              f"{'-' if ratio is None else f'{ratio:.2f}':>10}")
+    if ratios:
+        dev = np.abs(np.array(ratios) - 1)
+        print(f"flex/rigid over {len(ratios)} types: median {np.median(ratios):.2f}, "
+              f"range {min(ratios):.2f} to {max(ratios):.2f}; |flex/rigid - 1| median "
+              f"{np.median(dev):.0%}, max {dev.max():.0%}")
+
+
+PARTS = {"speed": speed, "profile": profile, "convergence": convergence,
+         "candidates": candidates, "timestep": timestep, "calibration": calibration,
+         "generated": generated, "fmin": fmin}
+BY_TYPE = ("convergence", "timestep", "generated", "fmin")  # parts that take --produce
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -225,11 +329,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--parts", default=",".join(PARTS),
                         help=f"comma-separated, from {', '.join(PARTS)}")
     parser.add_argument("--produce", default=None,
-                        help="convergence, generated: only these types (comma-separated)")
+                        help=f"{', '.join(BY_TYPE)}: only these types (comma-separated)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="dfgrasp-probes-") as tmp:
         for part in args.parts.split(","):
-            if part in ("convergence", "generated"):
+            if part in BY_TYPE:
                 PARTS[part](Path(tmp), args.produce)
             else:
                 PARTS[part](Path(tmp))

@@ -32,9 +32,16 @@ CONTACT_DEPTH_SHARE = 0.5  # vertices this share as deep as the deepest form the
 def kabsch(rest: np.ndarray, current: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rotation (3, 3) and translation (3,) minimising sum |R rest_i + t - current_i|^2."""
     share = np.full(len(rest), 1.0 / len(rest))
-    rest_c, cur_c = share @ rest, share @ current  # a matrix product: 10x faster than mean(axis=0)
+    # matrix products: 10x faster than mean(axis=0)
+    return _fit(rest.T @ current, share @ rest, share @ current, len(rest))
+
+
+def _fit(cross: np.ndarray, rest_c: np.ndarray, cur_c: np.ndarray, count: int
+         ) -> tuple[np.ndarray, np.ndarray]:
+    """Kabsch from the point sets' moments: ``cross`` = sum_i rest_i current_i^T, the centroids
+    and the number of points."""
     # sum_i (rest_i - rest_c)(current_i - cur_c)^T without forming the centred copies
-    u, _, vt = np.linalg.svd(rest.T @ current - len(rest) * np.outer(rest_c, cur_c))
+    u, _, vt = np.linalg.svd(cross - count * np.outer(rest_c, cur_c))
     flip = np.sign(np.linalg.det(vt.T @ u.T))  # a reflection is no rigid motion
     rot = vt.T @ np.diag([1.0, 1.0, flip]) @ u.T
     return rot, cur_c - rot @ rest_c
@@ -92,11 +99,15 @@ class FlexItem:
     rest_m: np.ndarray  # (S, 3) surface vertices at rest, world frame
     rest_normals: np.ndarray  # (S, 3) outward unit normals at rest
     rest_support_m: np.ndarray  # (S,) rest_normals . rest_m: the offset of each tangent plane
-    # (S, N) sparse, 8 entries a row (the corners of the vertex's cell): ``interp`` is MuJoCo's
-    # trilinear map from nodes to vertices; ``normal_grad`` maps nodes to F n, the deformed
+    # (2S, N) sparse, 8 entries a row (the corners of the vertex's cell): rows 0..S-1 are
+    # MuJoCo's trilinear map from nodes to vertices, rows S..2S-1 map nodes to F n, the deformed
     # fibre along each rest normal n (F the deformation gradient).
-    interp: scipy.sparse.csr_matrix
-    normal_grad: scipy.sparse.csr_matrix
+    interp_and_fibre: scipy.sparse.csr_matrix
+    # The best rigid fit over the S vertices from the N nodes, without the vertices: sum_i
+    # rest_i vertex_i^T = fit_cross.T @ nodes and the vertices' centroid = fit_centre @ nodes.
+    fit_cross: np.ndarray  # (N, 3)
+    fit_centre: np.ndarray  # (N,)
+    rest_centre_m: np.ndarray  # (3,) the rest vertices' centroid
     rest_pos_m: np.ndarray  # (3,) the mocap body's rest pose
     rest_quat_wxyz: np.ndarray  # (4,)
     resolution: int
@@ -131,17 +142,23 @@ class FlexItem:
             return scipy.sparse.csr_matrix((values.ravel(), (rows, corners.ravel())),
                                            shape=(len(surface), nnum))
 
+        interp = sparse(weights)
+        rest_m = verts[surface].copy()
+
         body = names.lookup(model, mujoco.mjtObj.mjOBJ_BODY, names.item_body(index))
         return cls(
             mocap=int(model.body_mocapid[body]),
             node_bodies=node_bodies,
             node_mass_kg=model.body_mass[node_bodies].copy(),
             dofs=(model.body_dofadr[node_bodies][:, None] + np.arange(3)).ravel(),
-            rest_m=verts[surface].copy(),
+            rest_m=rest_m,
             rest_normals=normals,
-            rest_support_m=np.einsum("si,si->s", normals, verts[surface]),
-            interp=sparse(weights),
-            normal_grad=sparse(np.einsum("sak,sk->sa", grads, normals @ rest_rot)),
+            rest_support_m=np.einsum("si,si->s", normals, rest_m),
+            interp_and_fibre=scipy.sparse.vstack(
+                [interp, sparse(np.einsum("sak,sk->sa", grads, normals @ rest_rot))]).tocsr(),
+            fit_cross=np.asarray(interp.T @ rest_m),
+            fit_centre=np.asarray(interp.mean(axis=0)).ravel(),
+            rest_centre_m=rest_m.mean(axis=0),
             rest_pos_m=data.xpos[body].copy(),
             rest_quat_wxyz=data.xquat[body].copy(),
             resolution=resolution,
@@ -156,11 +173,17 @@ class FlexItem:
 
     def vertices(self, data: mujoco.MjData) -> np.ndarray:
         """(S, 3) surface vertices, world frame."""
-        return self.interp @ self.nodes(data)
+        return self.interp_and_fibre[: len(self.rest_m)] @ self.nodes(data)
+
+    def rigid_fit(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`kabsch` of the rest surface onto the surface these (N, 3) nodes carry, from the
+        nodes (the vertices' moments are linear in them)."""
+        return _fit(self.fit_cross.T @ nodes, self.rest_centre_m, self.fit_centre @ nodes,
+                    len(self.rest_m))
 
     def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Position and quaternion of the item frame moved by the best rigid motion."""
-        rot, shift = kabsch(self.rest_m, self.vertices(data))
+        rot, shift = self.rigid_fit(self.nodes(data))
         quat, out = np.empty(4), np.empty(4)
         mujoco.mju_mat2Quat(quat, rot.ravel())
         mujoco.mju_mulQuat(out, quat, self.rest_quat_wxyz)
@@ -170,23 +193,36 @@ class FlexItem:
         """Put the visual meshes' mocap body at the best rigid fit (seen from the next forward)."""
         data.mocap_pos[self.mocap], data.mocap_quat[self.mocap] = self.pose(data)
 
+    def surface(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(S, 3) vertices and (S, 3) deformed fibres along the rest normals."""
+        both = self.interp_and_fibre @ nodes
+        return both[: len(self.rest_m)], both[len(self.rest_m):]
+
     def deformation(self, data: mujoco.MjData,
                     near: np.ndarray | None = None) -> tuple[float, float]:
         """Current indentation (metres) and compressive strain at the contact, among the
         surface vertices where ``near`` (S,) is true (all when None)."""
         nodes = self.nodes(data)
-        current, fibre = self.interp @ nodes, self.normal_grad @ nodes
-        rot, shift = kabsch(self.rest_m, current)
+        current, fibre = self.surface(nodes)
+        return self.deformation_of(nodes, current, fibre,
+                                   np.arange(len(current)) if near is None else
+                                   np.flatnonzero(near))
+
+    def deformation_of(self, nodes: np.ndarray, current: np.ndarray, fibre: np.ndarray,
+                       among: np.ndarray) -> tuple[float, float]:
+        """`deformation` from the nodes and their `surface`, among the vertex indices given."""
+        if not among.size:
+            return 0.0, 0.0
+        rot, shift = self.rigid_fit(nodes)
         # depth below the moved rest tangent plane: (R n) . (R rest + t) - (R n) . current
-        normals = self.rest_normals @ rot.T
-        depth = self.rest_support_m - np.einsum("si,si->s", current - shift, normals)
-        if near is not None:
-            depth = np.where(near, depth, -np.inf)
+        normals = self.rest_normals[among] @ rot.T
+        depth = self.rest_support_m[among] - np.einsum("si,si->s", current[among] - shift,
+                                                       normals)
         deepest = float(depth.max())
         if deepest <= 0.0:  # nothing pressed in (the pads only graze the surface)
             return 0.0, 0.0
-        contact = depth >= CONTACT_DEPTH_SHARE * deepest
-        strain = 1.0 - np.sqrt(np.einsum("si,si->s", fibre[contact], fibre[contact]))
+        contact = fibre[among[depth >= CONTACT_DEPTH_SHARE * deepest]]
+        strain = 1.0 - np.sqrt(np.einsum("si,si->s", contact, contact))
         return deepest, float(strain.max())
 
 
@@ -206,19 +242,21 @@ class DeformationTracker:
         self.peak_indentation_m = 0.0
         self.peak_strain = 0.0
 
-    def _near_pads(self, data: mujoco.MjData) -> np.ndarray:
-        verts = self.item.vertices(data)
-        near = np.zeros(len(verts), dtype=bool)
-        for site, reach in zip(self.sites, self.reach):
-            local = (verts - data.site_xpos[site]) @ data.site_xmat[site].reshape(3, 3)
-            near |= (np.abs(local) <= reach).all(axis=1)
-        return near
+    def _near_pads(self, data: mujoco.MjData, verts: np.ndarray) -> np.ndarray:
+        """(S,) whether each vertex lies in a pad's reach: both pads' frames in one product."""
+        axes = data.site_xmat[self.sites].reshape(-1, 3, 3)  # (pads, 3, 3), columns the axes
+        local = verts @ np.hstack(axes) - np.einsum("pi,pij->pj", data.site_xpos[self.sites],
+                                                     axes).ravel()
+        inside = (np.abs(local) <= self.reach.ravel()).reshape(len(verts), -1, 3)
+        return inside.all(axis=2).any(axis=1)
 
     def update(self, data: mujoco.MjData) -> None:
-        near = self._near_pads(data)
-        if not near.any():
+        nodes = self.item.nodes(data)
+        current, fibre = self.item.surface(nodes)
+        near = np.flatnonzero(self._near_pads(data, current))
+        if not near.size:
             return
-        indentation, strain = self.item.deformation(data, near)
+        indentation, strain = self.item.deformation_of(nodes, current, fibre, near)
         self.peak_indentation_m = max(self.peak_indentation_m, indentation)
         self.peak_strain = max(self.peak_strain, strain)
 
