@@ -35,6 +35,12 @@ TABLE_ROLLING_M = 0.002
 PRODUCE_SOLREF = (0.005, 1.0)
 PRODUCE_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 DROP_CLEARANCE_M = 5e-4  # items start this far above the table and settle onto it
+# A flex whose grid nodes still move this fast after settling has gone unstable (a rigid item
+# left rocking moves at mm/s): generated strawberry-001 at resolution 5 reaches 29 m/s within a
+# second on the table, its light corner nodes first (with no gravity it stays at rest), and the
+# shiitake probe 5.5 m/s. Some items keep a light node jittering at 0.1 to 0.5 m/s
+# (strawberry-000), which this lets through (docs/damage_model.md, "Limits of this model").
+FLEX_UNSTABLE_SPEED_M_S = 1.0
 PARK_POSITION = (-0.30, 0.0, 0.35)  # palm (x, y, z): outside all three cameras' views
 
 
@@ -244,7 +250,9 @@ class Scene:
     def settle(self, max_s: float = 2.0, rest_speed: float = 2e-3, chunk_s: float = 0.1) -> float:
         """Step until every item rests (or ``max_s`` passes); returns the largest speed left.
 
-        A slowly rocking item is still usable, so running out of time is not an error.
+        A slowly rocking item is still usable, so running out of time is not an error; a flex
+        whose nodes still move faster than ``FLEX_UNSTABLE_SPEED_M_S`` has gone unstable, which
+        raises SimulationError (the episode's row then says so).
         """
         steps = max(1, int(round(chunk_s / self.model.opt.timestep)))
         speed = np.inf
@@ -255,6 +263,12 @@ class Scene:
             if speed < rest_speed:
                 break
         if self.flex is not None:  # show the visual meshes where the flex came to rest
+            if speed > FLEX_UNSTABLE_SPEED_M_S:
+                raise SimulationError(
+                    f"the flex of {self.target.name} did not come to rest: its "
+                    f"grid nodes still move at {speed:.2f} m/s after {self.data.time:.1f} s of "
+                    f"settling (unstable at resolution {self.flex.resolution}; its rigid "
+                    "episodes are unaffected)")
             self.flex.sync_visuals(self.data)
             mujoco.mj_forward(self.model, self.data)
         return speed

@@ -14,6 +14,7 @@ import trimesh
 from dfgrasp.errors import SimulationError
 from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
+from dfgrasp.produce.generate import generate_set
 from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim import deformable
@@ -133,7 +134,16 @@ def test_rigid_motion_is_no_deformation_and_a_uniform_squeeze_is_measured(strawb
     assert strain == pytest.approx(0.02, rel=0.05)
 
 
-@pytest.mark.parametrize("produce", elastic.deformable_types())
+# The shiitake probe (a 70 mm cap on a thin stipe) is unstable as a flex at resolution 5: its
+# nodes reach 5.5 m/s within 0.4 s on the table (docs/damage_model.md, "Limits of this model").
+# Strict: the test fails when that is fixed, and the mark must go.
+UNSTABLE_PROBES = {"shiitake-mushroom"}
+
+
+@pytest.mark.parametrize("produce", [
+    pytest.param(p, marks=pytest.mark.xfail(raises=SimulationError, strict=True,
+                                            reason="the flex does not come to rest"))
+    if p in UNSTABLE_PROBES else p for p in elastic.deformable_types()])
 def test_every_deformable_type_compiles_and_settles_without_warnings(produce, root):
     inst = probe_instance(produce, root, SHAPE.get(produce_type(produce).category, "ellipsoid"))
     with warnings.catch_warnings():
@@ -275,3 +285,27 @@ def test_convergence_probes_read_what_they_did_within_5_percent(produce, shape, 
     for yaw, before in zip((0.0, np.pi / 8, np.pi / 4), CONVERGENCE_AT_5_MM[(produce, shape)]):
         trace = squeeze(inst, inst.crush_force_n, deformable.RESOLUTION, yaw)
         assert trace.deformation.peak_indentation_m * 1e3 == pytest.approx(before, rel=0.05)
+
+
+def test_a_flex_that_does_not_come_to_rest_ends_as_an_error_row(tmp_path):
+    """Generated strawberry-001 is unstable as a flex at resolution 5 (its light corner nodes
+    run away on the table, 29 m/s within a second); settling says so, and its episode rows
+    and flex F_min carry the reason instead of a pinch that never finds the item."""
+    from dfgrasp.bench.assets import measure_reference
+    from dfgrasp.bench.episodes import InstanceTask, iter_instance
+    from dfgrasp.bench.runner import episode_specs
+    from dfgrasp.bench.suite import load_suite
+    from dfgrasp.produce import store
+
+    inst = generate_set(["strawberry"], [1], root=tmp_path, progress=False)[0]
+    with pytest.raises(SimulationError, match="strawberry-001 did not come to rest"):
+        Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], deformable=True).settle()
+    Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)]).settle()  # rigid: unaffected
+    bad = measure_reference(inst.directory, deformable=True)
+    reason = store.read_meta(inst.directory)[store.FLEX_REFERENCE_KEY]["reason"]
+    assert "did not come to rest" in reason
+    suite = replace(load_suite("deformable"), methods=("oracle",))
+    specs = tuple(episode_specs(suite, [bad]))
+    rows = list(iter_instance(InstanceTask(inst.directory, "test", specs, suite)))
+    assert rows and all(r.outcome == Outcome.ERROR.value for r in rows)
+    assert "did not come to rest" in rows[0].reason
