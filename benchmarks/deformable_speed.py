@@ -20,9 +20,9 @@
   (fewer steps, each about as dear), against the benchmark's 2 ms: CPU per squeeze and the
   error of each pinch's peak indentation and strain.
 - calibration: every deformable type's probe pinched at its crush force at the chosen
-  resolution, over the Hertz values of scoring.damage: damage.MODEL_RATIOS.
-- generated: the same ratios on generated instances (seeds 0 .. --seeds - 1 of every deformable
-  type) pinched at their own crush force: their spread per type, against the probe's ratio.
+  resolution, over the Hertz values of scoring.damage: the first calibration, for comparison.
+- generated: the same ratios on generated instances (seeds 0 .. 2 of every deformable type)
+  pinched at their own crush force: their spread per type and their means, damage.MODEL_RATIOS.
   --produce keeps the types named.
 - fmin: flex against rigid F_min of the deformable suite's instances (seed 0 of every deformable
   type) from the instance store, measured there where missing (about ten flex episodes an
@@ -45,6 +45,7 @@ import mujoco
 import numpy as np
 
 from dfgrasp.bench.assets import ensure_instances
+from dfgrasp.errors import SimulationError
 from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
 from dfgrasp.produce.generate import generate_set
@@ -204,7 +205,11 @@ def _pinches(inst, cfg: ExecutionConfig = SQUEEZE, resolution: int = RESOLUTION)
     """Peak indentation (mm) and strain (3, 2) of the squeezes turned by YAW_OFFSETS_RAD, the
     CPU seconds per squeeze, and the failures."""
     t0 = time.thread_time()
-    traces = [squeeze(inst, inst.crush_force_n, resolution, yaw, cfg) for yaw in YAW_OFFSETS_RAD]
+    try:
+        traces = [squeeze(inst, inst.crush_force_n, resolution, yaw, cfg)
+                  for yaw in YAW_OFFSETS_RAD]
+    except SimulationError as exc:  # e.g. a flex that does not settle
+        return None, time.thread_time() - t0, [str(exc)]
     cpu = (time.thread_time() - t0) / len(traces)
     failed = [t.error or "no contact" for t in traces if t.error or not t.contact]
     values = None if failed else np.array(
@@ -256,7 +261,7 @@ def calibration(root: Path) -> None:
               f"{elastic.young_modulus_pa(inst) / 1e3:>6.0f} {hertz.radius_m * 1e3:>5.1f} "
               f"{dfm.peak_indentation_m * 1e3:>9.3f} {ratios[produce][0]:>6.2f} "
               f"{dfm.peak_strain:>7.4f} {ratios[produce][1]:>6.2f}", flush=True)
-    print("damage.MODEL_RATIOS = {")
+    print("the probes' ratios (damage.MODEL_RATIOS comes from --parts generated) = {")
     for produce, (k_d, k_e) in ratios.items():
         print(f'    "{produce}": ModelRatio({k_d:.2f}, {k_e:.2f}),')
     print("}")
@@ -265,14 +270,19 @@ def calibration(root: Path) -> None:
 def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> None:
     print(f"\n== generated instances at resolution {RESOLUTION}: flex model / Hertz at the crush "
           f"force, seeds 0..{seeds - 1}")
-    print(f"{'type':>22} {'probe k_d':>9} {'k_d per seed':>20} {'spread':>7} {'probe k_e':>9} "
+    print(f"{'type':>22} {'used k_d':>9} {'k_d per seed':>20} {'spread':>7} {'used k_e':>9} "
           f"{'k_e per seed':>20} {'spread':>7}")
+    means: dict[str, np.ndarray] = {}
     for produce in elastic.deformable_types():
         if produce_only and produce not in produce_only.split(","):
             continue
         ratios = []
         for inst in generate_set([produce], list(range(seeds)), root=root, progress=False):
-            trace = squeeze(inst, inst.crush_force_n, RESOLUTION)
+            try:
+                trace = squeeze(inst, inst.crush_force_n, RESOLUTION)
+            except SimulationError as exc:  # e.g. a flex that does not settle
+                print(f"{inst.name:>22} failed: {exc}", flush=True)
+                continue
             if trace.error or not trace.contact:
                 print(f"{inst.name:>22} failed: {trace.error or 'no contact'}", flush=True)
                 continue
@@ -289,14 +299,19 @@ def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> No
             cells.append(f"{ref:>9.2f} {' '.join(f'{v:.2f}' for v in values[:, k]):>20} "
                          f"{spread:>7.0%}")
         print(f"{produce:>22} {' '.join(cells)}", flush=True)
+        means[produce] = values.mean(axis=0)
+    print("damage.MODEL_RATIOS from these seeds' means = {")
+    for produce, (k_d, k_e) in means.items():
+        print(f'    "{produce}": ModelRatio({k_d:.2f}, {k_e:.2f}),')
+    print("}")
 
 
 def fmin(root: Path, produce_only: str | None = None) -> None:
     del root  # the store's instances: their F_min are cached there
     types = [t for t in elastic.deformable_types()
              if not produce_only or t in produce_only.split(",")]
-    rigid = ensure_instances(types, 1, progress=False)
-    flex = ensure_instances(types, 1, progress=False, deformable=True)
+    rigid = ensure_instances(types, 1, workers=2, progress=False)
+    flex = ensure_instances(types, 1, workers=2, progress=True, deformable=True)
     print("\n== fmin: flex against rigid F_min (bisection to 1%), seed 0 of each type")
     print(f"{'instance':>24} {'Coulomb N':>9} {'rigid N':>8} {'x C':>5} {'flex N':>8} {'x C':>5} "
           f"{'flex/rigid':>10}")

@@ -38,25 +38,28 @@ class ModelRatio:
     strain: float  # k_e
 
 
-# Per produce type, measured at deformable.RESOLUTION on the type's probe (an ellipsoid, a box
-# for cut pieces, a cap on a stipe for mushrooms) by benchmarks/deformable_speed.py. The ratio
-# depends on the type: the grid resolves a contact well when the Hertz patch is large against a
-# cell, and a small, stiff item's patch is not.
+# Per produce type, the mean over generated instances (seeds 0 to 2) pinched at their own crush
+# force at deformable.RESOLUTION (benchmarks/deformable_speed.py --parts generated). Seeds whose
+# flex does not come to rest are left out (strawberry 1 and 2, avocado 1, button mushroom 2), and
+# avocado 2, which jitters at 0.43 m/s. The ratio depends on the type: the grid resolves a
+# contact well when the Hertz patch is large against a cell, and a small, stiff item's is not.
+# Its spread over the seeds is in docs/damage_model.md (up to 16% in indentation on fruit, 64%
+# on the cut watermelon flesh).
 MODEL_RATIOS = {
-    "grape": ModelRatio(0.76, 0.47),
-    "cherry": ModelRatio(0.72, 0.42),
-    "blueberry": ModelRatio(0.72, 0.51),
-    "strawberry": ModelRatio(0.66, 0.36),
-    "cherry-tomato": ModelRatio(0.88, 0.60),
-    "tomato": ModelRatio(0.67, 0.31),
-    "apple": ModelRatio(0.32, 0.08),
-    "nectarine": ModelRatio(0.55, 0.24),
-    "kiwi-fruit": ModelRatio(0.34, 0.10),
-    "avocado": ModelRatio(0.33, 0.11),
-    "watermelon-flesh": ModelRatio(0.24, 0.10),
-    "button-mushroom": ModelRatio(1.32, 0.60),
-    "shiitake-mushroom": ModelRatio(1.22, 0.52),
-    "king-oyster-mushroom": ModelRatio(0.53, 0.27),
+    "grape": ModelRatio(0.69, 0.39),
+    "cherry": ModelRatio(0.74, 0.43),
+    "blueberry": ModelRatio(0.67, 0.34),
+    "strawberry": ModelRatio(0.85, 0.68),
+    "cherry-tomato": ModelRatio(0.84, 0.55),
+    "tomato": ModelRatio(0.81, 0.44),
+    "apple": ModelRatio(0.43, 0.12),
+    "nectarine": ModelRatio(0.49, 0.20),
+    "kiwi-fruit": ModelRatio(0.35, 0.12),
+    "avocado": ModelRatio(0.66, 0.26),
+    "watermelon-flesh": ModelRatio(0.48, 0.21),
+    "button-mushroom": ModelRatio(1.64, 0.59),
+    "shiitake-mushroom": ModelRatio(2.15, 0.52),
+    "king-oyster-mushroom": ModelRatio(0.26, 0.16),
 }
 
 
