@@ -150,6 +150,7 @@ def candidates(root: Path, repeats: int = 4, steps: int = 40) -> None:
         "solver tolerance 1e-6": changed(tolerance=1e-6),
         "solver 5 iterations, 5 line search": changed(iterations=5, ls_iterations=5),
         "islands off": changed(disable=off.mjDSBL_ISLAND),
+        "conjugate-gradient solver": changed(solver=mujoco.mjtSolver.mjSOL_CG),
         "bound: no contacts": changed(disable=off.mjDSBL_CONTACT),
         "bound: no constraints": changed(disable=off.mjDSBL_CONSTRAINT),
     }
