@@ -133,6 +133,8 @@ def _parser() -> argparse.ArgumentParser:
     _add_selection(per)
     _add_names(per)
     per.add_argument("--out", type=Path, help="report folder (default: <runs>/perception)")
+    per.add_argument("--no-depth-noise", action="store_true",
+                     help="render exact depth (default: the D435 depth-noise model, as episodes see)")
 
     data = sub.add_parser("dataset", help="build a training set for a learned estimator")
     dsub = data.add_subparsers(dest="dataset_command", required=True)

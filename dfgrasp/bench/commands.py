@@ -290,6 +290,7 @@ def cmd_perception(args: argparse.Namespace) -> int:
     from dfgrasp.bench.assets import ensure, generated_refs, named_refs
     from dfgrasp.bench.perception_report import perception_report
     from dfgrasp.bench.suite import Suite
+    from dfgrasp.sim.depth_noise import D435
 
     names = _instance_names(args)
     if names is None:
@@ -299,7 +300,7 @@ def cmd_perception(args: argparse.Namespace) -> int:
         refs = named_refs(names)
     out = args.out if args.out is not None else _runs_parent(None) / "perception"
     _check_learned_checkpoint()
-    table = perception_report(ensure(refs), out)
+    table = perception_report(ensure(refs), out, depth_noise=None if args.no_depth_noise else D435)
     print(table)
     return 0
 

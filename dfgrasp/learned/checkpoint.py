@@ -16,7 +16,7 @@ from typing import Any
 from dfgrasp.errors import ConfigError
 from dfgrasp.learned.features import HAND_FEATURES, MODEL_POINTS, SCALE
 
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2  # 2: the PointNets' heads see the hand features over the scale
 PACKAGED = Path(__file__).parent / "data" / "volume.pt"
 ENV = "DFGRASP_VOLUME_CHECKPOINT"
 REBUILD = ("bench dataset volume --out /work/data/volume2 --seeds 10 --placements 8 && "

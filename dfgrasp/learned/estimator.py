@@ -1,7 +1,8 @@
 """The ``learned`` and ``learned-fused`` volume estimators: a PointNet over perception's cloud.
 
 The model sees only the cleaned cloud and the table height that perception hands every
-estimator; the checkpoint is loaded once per process and checked (``checkpoint``).
+estimator (its fixed subset of points and that subset's hand features over its scale,
+``features``); the checkpoint is loaded once per process and checked (``checkpoint``).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.learned.checkpoint import LoadedModels, checkpoint_path, load_checkpoint
-from dfgrasp.learned.features import centred, check_cloud, inference_subset
+from dfgrasp.learned.features import check_cloud, model_view, shape_features
 
 _LOADED: dict[Path, LoadedModels] = {}
 
@@ -33,6 +34,9 @@ def learned_volume(model: str, points: np.ndarray, table_z_m: float) -> float:
 
     check_cloud(points, "fused" if model.endswith("fused") else "primary-view")
     loaded = loaded_models()
-    cloud = centred(inference_subset(points), table_z_m)
-    target = Standard.from_state(loaded.payload["models"][model]["target"])
-    return float(predict(loaded.models[model], cloud[None], target)[0])
+    cloud, features = model_view(points, table_z_m)
+    entry = loaded.payload["models"][model]
+    scale = Standard.from_state(entry["features"]) if "features" in entry else None
+    return float(predict(loaded.models[model], Standard.from_state(entry["target"]), cloud[None],
+                         None if scale is None else shape_features(cloud, features)[None],
+                         scale)[0])

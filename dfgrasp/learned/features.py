@@ -3,7 +3,8 @@
 A cloud is centred on its footprint (x, y minus their mean) and measured up from the table,
 in decimetres; the scale is kept, since the volume depends on it. The hand features are the
 simple baseline's inputs: the paper's box edges, the height above the table, the spread of the
-points and the volume of their hull down to the table.
+points and the volume of their hull down to the table; the PointNet's head sees them divided
+by the cloud's scale (``shape_features``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ INFERENCE_SEED = 0  # the fixed subset of a cloud drawn at inference
 MIN_POINTS = 4  # a hull and a box need a solid's worth of points
 HAND_FEATURES = ("log box edge 1", "log box edge 2", "log box edge 3", "log height",
                  "log spread x", "log spread y", "log spread z", "log hull volume")
+LENGTH_POWER = np.array([1, 1, 1, 1, 1, 1, 1, 3])  # each hand feature's power of a length
 
 
 def check_cloud(points: np.ndarray, what: str) -> None:
@@ -46,6 +48,16 @@ def model_view(points: np.ndarray, table_z_m: float) -> tuple[np.ndarray, np.nda
     features of that subset."""
     subset = inference_subset(points)
     return centred(subset, table_z_m), hand_features(subset, table_z_m)
+
+
+def shape_features(cloud: np.ndarray, features: np.ndarray) -> np.ndarray:
+    """The hand features of a ``centred`` cloud with its size taken out: each divided by the
+    power of the cloud's scale (its largest distance from the footprint centre, the scale the
+    normalised PointNet divides by). What the PointNet's head sees: the size comes from the
+    scale alone, so the head does not read a size outside its training range as a shape."""
+    scale_m = np.linalg.norm(cloud, axis=-1).max(axis=-1) / SCALE
+    return (features - LENGTH_POWER * np.log(np.maximum(scale_m, 1e-9))[..., None]).astype(
+        np.float32)
 
 
 def hand_features(points: np.ndarray, table_z_m: float) -> np.ndarray:

@@ -30,24 +30,31 @@ class PointNet(nn.Module):
     the shape and takes the size from ``s``. Without it, raw centred coordinates go in."""
 
     def __init__(self, widths: Sequence[int] = (32, 64, 128), head: Sequence[int] = (64, 32),
-                 normalise: bool = False):
+                 normalise: bool = False, head_features: int = 0):
         super().__init__()
         self.normalise = normalise
+        self.head_features = head_features
         self.point_mlp = _mlp([3, *widths], last_relu=True)
-        self.head = _mlp([widths[-1] + int(normalise), *head, 1], last_relu=False)
+        self.head = _mlp([widths[-1] + int(normalise) + head_features, *head, 1], last_relu=False)
         if normalise:  # the std of the standardised target: set before training, saved with it
             self.register_buffer("target_std", torch.ones(()))
 
-    def forward(self, clouds: torch.Tensor) -> torch.Tensor:
-        """(B, N, 3) -> (B,)"""
+    def forward(self, clouds: torch.Tensor, features: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, N, 3) clouds and, with ``head_features``, (B, F) standardised hand features of
+        the same clouds, which the head sees beside the pooled feature -> (B,)"""
+        if (features is None) != (self.head_features == 0):
+            raise ValueError(f"this PointNet's head takes {self.head_features} hand features, "
+                             f"got {None if features is None else features.shape[-1]}")
+        side = [] if features is None else [features]
         if not self.normalise:
-            return self.head(self.point_mlp(clouds).max(dim=1).values).squeeze(-1)
+            pooled = self.point_mlp(clouds).max(dim=1).values
+            return self.head(torch.cat([pooled, *side], dim=-1)).squeeze(-1)
         xy = clouds[..., :2] - clouds[..., :2].mean(dim=1, keepdim=True)
         x = torch.cat([xy, clouds[..., 2:]], dim=-1)
         scale = x.norm(dim=-1).amax(dim=1).clamp_min(1e-3)
         pooled = self.point_mlp(x / scale[:, None, None]).max(dim=1).values
         log_s = scale.log()
-        residual = self.head(torch.cat([pooled, log_s[:, None]], dim=-1)).squeeze(-1)
+        residual = self.head(torch.cat([pooled, log_s[:, None], *side], dim=-1)).squeeze(-1)
         return residual + 3 * log_s / self.target_std
 
 

@@ -26,7 +26,7 @@ import numpy as np
 from dfgrasp.bench.perception_report import SummaryRow, VolumeRow, summarise
 from dfgrasp.errors import ConfigError
 from dfgrasp.learned.dataset import VolumeDataset, dataset_meta, load_dataset
-from dfgrasp.learned.features import MODEL_POINTS, centred, model_view
+from dfgrasp.learned.features import MODEL_POINTS, centred, model_view, shape_features
 from dfgrasp.learned.checkpoint import PACKAGED, save_checkpoint
 
 CM3 = 1e6  # targets are log volumes in cm^3
@@ -34,13 +34,15 @@ CM3 = 1e6  # targets are log volumes in cm^3
 
 @dataclass(frozen=True)
 class TrainConfig:
-    epochs: int = 40
-    loco_epochs: int = 15  # each of the eight leave-one-category-out trainings (time on 2 cores)
+    epochs: int = 80  # 40 read 6.3% held-out, 80 5.8% (benchmarks/learned_volume_ablation.py)
+    loco_epochs: int = 30  # each of the eight leave-one-category-out trainings (time on 2 cores)
     batch_size: int = 32
     lr: float = 2e-3
     widths: tuple[int, ...] = (32, 64, 128)
     head: tuple[int, ...] = (64, 32)
     normalise: bool = True  # scale-normalised clouds, a residual over the scale's cube (models)
+    head_features: bool = True  # the head also sees the cloud's hand features over its scale
+    jitter_dm: float = 0.0  # std of the Gaussian jitter added to every training point (dm)
     feature_hidden: int = 32
     feature_epochs: int = 300
     test_fraction: float = 0.25
@@ -60,7 +62,8 @@ def build_model(kind: str, config: dict[str, Any]):
     from dfgrasp.learned.models import FeatureMLP, PointNet
 
     if kind == "pointnet":
-        return PointNet(config["widths"], config["head"], config["normalise"])
+        return PointNet(config["widths"], config["head"], config["normalise"],
+                        len(HAND_FEATURES) if config["head_features"] else 0)
     if kind == "mlp":
         return FeatureMLP(len(HAND_FEATURES), config["feature_hidden"])
     raise ConfigError(f"unknown learned model kind {kind!r}; known: pointnet, mlp")
@@ -93,20 +96,22 @@ def log_volume(volume_m3: np.ndarray) -> np.ndarray:
     return np.log(np.asarray(volume_m3) * CM3)
 
 
-def fit_pointnet(clouds: np.ndarray, log_v: np.ndarray, cfg: TrainConfig, epochs: int,
-                 seed: int) -> tuple[Any, Standard, list[float]]:
-    """PointNet on (K, P, 3) centred clouds; returns the model, the target scaler and the
-    mean L1 loss (standardised log volume) of every epoch."""
+def fit_pointnet(clouds: np.ndarray, features: np.ndarray, log_v: np.ndarray, cfg: TrainConfig,
+                 epochs: int, seed: int) -> tuple[Any, Standard, Standard | None, list[float]]:
+    """PointNet on (K, P, 3) centred clouds and, with ``cfg.head_features``, the (K, F) shape
+    features of their inference subsets (``features.shape_features``); returns the model, the target scaler, the feature
+    scaler (None without head features) and the mean L1 loss (standardised log volume) of
+    every epoch."""
     import torch
-
-    from dfgrasp.learned.models import PointNet
 
     torch.manual_seed(seed)
     gen = torch.Generator().manual_seed(seed)
     target = Standard.of(log_v)
+    scale = Standard.of(features) if cfg.head_features else None
     x_all = torch.from_numpy(clouds)
+    f_all = None if scale is None else torch.from_numpy(scale.apply(features))
     y_all = torch.from_numpy(target.apply(log_v))
-    model = PointNet(cfg.widths, cfg.head, cfg.normalise)
+    model = build_model("pointnet", asdict(cfg))
     if cfg.normalise:
         model.target_std.fill_(float(target.std))
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
@@ -124,14 +129,17 @@ def fit_pointnet(clouds: np.ndarray, log_v: np.ndarray, cfg: TrainConfig, epochs
             c, s = torch.cos(theta)[:, None], torch.sin(theta)[:, None]
             x = torch.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1],
                              x[..., 2]], dim=-1)
-            loss = torch.nn.functional.l1_loss(model(x), y_all[batch])
+            if cfg.jitter_dm:
+                x = x + cfg.jitter_dm * torch.randn(x.shape, generator=gen)
+            out = model(x) if f_all is None else model(x, f_all[batch])
+            loss = torch.nn.functional.l1_loss(out, y_all[batch])
             opt.zero_grad()
             loss.backward()
             opt.step()
             sched.step()
             total += loss.item() * len(batch)
         losses.append(total / len(x_all))
-    return model.eval(), target, losses
+    return model.eval(), target, scale, losses
 
 
 def fit_features(features: np.ndarray, log_v: np.ndarray, cfg: TrainConfig,
@@ -155,14 +163,19 @@ def fit_features(features: np.ndarray, log_v: np.ndarray, cfg: TrainConfig,
     return model.eval(), scale, target, losses
 
 
-def predict(model: Any, inputs: np.ndarray, target: Standard,
-            scale: Standard | None = None) -> np.ndarray:
-    """Volumes (m^3) from a model and its scalers; ``inputs`` are clouds or hand features."""
+def predict(model: Any, target: Standard, clouds: np.ndarray | None = None,
+            features: np.ndarray | None = None, scale: Standard | None = None) -> np.ndarray:
+    """Volumes (m^3) from a model and its scalers: a PointNet takes ``clouds`` (and, when its
+    head has them, their hand ``features``), the MLP the ``features`` alone; ``scale``
+    standardises the features."""
     import torch
 
-    x = inputs if scale is None else scale.apply(inputs)
+    inputs = [] if clouds is None else [clouds]
+    if features is not None:
+        inputs.append(features if scale is None else scale.apply(features))
     with torch.no_grad():
-        z = model(torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))).numpy()
+        z = model(*(torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
+                    for x in inputs)).numpy()
     return np.exp(target.invert(z)) / CM3
 
 
@@ -174,17 +187,23 @@ class Inputs:
     fused: np.ndarray
     primary_eval: np.ndarray  # (K, MODEL_POINTS, 3), the inference subset
     fused_eval: np.ndarray
-    features: np.ndarray  # (K, F) hand features of the primary view's inference subset
+    features: np.ndarray  # (K, F) hand features of the primary view's inference subset (the MLP's)
+    primary_head: np.ndarray  # (K, F) their shape features (the primary PointNet's head)
+    fused_head: np.ndarray  # (K, F) the shape features of the fused cloud's inference subset
     log_v: np.ndarray
 
 
 def model_inputs(ds: VolumeDataset) -> Inputs:
     primary = [model_view(p, z) for p, z in zip(ds.primary, ds.table_z)]
     fused = [model_view(p, z) for p, z in zip(ds.fused, ds.table_z)]
+    primary_eval, fused_eval = np.stack([c for c, _ in primary]), np.stack([c for c, _ in fused])
+    features = np.stack([f for _, f in primary])
     return Inputs(
         primary=centred(ds.primary, ds.table_z), fused=centred(ds.fused, ds.table_z),
-        primary_eval=np.stack([c for c, _ in primary]), fused_eval=np.stack([c for c, _ in fused]),
-        features=np.stack([f for _, f in primary]), log_v=log_volume(ds.volume),
+        primary_eval=primary_eval, fused_eval=fused_eval, features=features,
+        primary_head=shape_features(primary_eval, features),
+        fused_head=shape_features(fused_eval, np.stack([f for _, f in fused])),
+        log_v=log_volume(ds.volume),
     )
 
 
@@ -204,16 +223,21 @@ class Trained:
 
     models: dict[str, Any]
     targets: dict[str, Standard]
-    feature_scale: Standard
+    scales: dict[str, Standard | None]  # each model's hand-feature scaler (None: no features)
     losses: dict[str, list[float]]
 
     def volumes(self, inputs: Inputs, keep: np.ndarray) -> dict[str, np.ndarray]:
         """Each model's volumes, and the visible hull's for reference, on rows ``keep``."""
-        clouds = {"learned": inputs.primary_eval, "learned-fused": inputs.fused_eval}
-        out = {name: predict(self.models[name], x[keep], self.targets[name])
-               for name, x in clouds.items() if name in self.models}
-        out["features"] = predict(self.models["features"], inputs.features[keep],
-                                  self.targets["features"], self.feature_scale)
+        seen = {"learned": (inputs.primary_eval, inputs.primary_head),
+                "learned-fused": (inputs.fused_eval, inputs.fused_head),
+                "features": (None, inputs.features)}
+        out = {}
+        for name, (clouds, features) in seen.items():
+            if name in self.models:
+                scale = self.scales[name]
+                out[name] = predict(self.models[name], self.targets[name],
+                                    None if clouds is None else clouds[keep],
+                                    None if scale is None else features[keep], scale)
         out["hull"] = np.exp(inputs.features[keep, -1])
         return out
 
@@ -221,22 +245,26 @@ class Trained:
 def train_all(inputs: Inputs, keep: np.ndarray, cfg: TrainConfig, epochs: int,
               fused: bool = True) -> Trained:
     y = inputs.log_v[keep]
-    models, targets, losses = {}, {}, {}
-    models["learned"], targets["learned"], losses["learned"] = fit_pointnet(
-        inputs.primary[keep], y, cfg, epochs, cfg.seed)
+    models, targets, scales, losses = {}, {}, {}, {}
+    views = {"learned": (inputs.primary, inputs.primary_head, cfg.seed)}
     if fused:
-        models["learned-fused"], targets["learned-fused"], losses["learned-fused"] = fit_pointnet(
-            inputs.fused[keep], y, cfg, epochs, cfg.seed + 1)
-    models["features"], scale, targets["features"], losses["features"] = fit_features(
-        inputs.features[keep], y, cfg, cfg.seed + 2)
-    return Trained(models, targets, scale, losses)
+        views["learned-fused"] = (inputs.fused, inputs.fused_head, cfg.seed + 1)
+    for name, (clouds, features, seed) in views.items():
+        models[name], targets[name], scales[name], losses[name] = fit_pointnet(
+            clouds[keep], features[keep], y, cfg, epochs, seed)
+    models["features"], scales["features"], targets["features"], losses["features"] = \
+        fit_features(inputs.features[keep], y, cfg, cfg.seed + 2)
+    return Trained(models, targets, scales, losses)
 
 
-def score(ds: VolumeDataset, keep: np.ndarray, volumes: dict[str, np.ndarray]) -> list[SummaryRow]:
-    """The perception report's summary (MAPE, STD, median per category) of each estimator."""
+def score(ds: VolumeDataset, keep: np.ndarray, volumes: dict[str, np.ndarray],
+          by_produce: bool = False) -> list[SummaryRow]:
+    """The perception report's summary (MAPE, STD, median per category, or per produce type
+    with ``by_produce``) of each estimator."""
     idx = np.flatnonzero(keep)
+    groups = ds.produce if by_produce else ds.category
     rows = [VolumeRow(instance=f"{ds.produce[i]}-{ds.seed[i]:03d}/{ds.placement[i]}",
-                      produce=str(ds.produce[i]), category=str(ds.category[i]),
+                      produce=str(ds.produce[i]), category=str(groups[i]),
                       source="generated", estimator=name,
                       true_volume_m3=float(ds.volume[i]), volume_m3=float(v[j]),
                       ratio=float(v[j] / ds.volume[i]), occupancy=None, box_to_true_box=None)
@@ -284,9 +312,12 @@ def run_job(job: Job) -> dict[str, Any]:
                 "observations": len(ds), "train_s": time.perf_counter() - t0}
     test = ds.category == job.left_out
     trained = train_all(inputs, ~test, job.cfg, job.cfg.loco_epochs, fused=False)
-    rows = [{**r, "left_out": job.left_out} for r in _rows(score(ds, test, trained.volumes(inputs, test)))
+    volumes = trained.volumes(inputs, test)
+    rows = [{**r, "left_out": job.left_out} for r in _rows(score(ds, test, volumes))
             if r["group"] == job.left_out]
-    return {"rows": rows, "train_s": time.perf_counter() - t0}
+    produce = [{**r, "left_out": job.left_out} for r in _rows(score(ds, test, volumes, True))
+               if r["group"] != "all"]
+    return {"rows": rows, "produce_rows": produce, "train_s": time.perf_counter() - t0}
 
 
 def run_jobs(jobs: list[Job], workers: int, progress) -> list[dict[str, Any]]:
@@ -323,6 +354,7 @@ def train_command(data_dir: Path, out: Path | None = None, epochs: int | None = 
     metrics: dict[str, Any] = {"held_out": held["rows"]}
     if loco:
         metrics["loco"] = [r for result in left for r in result["rows"]]
+        metrics["loco_produce"] = [r for result in left for r in result["produce_rows"]]
     kinds = {"learned": "pointnet", "learned-fused": "pointnet", "features": "mlp"}
     path = save_checkpoint(PACKAGED if out is None else Path(out), {
         "config": asdict(cfg),
@@ -333,8 +365,8 @@ def train_command(data_dir: Path, out: Path | None = None, epochs: int | None = 
                  "train_seeds": held["train_seeds"], "test_seeds": held["test_seeds"]},
         "models": {name: {"kind": kinds[name], "state": trained.models[name].state_dict(),
                           "target": trained.targets[name].state(),
-                          **({"features": trained.feature_scale.state()}
-                             if name == "features" else {})}
+                          **({"features": trained.scales[name].state()}
+                             if trained.scales[name] is not None else {})}
                    for name in kinds},
         "losses": trained.losses,
         "metrics": metrics,
@@ -346,6 +378,8 @@ def train_command(data_dir: Path, out: Path | None = None, epochs: int | None = 
                           f"({held['n_test']} observations)")]
     if loco:
         text.append(loco_table(metrics["loco"]))
+        text.append(summary_table(metrics["loco_produce"], "Leave one category out, per produce "
+                                  "type of the left-out category"))
     text.append(f"checkpoint: {path} (held-out training {held['train_s']:.0f} s, "
                 f"all trainings {wall_s:.0f} s wall)")
     return "\n\n".join(text)
@@ -355,11 +389,13 @@ def loco_table(rows: list[dict[str, Any]]) -> str:
     names = list(dict.fromkeys(r["estimator"] for r in rows))
     cats = list(dict.fromkeys(r["left_out"] for r in rows))
     by = {(r["left_out"], r["estimator"]): r for r in rows}
-    lines = ["Leave one category out (train on seven, test on the eighth; MAPE %, median in brackets)",
+    lines = ["Leave one category out (train on seven, test on the eighth; MAPE % +- STD, median "
+             "APE in brackets)",
              "", "| left out | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for cat in cats:
         lines.append(f"| {cat} | " + " | ".join(
-            f"{by[cat, n]['mape_pct']:.1f} ({by[cat, n]['median_ape_pct']:.1f})" for n in names) + " |")
+            f"{by[cat, n]['mape_pct']:.1f} +- {by[cat, n]['std_pct']:.1f} "
+            f"({by[cat, n]['median_ape_pct']:.1f})" for n in names) + " |")
     means = [np.mean([by[c, n]["mape_pct"] for c in cats]) for n in names]
     lines.append(f"| mean of {len(cats)} | " + " | ".join(f"{m:.1f}" for m in means) + " |")
     return "\n".join(lines)

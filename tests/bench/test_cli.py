@@ -153,3 +153,20 @@ def test_instance_table_summarises_f_min_against_coulomb():
     text = instance_table([inst("a", 1.0), inst("b", 1.05), inst("c", 2.0)])
     assert text.splitlines()[-1] == ("F_min / (m g / 2 mu): median 1.05, 2 of 3 within 10%, "
                                      "range 1.00 to 2.00")
+
+
+@pytest.mark.parametrize("flag, noise", [((), True), (("--no-depth-noise",), False)])
+def test_perception_renders_with_the_d435_noise_unless_told_not_to(capsys, monkeypatch, tmp_path,
+                                                                   flag, noise):
+    """The issue's protocol (and every episode) is noise on; `--no-depth-noise` measures the
+    estimators on exact depth."""
+    from dfgrasp.bench import assets, perception_report
+    from dfgrasp.sim.depth_noise import D435
+
+    seen = {}
+    monkeypatch.setattr(assets, "ensure", lambda refs: [])
+    monkeypatch.setattr(perception_report, "perception_report",
+                        lambda insts, out, depth_noise=None: seen.setdefault("noise", depth_noise))
+    code, _, err = _bench(capsys, "perception", "--produce", "apple", "--out", str(tmp_path), *flag)
+    assert code == 0, err
+    assert seen["noise"] is (D435 if noise else None)

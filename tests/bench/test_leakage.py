@@ -230,3 +230,32 @@ def test_the_learned_grasp_planner_reads_no_simulator_truth(generated):
     b = plan(GraspInput(p.fused_points_m, obs.table_z_m, obs.gripper, noisy, p.mask))
     assert a.pose is not None, a.reason
     assert (a.pose, a.rect, a.reason) == (b.pose, b.rect, b.reason)
+
+
+@pytest.mark.parametrize("name", ["learned", "learned-fused"])
+def test_the_learned_volume_network_gets_the_cloud_and_its_hand_features_only(name, monkeypatch):
+    """Every tensor the PointNet receives is computed from the estimator's cloud and table
+    height (its fixed subset, and that subset's hand features over its scale for the head): the
+    network's forward is given exactly ``model_view`` of the cloud, nothing else."""
+    import numpy as np
+    import torch
+
+    from dfgrasp.learned.estimator import loaded_models
+    from dfgrasp.learned.features import model_view, shape_features
+    from dfgrasp.learned.train import Standard
+    from dfgrasp.perception.volume import ESTIMATORS, TargetClouds
+
+    rng = np.random.default_rng(7)
+    primary = rng.normal(scale=0.03, size=(900, 3)) + [0.1, -0.05, 0.79]
+    fused = rng.normal(scale=0.03, size=(1500, 3)) + [0.1, -0.05, 0.79]
+    loaded = loaded_models()
+    model = loaded.models[name]
+    seen = []
+    monkeypatch.setattr(model, "forward", lambda *args: seen.append(args) or torch.zeros(1))
+    ESTIMATORS.get(name)(TargetClouds(primary, fused, 0.75, ()))
+    cloud, features = model_view(fused if name.endswith("fused") else primary, 0.75)
+    scale = Standard.from_state(loaded.payload["models"][name]["features"])
+    (args,) = seen
+    assert len(args) == 2
+    assert torch.equal(args[0], torch.from_numpy(cloud[None]))
+    assert torch.equal(args[1], torch.from_numpy(scale.apply(shape_features(cloud, features)[None])))

@@ -32,7 +32,8 @@ def test_a_missing_checkpoint_names_the_rebuild_command(tmp_path):
 
 
 @pytest.mark.parametrize("change, why", [
-    (lambda p: p.update(format=99), "is format 99, this code reads format 1"),
+    (lambda p: p.update(format=99), "is format 99, this code reads format 2"),
+    (lambda p: p.update(format=1), "is format 1, this code reads format 2"),  # no head features
     (lambda p: p["input"].update(points=512), "was made for inputs"),
     (lambda p: p["input"]["hand_features"].pop(), "was made for inputs"),
     (lambda p: p["config"].update(widths=[16, 32, 64]), "does not fit model 'learned'"),

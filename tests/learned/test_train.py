@@ -7,7 +7,8 @@ import torch
 from dfgrasp.errors import ConfigError
 from dfgrasp.learned import train
 from dfgrasp.learned.checkpoint import load_checkpoint
-from dfgrasp.learned.features import centred
+from dfgrasp.learned.features import (HAND_FEATURES, LENGTH_POWER, centred, hand_features,
+                                      model_view, shape_features)
 
 
 def ellipsoid_clouds(count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -20,23 +21,63 @@ def ellipsoid_clouds(count: int, rng: np.random.Generator) -> tuple[np.ndarray, 
     return pts, 4 / 3 * np.pi * axes.prod(axis=1)
 
 
+def features_of(clouds: np.ndarray) -> np.ndarray:
+    """The shape features the PointNet's head sees, of clouds resting on z = 0."""
+    return shape_features(centred(clouds, np.zeros(len(clouds))),
+                          np.stack([hand_features(c, 0.0) for c in clouds]))
+
+
+def test_the_shape_features_are_the_hand_features_without_the_size():
+    """Scaled by 2 about its footprint, a cloud's hand features grow by log 2 (its hull volume
+    by 3 log 2); the head's shape features do not change."""
+    clouds, _ = ellipsoid_clouds(3, np.random.default_rng(4))
+    for cloud in clouds:
+        small, big = model_view(cloud, 0.0), model_view(2 * cloud, 0.0)
+        assert np.allclose(big[1] - small[1], LENGTH_POWER * np.log(2), atol=1e-5)
+        assert np.allclose(shape_features(*big), shape_features(*small), atol=1e-5)
+
+
 def test_a_few_epochs_lower_the_loss():
     clouds, volume = ellipsoid_clouds(48, np.random.default_rng(0))
     cfg = train.TrainConfig(batch_size=16, lr=1e-2)
     train.deterministic(cfg.threads)
-    _, _, losses = train.fit_pointnet(centred(clouds, np.zeros(48)),
-                                      train.log_volume(volume), cfg, epochs=10, seed=0)
+    *_, losses = train.fit_pointnet(centred(clouds, np.zeros(48)), features_of(clouds),
+                                    train.log_volume(volume), cfg, epochs=10, seed=0)
     assert losses[-1] < 0.8 * losses[0], losses  # 0.775 to 0.547 when measured
 
 
-def test_training_twice_gives_the_same_weights():
+@pytest.mark.parametrize("jitter_dm", [0.0, 0.005])
+def test_training_twice_gives_the_same_weights(jitter_dm):
+    """The augmentation (point subsets, yaw, jitter) is drawn from the seeded generator."""
     clouds, volume = ellipsoid_clouds(32, np.random.default_rng(1))
-    x, y = centred(clouds, np.zeros(32)), train.log_volume(volume)
-    cfg = train.TrainConfig(batch_size=16)
+    x, f, y = centred(clouds, np.zeros(32)), features_of(clouds), train.log_volume(volume)
+    cfg = train.TrainConfig(batch_size=16, jitter_dm=jitter_dm)
     train.deterministic(cfg.threads)
-    a = train.fit_pointnet(x, y, cfg, epochs=2, seed=3)[0].state_dict()
-    b = train.fit_pointnet(x, y, cfg, epochs=2, seed=3)[0].state_dict()
+    a = train.fit_pointnet(x, f, y, cfg, epochs=2, seed=3)[0].state_dict()
+    b = train.fit_pointnet(x, f, y, cfg, epochs=2, seed=3)[0].state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
+    other = train.fit_pointnet(x, f, y, cfg, epochs=2, seed=4)[0].state_dict()
+    assert not all(torch.equal(a[k], other[k]) for k in a)  # the seed does reach the draws
+
+
+def test_the_head_sees_the_standardised_hand_features_beside_the_pooled_feature():
+    clouds, volume = ellipsoid_clouds(24, np.random.default_rng(5))
+    x, f, y = centred(clouds, np.zeros(24)), features_of(clouds), train.log_volume(volume)
+    cfg = train.TrainConfig(batch_size=8)
+    train.deterministic(cfg.threads)
+    model, target, scale, _ = train.fit_pointnet(x, f, y, cfg, epochs=1, seed=0)
+    assert model.head_features == len(HAND_FEATURES) and scale is not None
+    seen = []
+    model.head.register_forward_hook(lambda _m, inp, _o: seen.append(inp[0]))
+    train.predict(model, target, x[:, :256], f, scale)
+    head_in = seen[0]
+    assert head_in.shape == (24, cfg.widths[-1] + 1 + len(HAND_FEATURES))
+    assert torch.allclose(head_in[:, -len(HAND_FEATURES):], torch.from_numpy(scale.apply(f)))
+    with pytest.raises(ValueError, match="takes 8 hand features, got None"):
+        model(torch.from_numpy(x))
+    plain, _, none, _ = train.fit_pointnet(x, f, y, train.TrainConfig(batch_size=8,
+                                           head_features=False), epochs=1, seed=0)
+    assert none is None and plain.head_features == 0
 
 
 def test_checkpoint_round_trip_keeps_config_seeds_metrics_and_predictions(tiny_data,
@@ -46,7 +87,7 @@ def test_checkpoint_round_trip_keeps_config_seeds_metrics_and_predictions(tiny_d
     assert "Held-out seeds [1001]" in text
     loaded = load_checkpoint(path)
     p = loaded.payload
-    assert p["config"]["epochs"] == 2 and p["config"]["seed"] == 0
+    assert p["config"]["epochs"] == 2 and p["config"]["seed"] == 0 and p["config"]["head_features"]
     assert p["data"]["train_seeds"] == [1000] and p["data"]["test_seeds"] == [1001]
     assert p["data"]["spec"]["types"] == ["apple", "banana"]
     assert p["command"] == f"bench train volume --data {root} --seed 0 --epochs 2"
@@ -55,8 +96,10 @@ def test_checkpoint_round_trip_keeps_config_seeds_metrics_and_predictions(tiny_d
     # the loaded models predict what the metrics were computed from
     inputs = train.model_inputs(data)
     keep = data.seed == 1001
-    target = train.Standard.from_state(p["models"]["learned"]["target"])
-    volumes = train.predict(loaded.models["learned"], inputs.primary_eval[keep], target)
+    entry = p["models"]["learned"]
+    target = train.Standard.from_state(entry["target"])
+    volumes = train.predict(loaded.models["learned"], target, inputs.primary_eval[keep],
+                            inputs.primary_head[keep], train.Standard.from_state(entry["features"]))
     ape = 100 * np.abs(volumes / data.volume[keep] - 1)
     assert held["all", "learned"]["mape_pct"] == pytest.approx(ape.mean())
 
