@@ -1,6 +1,6 @@
 """Learned grasp inference time per 300 x 300 depth crop on one core (target: 20 ms).
 
-Times the whole stage: OpenCV inpainting and resizing, the GG-CNN forward pass (the packaged
+Times the whole stage: the height above the table, OpenCV inpainting and resizing, the GG-CNN forward pass (the packaged
 checkpoint, one torch thread) and the smoothing and argmax. The crops are a grasp dataset's
 D435-noised depth crops (``--data``, the first ``--repeats``) or, without one, a synthetic crop
 with D435-like holes. The same pipeline is timed with GG-CNN's published widths (the last
@@ -25,27 +25,31 @@ import torch
 from dfgrasp.errors import DfgraspError
 from dfgrasp.learned.grasp_data import CROP_PX, load_grasp_dataset
 from dfgrasp.learned.grasp_net import build_ggcnn, load
-from dfgrasp.perception.grasp_learned import best_rect, preprocess, run_net
+from dfgrasp.perception.grasp_learned import CropView, best_rect, preprocess, run_net
 
 TARGET_MS = 20.0
 
 
-def synthetic_crop() -> tuple[np.ndarray, np.ndarray]:
+def synthetic_crop() -> tuple[np.ndarray, np.ndarray, CropView]:
+    """A disk 5 cm above the table under a camera 0.55 m above it looking straight down."""
     rng = np.random.default_rng(0)
     yy, xx = np.mgrid[:CROP_PX, :CROP_PX]
     crop = np.full((CROP_PX, CROP_PX), 0.55, np.float32)
     disk = (xx - 150) ** 2 + (yy - 150) ** 2 < 40 ** 2
     crop[disk] = 0.50
     crop[rng.random(crop.shape) < 0.01] = 0.0  # holes
-    return crop, disk
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    pose[2, 3] = 0.55
+    return crop, disk, CropView(0, 0, (625.0, 625.0, 150.0, 150.0), pose, 0.0)
 
 
-def time_stage(model, crops: list[tuple[np.ndarray, np.ndarray]]) -> tuple[float, float]:
+def time_stage(model, crops: list[tuple[np.ndarray, np.ndarray, CropView]]) -> tuple[float, float]:
     """Median (wall, CPU) milliseconds per crop, after three warm-up crops."""
     wall, cpu = [], []
-    for depth, mask in crops[:3] + crops:
+    for depth, mask, view in crops[:3] + crops:
         w, c = time.perf_counter(), time.process_time()
-        best_rect(run_net(model, preprocess(depth)), mask, 20.0)
+        best_rect(run_net(model, preprocess(depth, view)), mask, 20.0)
         wall.append(time.perf_counter() - w)
         cpu.append(time.process_time() - c)
     return 1000 * float(np.median(wall[3:])), 1000 * float(np.median(cpu[3:]))
@@ -63,8 +67,8 @@ def main() -> None:
         what = "synthetic crop"
     else:
         ds = load_grasp_dataset(args.data)
-        crops = [(ds.depth[i], ds.mask[i]) for i in range(min(args.repeats, len(ds)))]
-        holes = np.mean([(d <= 0).mean() for d, _ in crops])
+        crops = [(ds.depth[i], ds.mask[i], ds.view(i)) for i in range(min(args.repeats, len(ds)))]
+        holes = np.mean([(d <= 0).mean() for d, _, _ in crops])
         what = f"{len(crops)} crops of {args.data} ({100 * holes:.1f} % holes)"
     published = build_ggcnn(replace(payload["cfg"], head_width=32)).eval()
     wall_ms, cpu_ms = time_stage(model, crops)

@@ -150,11 +150,16 @@ def _parser() -> argparse.ArgumentParser:
     dgr = dsub.add_parser("grasp", help="depth crops and simulator-labelled pinch rectangles")
     dgr.add_argument("--out", type=Path, required=True, help="dataset folder (keep it out of git)")
     _add_selection(dgr)
-    dgr.add_argument("--seeds", type=int, default=2, help="instance seeds per type")
+    dgr.add_argument("--seeds", type=int, default=5,
+                     help="instance seeds per type (default 5; a dataset in --out with fewer "
+                          "seeds is extended)")
     dgr.add_argument("--seed-base", type=int, help="first instance seed (default 1000)")
     dgr.add_argument("--scenes", type=_csv, default=("tabletop", "clutter"),
                      help="scenes each instance is placed in (default tabletop,clutter)")
-    dgr.add_argument("--candidates", type=int, default=40, help="pinch candidates per crop")
+    dgr.add_argument("--candidates", type=int, default=16,
+                     help="pinch candidates per crop (default 16)")
+    dgr.add_argument("--upgrade", action="store_true",
+                     help="add the crops' views to the version 2 dataset in --out (replays it)")
     dgr.add_argument("--workers", type=int, default=_default_workers())
     _add_executor(dgr)
     dgr.add_argument("--no-progress", action="store_true")

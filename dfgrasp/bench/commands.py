@@ -312,6 +312,12 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
     base = SEED_BASE if args.seed_base is None else args.seed_base
     cluster = _cluster(args)
+    if args.dataset_command == "grasp" and args.upgrade:
+        from dfgrasp.learned.grasp_data import upgrade_grasp_dataset
+
+        upgrade_grasp_dataset(args.out, workers=args.workers, progress=not args.no_progress)
+        print(f"{args.out}: the crops' views added")
+        return 0
     if args.dataset_command == "grasp":
         from dfgrasp.learned.grasp_data import GraspDatasetSpec, build_grasp_dataset
 

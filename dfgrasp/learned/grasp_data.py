@@ -37,7 +37,7 @@ import numpy as np
 from dfgrasp.errors import ConfigError, DfgraspError
 from dfgrasp.learned.dataset import DatasetSpec, map_jobs
 
-GRASP_DATASET_VERSION = 2  # 2: labels from full episodes
+GRASP_DATASET_VERSION = 3  # 2: labels from full episodes; 3: each crop's view (camera, origin, table)
 CROP_PX = 300
 DATA_FILE = "grasp.npz"
 META_FILE = "grasp_dataset.json"
@@ -46,6 +46,7 @@ FINGER_M = 0.012  # finger thickness outside each pad face (placement.GAP_M leav
 CONTACT_BAND_M = 0.001  # surface samples this close to a pad's first touch are its contacts
 CONTACTS_PER_PAD = 6
 LABEL_SURFACE_SAMPLES = 6000
+VIEW_FIELDS = ("origin", "intrinsics", "cam_to_world", "table_z")  # where each crop sits
 
 
 @dataclass(frozen=True)
@@ -268,6 +269,62 @@ def observation_scene(type_name: str, seed: int, scene_name: str, k: int, root: 
     return scene, rng
 
 
+def replay_view(type_name: str, seed: int, scene_name: str, k: int, root: Path,
+                all_types: tuple[str, ...], spec: dict, depth: np.ndarray):
+    """(scene, observation, crop origin) of one stored observation replayed; its primary view's
+    crop must equal the stored ``depth`` (else a changed renderer or generator)."""
+    from dfgrasp.produce.catalog import catalog, label
+    from dfgrasp.sim.camera import Cameras
+    from dfgrasp.sim.depth_noise import D435
+    from dfgrasp.sim.observe import observe
+
+    scene, rng = observation_scene(type_name, seed, scene_name, k, root, all_types)
+    with Cameras(scene, spec["width"], spec["height"]) as cams:
+        obs = observe(scene, cams, tuple(label(n) for n in catalog()),
+                      depth_noise=D435 if spec["noise"] else None, rng=rng)
+    top, left = crop_box(obs.frames[0].segmentation == 1)
+    replayed = obs.frames[0].depth_m[top:top + depth.shape[0], left:left + depth.shape[1]]
+    if not np.array_equal(replayed, depth[:replayed.shape[0], :replayed.shape[1]]):
+        raise DfgraspError(f"{type_name}-{seed} {scene_name}: the replayed view differs from the "
+                           f"dataset's crop (a changed renderer or generator?)")
+    return scene, obs, (top, left)
+
+
+def _view_of(job: tuple) -> list[dict]:
+    _, obs, origin = replay_view(*job)
+    frame = obs.frames[0]
+    k = frame.intrinsics
+    return [dict(origin=origin, intrinsics=(k.fx, k.fy, k.cx, k.cy),
+                 cam_to_world=np.asarray(frame.cam_to_world, np.float64), table_z=obs.table_z_m)]
+
+
+def upgrade_grasp_dataset(data_dir: Path, workers: int = 1, progress: bool = True) -> None:
+    """Add each crop's view (``VIEW_FIELDS``) to a version 2 dataset by replaying its
+    observations (each replay checked equal to the stored crop); labels are kept as they are."""
+    from tqdm import tqdm
+
+    data_dir = Path(data_dir)
+    meta_path = data_dir / META_FILE
+    if not meta_path.exists():
+        raise ConfigError(f"{data_dir} holds no grasp dataset ({META_FILE} is missing)")
+    meta = json.loads(meta_path.read_text())
+    if meta.get("version") != 2:
+        raise ConfigError(f"{data_dir} is a version {meta.get('version')} grasp dataset; only "
+                          f"version 2 is upgraded (to {GRASP_DATASET_VERSION})")
+    with np.load(data_dir / DATA_FILE) as data:
+        arrays = {k: data[k] for k in data.files}
+    spec = meta["spec"]
+    jobs = [(str(arrays["produce"][i]), int(arrays["seed"][i]), str(arrays["scene"][i]),
+             int(arrays["placement"][i]), data_dir / "instances", tuple(spec["types"]), spec,
+             arrays["depth"][i]) for i in range(len(arrays["depth"]))]
+    bar = tqdm(total=len(jobs), desc="views", unit="obs", disable=not progress)
+    views = [v for rows in map_jobs(_view_of, jobs, workers, bar) for v in rows]
+    for key in VIEW_FIELDS:
+        arrays[key] = np.asarray([v[key] for v in views])
+    np.savez_compressed(data_dir / DATA_FILE, **arrays)
+    meta_path.write_text(json.dumps({**meta, "version": GRASP_DATASET_VERSION}, indent=1) + "\n")
+
+
 def _observe(job: tuple[str, int, str, int, GraspDatasetSpec, Path, tuple[str, ...]]) -> tuple[dict | None, str]:
     from dfgrasp.perception.cloud import to_world, unproject
     from dfgrasp.perception.grasp import grasp_rect
@@ -325,9 +382,12 @@ def _observe(job: tuple[str, int, str, int, GraspDatasetSpec, Path, tuple[str, .
                 labels=np.asarray(labels), cheap_labels=np.asarray(cheap),
                 forces=np.asarray(forces), poses=np.asarray(poses), reasons=reasons,
                 outcomes=np.asarray([w.split(":")[0] for w in reasons]), label_force=force_ref,
-                episode_force=force_ep,
+                episode_force=force_ep, origin=(top, left),
+                intrinsics=(frame.intrinsics.fx, frame.intrinsics.fy, frame.intrinsics.cx,
+                            frame.intrinsics.cy),
+                cam_to_world=np.asarray(frame.cam_to_world, np.float64), table_z=obs.table_z_m,
                 produce=inst.produce, category=inst.category, instance=inst.name, seed=seed,
-                scene=scene_name, placement=k, crop_origin=(top, left)), ""
+                scene=scene_name, placement=k), ""
 
 
 def cornell_corners(rect: np.ndarray) -> np.ndarray:
@@ -371,47 +431,94 @@ class GraspDataset:
     cheap_labels: np.ndarray  # (C,) bool: the statics label
     forces: np.ndarray  # (C,) statics force, inf: no hold
     poses: np.ndarray  # (C, 6) x, y, z, yaw, opening, width
+    origin: np.ndarray  # (K, 2) the crop's top-left (row, col) in the primary view
+    intrinsics: np.ndarray  # (K, 4) the primary camera's fx, fy, cx, cy
+    cam_to_world: np.ndarray  # (K, 4, 4) its pose
+    table_z: np.ndarray  # (K,) the table's height
 
     def __len__(self) -> int:
         return len(self.depth)
 
+    def view(self, i: int):
+        """Crop ``i``'s ``perception.grasp_learned.CropView``."""
+        from dfgrasp.perception.grasp_learned import CropView
+
+        return CropView(int(self.origin[i, 0]), int(self.origin[i, 1]),
+                        tuple(float(v) for v in self.intrinsics[i]), self.cam_to_world[i],
+                        float(self.table_z[i]))
+
+
+def _held_seeds(out_dir: Path, spec: GraspDatasetSpec) -> tuple[int, ...]:
+    """The seeds of the dataset already in ``out_dir`` that ``spec`` extends (the same spec
+    but for more seeds); () when there is none. Another spec there is refused."""
+    path = out_dir / META_FILE
+    if not path.exists():
+        return ()
+    meta = json.loads(path.read_text())
+    held = dict(meta.get("spec", {}))
+    same = {**asdict(spec), "seeds": held.get("seeds")}
+    if meta.get("version") != GRASP_DATASET_VERSION or json.loads(json.dumps(same)) != held \
+            or not set(held["seeds"]) <= set(spec.seeds):
+        raise ConfigError(f"{out_dir} holds another grasp dataset (version {meta.get('version')}, "
+                          f"seeds {held.get('seeds')}); a build adds seeds only to a version "
+                          f"{GRASP_DATASET_VERSION} dataset of the same types, scenes, placements "
+                          f"and candidates: choose another --out")
+    return tuple(held["seeds"])
+
 
 def build_grasp_dataset(out_dir: Path, spec: GraspDatasetSpec, workers: int = 1,
                         progress: bool = True, cluster=None) -> tuple[GraspDataset, list[str]]:
+    """Build ``spec``'s dataset in ``out_dir``; a dataset there of the same spec with fewer
+    seeds is extended by the missing seeds only (each observation's candidates come from its
+    own generator, so the result equals a build from scratch)."""
     from tqdm import tqdm
 
     from dfgrasp.produce.generate import generate_set
 
     spec = spec.validate()
     out_dir = Path(out_dir)
+    held = _held_seeds(out_dir, spec)
+    new_seeds = [s for s in spec.seeds if s not in held]
     root = out_dir / "instances"
-    generate_set(list(spec.types), list(spec.seeds), root, workers=workers, progress=progress,
+    generate_set(list(spec.types), new_seeds, root, workers=workers, progress=progress,
                  cluster=cluster)
-    jobs = [(t, s, scene, k, spec, root, spec.types) for t in spec.types for s in spec.seeds
+    jobs = [(t, s, scene, k, spec, root, spec.types) for t in spec.types for s in new_seeds
             for scene in spec.scenes for k in range(spec.placements)]
     results = map_jobs(_observe, jobs, workers,
                        tqdm(total=len(jobs), desc="grasp dataset", unit="obs", disable=not progress),
                        cluster)
     rows = [r for r, _ in results if r is not None]
     failures = [f for _, f in results if f]
-    if not rows:
+    old: dict[str, np.ndarray] = {}
+    old_meta: dict = {"outcomes": {}, "failures": []}
+    if held:
+        with np.load(out_dir / DATA_FILE) as data:
+            old = {k: data[k] for k in data.files}
+        old_meta = json.loads((out_dir / META_FILE).read_text())
+    first = len(old["depth"]) if old else 0
+    if not rows and not first:
         raise DfgraspError(f"no observation could be labelled: {failures[:3]}")
     for i, row in enumerate(rows):
-        _write_cornell(out_dir / "cornell", i, row)
-    per_obs = ("depth", "mask", "produce", "category", "instance", "seed", "scene", "placement",
-               "label_force", "episode_force")
-    arrays = {k: np.stack([r[k] for r in rows]) if k in ("depth", "mask")
-              else np.asarray([r[k] for r in rows]) for k in per_obs}
-    arrays["owner"] = np.concatenate([np.full(len(r["labels"]), i) for i, r in enumerate(rows)])
-    for k in ("rects", "labels", "outcomes", "cheap_labels", "forces", "poses"):
-        arrays[k] = np.concatenate([r[k] for r in rows])
+        _write_cornell(out_dir / "cornell", first + i, row)
+    arrays = old
+    if rows:
+        per_obs = ("depth", "mask", "produce", "category", "instance", "seed", "scene",
+                   "placement", "label_force", "episode_force", *VIEW_FIELDS)
+        new = {k: np.stack([r[k] for r in rows]) if k in ("depth", "mask")
+               else np.asarray([r[k] for r in rows]) for k in per_obs}
+        new["owner"] = first + np.concatenate([np.full(len(r["labels"]), i)
+                                               for i, r in enumerate(rows)])
+        for k in ("rects", "labels", "outcomes", "cheap_labels", "forces", "poses"):
+            new[k] = np.concatenate([r[k] for r in rows])
+        arrays = {k: np.concatenate([old[k], v]) for k, v in new.items()} if old else new
     np.savez_compressed(out_dir / DATA_FILE, **arrays)
-    reasons: dict[str, int] = {}
+    reasons: dict[str, int] = dict(old_meta["outcomes"])
     for r in rows:
         for why in r["reasons"]:
             key = why.split(":")[0] if why.startswith(("success", "slip", "crush")) else why
             reasons[key] = reasons.get(key, 0) + 1
-    meta = dict(version=GRASP_DATASET_VERSION, spec=asdict(spec), observations=len(rows),
+    failures = old_meta["failures"] + failures
+    meta = dict(version=GRASP_DATASET_VERSION, spec=asdict(spec), observations=len(arrays["depth"]),
                 candidates=int(len(arrays["labels"])), positives=int(arrays["labels"].sum()),
                 outcomes=reasons, cheap_positives=int(arrays["cheap_labels"].sum()),
                 label_margin=LABEL_MARGIN, failures=failures)
@@ -425,6 +532,10 @@ def load_grasp_dataset(data_dir: Path) -> GraspDataset:
     if not path.exists():
         raise ConfigError(f"{data_dir} holds no grasp dataset ({META_FILE} is missing); {rebuild}")
     meta = json.loads(path.read_text())
+    if meta.get("version") == 2:
+        raise ConfigError(f"{data_dir} is a version 2 grasp dataset without its crops' views; "
+                          f"add them with `bench dataset grasp --out {data_dir} --upgrade` "
+                          f"(replays its observations) or {rebuild}")
     if meta.get("version") != GRASP_DATASET_VERSION:
         raise ConfigError(f"{data_dir} is a version {meta.get('version')} grasp dataset, this code "
                           f"reads version {GRASP_DATASET_VERSION}; {rebuild}")

@@ -12,7 +12,9 @@ alone and among the other types.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -20,40 +22,55 @@ from typing import Any
 import numpy as np
 
 from dfgrasp.errors import DfgraspError, NoGraspError
-from dfgrasp.learned.grasp_data import (META_FILE, episode_label, episode_force, label_environment,
-                                        load_grasp_dataset, observation_scene)
+from dfgrasp.learned.grasp_net import angle_gap
+from dfgrasp.learned.grasp_data import (META_FILE, episode_force, episode_label, label_environment,
+                                        load_grasp_dataset, replay_view)
+from dfgrasp.perception.pipeline import PerceptionConfig
 
 PLANNERS = ("geometric", "learned")
 OUTCOMES = ("no_grasp", "slip", "crush", "success")
 
 
+def _replay(produce, seed, scene_name, k, root, types, spec, depth):
+    """The observation's settled scene, its view (checked equal to the stored crop), the crop's
+    top-left pixel, the labels' environment and the oracle's force."""
+    scene, obs, origin = replay_view(produce, seed, scene_name, k, root, types, spec, depth)
+    env = label_environment(scene)
+    return scene, obs, origin, env, episode_force(scene.target.mass_kg, scene.target.friction)
+
+
+@contextlib.contextmanager
+def _checkpoint(path: str | None):
+    """The learned planner reads ``path``'s checkpoint inside (None: the usual one)."""
+    from dfgrasp.learned.grasp_net import ENV
+
+    before = os.environ.get(ENV)
+    if path is not None:
+        os.environ[ENV] = path
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(ENV, None)
+        else:
+            os.environ[ENV] = before
+
+
 def _evaluate(job: tuple) -> list[dict[str, Any]]:
-    from dfgrasp.learned.grasp_data import Candidate, crop_box
+    from dfgrasp.learned.grasp_data import Candidate
     from dfgrasp.learned.grasp_net import rect_correct
     from dfgrasp.perception import perceive
     from dfgrasp.perception.pipeline import PerceptionConfig
-    from dfgrasp.produce.catalog import catalog, label
-    from dfgrasp.sim.camera import Cameras
-    from dfgrasp.sim.depth_noise import D435
-    from dfgrasp.sim.observe import observe
 
-    produce, seed, scene_name, k, root, types, spec, depth, positives, planners = job
-    scene, rng = observation_scene(produce, seed, scene_name, k, root, types)
-    with Cameras(scene, spec["width"], spec["height"]) as cams:
-        obs = observe(scene, cams, tuple(label(n) for n in catalog()),
-                      depth_noise=D435 if spec["noise"] else None, rng=rng)
-    top, left = crop_box(obs.frames[0].segmentation == 1)
-    replayed = obs.frames[0].depth_m[top:top + depth.shape[0], left:left + depth.shape[1]]
-    if not np.array_equal(replayed, depth[:replayed.shape[0], :replayed.shape[1]]):
-        raise DfgraspError(f"{produce}-{seed} {scene_name}: the replayed view differs from the "
-                           f"dataset's crop (a changed renderer or generator?)")
-    env = label_environment(scene)
-    force = episode_force(scene.target.mass_kg, scene.target.friction)
+    produce, seed, scene_name, k, root, types, spec, depth, positives, (planners, ckpt) = job
+    scene, obs, (top, left), env, force = _replay(produce, seed, scene_name, k, root, types, spec,
+                                                  depth)
     rows = []
     for planner in planners:
         cfg = PerceptionConfig(grasp_planner=planner)
         try:
-            p = perceive(obs, "segmentation", estimators=(), config=cfg)
+            with _checkpoint(ckpt):
+                p = perceive(obs, "segmentation", estimators=(), config=cfg)
             pose, rect, why = p.grasp, p.grasp_rect, p.no_grasp_reason
         except NoGraspError as exc:
             pose, rect, why = None, None, str(exc)
@@ -70,14 +87,42 @@ def _evaluate(job: tuple) -> list[dict[str, Any]]:
     return rows
 
 
-def evaluate_planners(data_dir: Path, seeds: list[int] | None = None,
-                      planners: tuple[str, ...] = PLANNERS, workers: int = 1,
-                      progress: bool = True) -> list[dict[str, Any]]:
-    """One row per (held-out observation, planner); ``seeds`` default: the test seeds of the
-    learned planner's checkpoint (the packaged one, or ``$DFGRASP_GRASP_CHECKPOINT``)."""
-    from tqdm import tqdm
+def _convert(job: tuple) -> list[dict[str, Any]]:
+    """Each simulator positive's rectangle through the learned planner's pose conversion
+    (``grasp_learned.rect_pose`` over the perceived cloud) and the episode."""
+    from dfgrasp.learned.grasp_data import Candidate
+    from dfgrasp.perception import perceive
+    from dfgrasp.perception.grasp_learned import rect_pose
 
-    from dfgrasp.learned.dataset import map_jobs
+    produce, seed, scene_name, k, root, types, spec, depth, positives, poses = job
+    scene, obs, origin, env, force = _replay(produce, seed, scene_name, k, root, types, spec, depth)
+    try:
+        p = perceive(obs, "segmentation", estimators=(), config=PerceptionConfig())
+    except NoGraspError as exc:
+        return [dict(produce=produce, category=scene.target.category, seed=seed,
+                     scene=scene_name, outcome="no_grasp", reason=f"no_grasp: {exc}",
+                     offset_mm=np.nan, yaw_deg=np.nan) for _ in positives]
+    rows = []
+    for rect, stored in zip(positives, poses):
+        pose, why = rect_pose(rect, origin, p.fused_points_m, obs.table_z_m, obs.gripper,
+                              obs.frames[0])
+        if pose is None:
+            outcome, off, dyaw = f"no_grasp: {why}", np.nan, np.nan
+        else:
+            outcome = episode_label(env, Candidate(pose, True, 0.0, ""), force)[1]
+            off = 1000 * float(np.linalg.norm(np.subtract(pose.position_m, stored[:3])))
+            dyaw = float(np.degrees(angle_gap(pose.yaw_rad, float(stored[3]))))
+        rows.append(dict(produce=produce, category=scene.target.category, seed=seed,
+                         scene=scene_name, outcome=outcome.split(":")[0], reason=outcome,
+                         offset_mm=off, yaw_deg=dyaw))
+    return rows
+
+
+def _held_out_jobs(data_dir: Path, seeds: list[int] | None, tail,
+                   category: str | None = None) -> list[tuple]:
+    """One job per held-out observation (of ``category`` only, when given): its replay's
+    arguments, its depth crop, its simulator positives' rectangles and ``tail(dataset, the
+    positives' mask)``."""
     from dfgrasp.learned.grasp_net import load
 
     data_dir = Path(data_dir)
@@ -85,15 +130,68 @@ def evaluate_planners(data_dir: Path, seeds: list[int] | None = None,
     spec = json.loads((data_dir / META_FILE).read_text())["spec"]
     if seeds is None:
         seeds = load()[1]["data"]["test_seeds"]
-    keep = np.flatnonzero(np.isin(ds.seed, seeds))
+    keep = np.flatnonzero(np.isin(ds.seed, seeds) & ((ds.category == category) | (category is None)))
     if not len(keep):
         raise DfgraspError(f"{data_dir} has no observation of seeds {seeds}; it holds seeds "
                            f"{sorted(set(ds.seed.tolist()))}")
-    jobs = [(str(ds.produce[i]), int(ds.seed[i]), str(ds.scene[i]), int(ds.placement[i]),
-             data_dir / "instances", tuple(spec["types"]), spec, ds.depth[i],
-             ds.rects[(ds.owner == i) & ds.labels], planners) for i in keep]
-    bar = tqdm(total=len(jobs), desc="planners", unit="obs", disable=not progress)
-    return [row for rows in map_jobs(_evaluate, jobs, workers, bar) for row in rows]
+    jobs = []
+    for i in keep:
+        pos = (ds.owner == i) & ds.labels
+        jobs.append((str(ds.produce[i]), int(ds.seed[i]), str(ds.scene[i]), int(ds.placement[i]),
+                     data_dir / "instances", tuple(spec["types"]), spec, ds.depth[i],
+                     ds.rects[pos], tail(ds, pos)))
+    return jobs
+
+
+def _map(fn, jobs: list[tuple], workers: int, desc: str, progress: bool) -> list[dict[str, Any]]:
+    from tqdm import tqdm
+
+    from dfgrasp.learned.dataset import map_jobs
+
+    bar = tqdm(total=len(jobs), desc=desc, unit="obs", disable=not progress)
+    return [row for rows in map_jobs(fn, jobs, workers, bar) for row in rows]
+
+
+def evaluate_planners(data_dir: Path, seeds: list[int] | None = None,
+                      planners: tuple[str, ...] = PLANNERS, workers: int = 1,
+                      progress: bool = True) -> list[dict[str, Any]]:
+    """One row per (held-out observation, planner); ``seeds`` default: the test seeds of the
+    learned planner's checkpoint (the packaged one, or ``$DFGRASP_GRASP_CHECKPOINT``)."""
+    jobs = _held_out_jobs(data_dir, seeds, lambda ds, pos: (planners, None))
+    return _map(_evaluate, jobs, workers, "planners", progress)
+
+
+def evaluate_loco(data_dir: Path, splits: Path, seeds: list[int] | None = None, workers: int = 1,
+                  progress: bool = True) -> list[dict[str, Any]]:
+    """Leave one category out through episodes: for each split checkpoint in ``splits``
+    (``bench train grasp --loco``: ``CATEGORY.pt``, trained on the other categories), the
+    learned planner with it over that category's observations of ``seeds`` (default: all of
+    the dataset's: the split saw none of them). One row per observation."""
+    from dfgrasp.learned.grasp_net import load
+
+    paths = sorted(Path(splits).glob("*.pt"))
+    if not paths:
+        raise DfgraspError(f"{splits} holds no split checkpoint (*.pt); `bench train grasp "
+                           f"--data {data_dir} --loco --out DIR/grasp_loco.pt` writes them to "
+                           f"DIR/grasp_loco-loco")
+    if seeds is None:
+        seeds = sorted(set(load_grasp_dataset(data_dir).seed.tolist()))
+    jobs = []
+    for path in paths:
+        category = load(path)[1]["left_out"]
+        jobs += _held_out_jobs(data_dir, seeds, lambda ds, pos: (("learned",), str(path)),
+                               category)
+    return _map(_evaluate, jobs, workers, "left out", progress)
+
+
+def convert_positives(data_dir: Path, seeds: list[int] | None = None, workers: int = 1,
+                      progress: bool = True) -> list[dict[str, Any]]:
+    """One row per simulator positive of the held-out observations: its rectangle through the
+    learned planner's pose conversion, the episode's outcome, and how far the pose lies from
+    the labelled pinch (centre offset in mm, yaw gap in degrees). The network plays no part:
+    this separates the conversion and the crop geometry from what the network predicts."""
+    jobs = _held_out_jobs(data_dir, seeds, lambda ds, pos: ds.poses[pos])
+    return _map(_convert, jobs, workers, "positives", progress)
 
 
 def planner_table(rows: list[dict[str, Any]], scene: str) -> str:

@@ -8,7 +8,8 @@ transposed convolution, which widens to ``head_width`` (8) instead of 32 channel
 output resolution that layer was 9 of the 13 ms the forward pass took on one core
 (``benchmarks/grasp_inference.py``). Training maps follow
 GG-CNN: each positive rectangle paints quality 1, its angle and its opening over its middle
-third along the opening; negatives leave quality 0.
+third along the opening; negatives leave quality 0. Augmentation as GG-CNN's (``augment``): each
+crop and its rectangles are rotated by a random angle, zoomed, shifted and mirrored together.
 """
 
 from __future__ import annotations
@@ -27,12 +28,12 @@ from dfgrasp.learned.grasp_data import CROP_PX, GraspDataset, load_grasp_dataset
 NET_PX = 150
 SCALE = NET_PX / CROP_PX
 WIDTH_NORM_PX = 150.0  # opening in crop pixels / this = the width map (GG-CNN's 150)
-CHECKPOINT_FORMAT = 2  # 2: the last transposed convolution's width is the config's head_width
+CHECKPOINT_FORMAT = 3  # 2: the last transposed convolution's width is the config's head_width;
+# 3: the input is the height above the table (was depth below the crop's median)
 PACKAGED = Path(__file__).parent / "data" / "grasp.pt"
 ENV = "DFGRASP_GRASP_CHECKPOINT"
 REBUILD = (
-    "bench dataset grasp --out /work/data/grasp2 --seeds 3 --candidates 16 && "
-    "bench train grasp --data /work/data/grasp2")
+    "bench dataset grasp --out /work/data/grasp3 && bench train grasp --data /work/data/grasp3")
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,8 @@ class GraspTrainConfig:
     test_fraction: float = 0.2  # of the instance seeds (of 3 to 7 seeds: the last one)
     threads: int = 1
     seed: int = 0
+    zoom: float = 0.1  # augmentation: scale in [1 - zoom, 1 + zoom]
+    shift_px: float = 10.0  # augmentation: shift in crop pixels, each axis
 
 
 def build_ggcnn(cfg: GraspTrainConfig):
@@ -73,17 +76,15 @@ def build_ggcnn(cfg: GraspTrainConfig):
     return GGCNN()
 
 
-def training_maps(rects: np.ndarray, labels: np.ndarray) -> np.ndarray:
-    """(4, NET_PX, NET_PX) float32 targets from (C, 5) crop-pixel rectangles."""
+def training_maps(positives: np.ndarray) -> np.ndarray:
+    """(4, NET_PX, NET_PX) float32 targets from (C, 5) crop-pixel positive rectangles."""
     import cv2
 
     from dfgrasp.learned.grasp_data import cornell_corners
 
     maps = np.zeros((4, NET_PX, NET_PX), np.float32)
     maps[1] = 1.0  # cos 2 theta of an empty pixel: theta 0
-    for rect, positive in zip(rects, labels):
-        if not positive:
-            continue
+    for rect in positives:
         x, y, theta, h, w = (float(v) for v in rect)
         inner = np.array([x, y, theta, h, w / 3]) * np.array([SCALE, SCALE, 1, SCALE, SCALE])
         poly = np.round(cornell_corners(inner)).astype(np.int32)
@@ -97,23 +98,40 @@ def training_maps(rects: np.ndarray, labels: np.ndarray) -> np.ndarray:
     return maps
 
 
-def dataset_tensors(ds: GraspDataset) -> tuple[np.ndarray, np.ndarray]:
-    """(K, 1, NET_PX, NET_PX) network inputs and (K, 4, NET_PX, NET_PX) targets."""
+def dataset_tensors(ds: GraspDataset) -> tuple[np.ndarray, list[np.ndarray]]:
+    """(K, 1, NET_PX, NET_PX) network inputs and each crop's (C, 5) positive rectangles."""
     from dfgrasp.perception.grasp_learned import preprocess
 
-    x = np.stack([preprocess(d)[None] for d in ds.depth])
-    y = np.stack([training_maps(ds.rects[ds.owner == i], ds.labels[ds.owner == i])
-                  for i in range(len(ds))])
-    return x, y
+    x = np.stack([preprocess(d, ds.view(i))[None] for i, d in enumerate(ds.depth)])
+    return x, [ds.rects[(ds.owner == i) & ds.labels] for i in range(len(ds))]
 
 
-def flip(x: np.ndarray, y: np.ndarray, horizontal: bool, vertical: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Mirror inputs and maps; a mirror negates sin 2 theta (theta -> -theta)."""
-    for on, axis in ((horizontal, -1), (vertical, -2)):
-        if on:
-            x, y = np.flip(x, axis), np.flip(y, axis).copy()
-            y[:, 2] *= -1
-    return np.ascontiguousarray(x), np.ascontiguousarray(y)
+def augment(x: np.ndarray, positives: np.ndarray, cfg: GraspTrainConfig,
+            rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """GG-CNN's augmentation of one crop: a random rotation (any angle), zoom, shift and mirror
+    of the (1, NET_PX, NET_PX) input (OpenCV ``warpAffine``, the table's height 0 outside) and of
+    its positive rectangles together; returns the input and the rectangles' training maps."""
+    import cv2
+
+    from dfgrasp.geometry import wrap_half_turn
+
+    a = rng.uniform(-np.pi, np.pi)
+    lin = rng.uniform(1 - cfg.zoom, 1 + cfg.zoom) * np.array([[np.cos(a), -np.sin(a)],
+                                                             [np.sin(a), np.cos(a)]])
+    if rng.integers(2):
+        lin = lin @ np.diag([-1.0, 1.0])
+    centre = np.full(2, CROP_PX / 2)
+    offset = centre + rng.uniform(-cfg.shift_px, cfg.shift_px, 2) - lin @ centre  # crop pixels
+    net = np.hstack([lin, SCALE * offset[:, None]])  # the maps' pixel is SCALE x the crop's
+    img = cv2.warpAffine(x[0], net, (NET_PX, NET_PX), flags=cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+    rects = np.array(positives, np.float64).reshape(-1, 5)
+    if len(rects):
+        axes = np.stack([np.cos(rects[:, 2]), np.sin(rects[:, 2])], axis=1) @ lin.T
+        rects[:, :2] = rects[:, :2] @ lin.T + offset
+        rects[:, 2] = [wrap_half_turn(float(t)) for t in np.arctan2(axes[:, 1], axes[:, 0])]
+        rects[:, 3:] *= abs(np.linalg.det(lin)) ** 0.5
+    return img[None], training_maps(rects)
 
 
 POSITIVE_WEIGHT = 20.0  # positive pixels are a few percent of a crop: unweighted, the net
@@ -131,8 +149,9 @@ def map_loss(out, target):
     return quality + (positive * rest).sum() / count
 
 
-def fit(x: np.ndarray, y: np.ndarray, cfg: GraspTrainConfig, epochs: int):
-    """Seeded Adam on ``map_loss`` (GG-CNN's per-map MSE, weighted); returns (model, losses)."""
+def fit(x: np.ndarray, positives: list[np.ndarray], cfg: GraspTrainConfig, epochs: int):
+    """Seeded Adam on ``map_loss`` (GG-CNN's per-map MSE, weighted) over ``augment``-ed crops
+    (each crop's (C, 5) positive rectangles); returns (model, losses)."""
     import torch
 
     from dfgrasp.learned.train import deterministic
@@ -148,8 +167,8 @@ def fit(x: np.ndarray, y: np.ndarray, cfg: GraspTrainConfig, epochs: int):
         total = 0.0
         for start in range(0, len(x), cfg.batch_size):
             idx = order[start:start + cfg.batch_size]
-            xb, yb = flip(x[idx], y[idx], bool(rng.integers(2)), bool(rng.integers(2)))
-            loss = map_loss(model(torch.from_numpy(xb)), torch.from_numpy(yb))
+            xb, yb = zip(*(augment(x[i], positives[i], cfg, rng) for i in idx))
+            loss = map_loss(model(torch.from_numpy(np.stack(xb))), torch.from_numpy(np.stack(yb)))
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -224,9 +243,9 @@ def refuse(path: Path, why: str) -> ConfigError:
 
 
 def input_spec() -> dict[str, Any]:
-    from dfgrasp.perception.grasp_learned import DEPTH_SCALE_M
+    from dfgrasp.perception.grasp_learned import HEIGHT_SCALE_M
 
-    return {"crop_px": CROP_PX, "net_px": NET_PX, "depth_scale_m": DEPTH_SCALE_M,
+    return {"crop_px": CROP_PX, "net_px": NET_PX, "height_scale_m": HEIGHT_SCALE_M,
             "width_norm_px": WIDTH_NORM_PX}
 
 
@@ -256,39 +275,57 @@ def load(path: Path | None = None):
     return model.eval(), {**payload, "cfg": cfg}
 
 
+def loco_dir(checkpoint: Path) -> Path:
+    """Where ``bench train grasp --loco --out CHECKPOINT`` writes its split checkpoints, one
+    per category left out (``CATEGORY.pt``)."""
+    return checkpoint.parent / f"{checkpoint.stem}-loco"
+
+
 def train_grasp_command(data_dir: Path, out: Path | None = None, epochs: int | None = None,
                         seed: int = 0, loco: bool = False, progress=print) -> str:
     """Train on the training seeds and score the held-out seeds (and with ``loco`` each
-    left-out category); the checkpoint is the model of the held-out split, so its figures are
+    left-out category, its split's checkpoint in ``loco_dir(out)``); the checkpoint is the model of the held-out split, so its figures are
     its own (the benchmark's instance seeds are apart from the dataset's). Returns the report."""
     from dfgrasp.learned.train import held_out_seeds
 
     cfg = GraspTrainConfig(seed=seed, **({} if epochs is None else {"epochs": epochs}))
+    if loco and out is None:
+        raise ConfigError("--loco writes its eight split checkpoints beside the checkpoint: give "
+                          "--out outside the package (e.g. --out /work/data/grasp3_loco.pt)")
     if cfg.epochs < 1:
         raise ConfigError(f"epochs must be at least 1, got {cfg.epochs}")
     ds = load_grasp_dataset(data_dir)
-    x, y = dataset_tensors(ds)
+    x, pos = dataset_tensors(ds)
     test_seeds = held_out_seeds(sorted(set(ds.seed.tolist())), cfg.test_fraction)
     test = np.isin(ds.seed, test_seeds)
     t0 = time.perf_counter()
-    model, losses = fit(x[~test], y[~test], cfg, cfg.epochs)
+    model, losses = fit(x[~test], [p for p, t in zip(pos, test) if not t], cfg, cfg.epochs)
     train_s = time.perf_counter() - t0
     held = evaluate(model, ds, x, test)
     progress(f"trained in {train_s:.0f} s")
     text = [metric_table(held, f"Held-out seeds {test_seeds} ({int(test.sum())} crops)"),
             metric_table(held, "Held-out seeds by scene", key="scene")]
     metrics: dict[str, Any] = {"held_out": held}
+    command = (f"bench train grasp --data {data_dir} --seed {seed}"
+               + (f" --epochs {epochs}" if epochs is not None else "")
+               + (f" --out {out}" if out is not None else "") + (" --loco" if loco else ""))
     if loco:
         rows = []
         for cat in sorted(set(ds.category.tolist())):
             out_cat = ds.category == cat
-            m, _ = fit(x[~out_cat], y[~out_cat], cfg, cfg.epochs)
-            rows += evaluate(m, ds, x, out_cat)
+            m, split_losses = fit(x[~out_cat], [p for p, o in zip(pos, out_cat) if not o], cfg,
+                                  cfg.epochs)
+            split = evaluate(m, ds, x, out_cat)
+            rows += split
+            save(loco_dir(Path(out)) / f"{cat}.pt", m, cfg, {
+                "command": command, "left_out": cat,
+                "data": {"dir": str(data_dir), "crops": int((~out_cat).sum()),
+                         "train_seeds": sorted(set(ds.seed.tolist())),
+                         "test_seeds": sorted(set(ds.seed.tolist()))},
+                "losses": split_losses, "metrics": {"loco": split}})
             progress(f"left out {cat}")
         metrics["loco"] = rows
         text.append(metric_table(rows, "Leave one category out (trained on the other seven)"))
-    command = (f"bench train grasp --data {data_dir} --seed {seed}"
-               + (f" --epochs {epochs}" if epochs is not None else "") + (" --loco" if loco else ""))
     train_seeds = sorted(set(ds.seed[~test].tolist()))
     path = save(PACKAGED if out is None else Path(out), model, cfg, {
         "command": command, "data": {"dir": str(data_dir), "crops": len(ds),

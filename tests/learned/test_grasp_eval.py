@@ -45,3 +45,73 @@ def test_planner_table_rates():
                             ("learned", "success", True), ("learned", "success", False))]
     table = planner_table(rows, "clutter")
     assert "| berries | 2 | 0.00 / 0.00 | 0.50 / 0.00 | 0.00 / 0.00 | 0.50 / 1.00 | 0 / 50 |" in table
+
+
+def _copy(src, dst):
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+def test_a_build_adds_missing_seeds_to_the_dataset_in_out(tiny_grasps, tmp_path):
+    """Extending seed 1000's dataset by seed 1001 keeps seed 1000's rows as they were and adds
+    seed 1001's as a build of that seed alone makes them; another spec there is refused."""
+    import numpy as np
+
+    from dfgrasp.errors import ConfigError
+
+    root, data = tiny_grasps
+    spec = GraspDatasetSpec(types=("apple",), seeds=(1000, 1001), scenes=("tabletop",),
+                            candidates=4)
+    grown, _ = build_grasp_dataset(_copy(root, tmp_path / "grown"), spec, progress=False)
+    alone_dir = tmp_path / "alone"
+    _copy(root / "instances", alone_dir / "instances")  # seed 1000's instance, not its rows
+    alone, _ = build_grasp_dataset(alone_dir, GraspDatasetSpec(
+        types=("apple",), seeds=(1001,), scenes=("tabletop",), candidates=4), progress=False)
+    assert list(grown.seed) == [1000, 1001]
+    old = grown.owner == 0
+    assert np.array_equal(grown.depth[0], data.depth[0]) and np.array_equal(grown.rects[old], data.rects)
+    assert np.array_equal(grown.depth[1], alone.depth[0])
+    assert np.array_equal(grown.rects[~old], alone.rects) and np.array_equal(grown.labels[~old], alone.labels)
+    assert (tmp_path / "grown" / "cornell" / "pcd0001cpos.txt").exists()
+    with pytest.raises(ConfigError, match="another grasp dataset"):
+        build_grasp_dataset(tmp_path / "grown", GraspDatasetSpec(
+            types=("apple",), seeds=(1000, 1001), scenes=("tabletop",), candidates=8),
+            progress=False)
+
+
+def test_a_version_2_dataset_is_refused_and_upgraded_by_replay(tiny_grasps, tmp_path):
+    import json
+
+    import numpy as np
+
+    from dfgrasp.errors import ConfigError
+    from dfgrasp.learned.grasp_data import (DATA_FILE, META_FILE, VIEW_FIELDS, load_grasp_dataset,
+                                            upgrade_grasp_dataset)
+
+    root, data = tiny_grasps
+    old = _copy(root, tmp_path / "v2")
+    with np.load(old / DATA_FILE) as f:
+        arrays = {k: f[k] for k in f.files if k not in VIEW_FIELDS}
+    np.savez_compressed(old / DATA_FILE, **arrays)
+    meta = json.loads((old / META_FILE).read_text())
+    (old / META_FILE).write_text(json.dumps({**meta, "version": 2}))
+    with pytest.raises(ConfigError, match="--upgrade"):
+        load_grasp_dataset(old)
+    upgrade_grasp_dataset(old, progress=False)
+    up = load_grasp_dataset(old)
+    for key in VIEW_FIELDS:
+        assert np.array_equal(getattr(up, key), getattr(data, key)), key
+
+
+def test_the_simulators_positives_through_the_pose_conversion(tiny_grasps):
+    """The conversion check: every positive of the crop becomes a pose near its labelled pinch
+    and runs its episode (the network plays no part)."""
+    from dfgrasp.learned.grasp_eval import convert_positives
+
+    root, data = tiny_grasps
+    rows = convert_positives(root, [1000], progress=False)
+    assert len(rows) == int(data.labels.sum()) > 0
+    assert {r["outcome"] for r in rows} <= {"no_grasp", "slip", "crush", "success"}
+    assert all(r["offset_mm"] < 5 and r["yaw_deg"] < 2 for r in rows), rows

@@ -9,7 +9,8 @@ import torch
 from dfgrasp.errors import ConfigError
 from dfgrasp.learned import grasp_net as gn
 from dfgrasp.learned.grasp_data import CROP_PX, cornell_corners
-from dfgrasp.perception.grasp_learned import best_rect, inpaint, preprocess, run_net
+from dfgrasp.perception.grasp_learned import (HEIGHT_SCALE_M, CropView, best_rect, inpaint,
+                                              preprocess, run_net)
 
 
 def test_cornell_corners_put_the_opening_on_the_first_edge():
@@ -30,9 +31,8 @@ def test_rectangle_metric():
     assert gn.angle_gap(np.pi / 2 - 0.05, -np.pi / 2 + 0.05) == pytest.approx(0.1)
 
 
-def test_training_maps_paint_positives_only():
-    rects = np.array([[150.0, 150.0, 0.5, 20.0, 90.0], [60.0, 60.0, 0.0, 20.0, 90.0]])
-    maps = gn.training_maps(rects, np.array([True, False]))
+def test_training_maps_paint_positives():
+    maps = gn.training_maps(np.array([[150.0, 150.0, 0.5, 20.0, 90.0]]))
     c = int(150 * gn.SCALE)
     assert maps[0, c, c] == 1.0 and maps[0, int(60 * gn.SCALE), int(60 * gn.SCALE)] == 0.0
     assert maps[1, c, c] == pytest.approx(np.cos(1.0)) and maps[2, c, c] == pytest.approx(np.sin(1.0))
@@ -41,51 +41,95 @@ def test_training_maps_paint_positives_only():
     assert 10 < (maps[0] > 0).sum(axis=None) ** 0.5 * 2 < 60
 
 
-def test_a_mirror_negates_sin_two_theta():
-    x = np.zeros((1, 1, gn.NET_PX, gn.NET_PX), np.float32)
-    y = gn.training_maps(np.array([[100.0, 120.0, 0.4, 20.0, 90.0]]), np.array([True]))[None]
-    _, flipped = gn.flip(x, y, horizontal=True, vertical=False)
-    col = int(100 * gn.SCALE)
-    row = int(120 * gn.SCALE)
-    assert flipped[0, 2, row, gn.NET_PX - 1 - col] == pytest.approx(-np.sin(0.8))
+def test_augmentation_moves_the_rectangles_with_the_crop():
+    """A raised bar under its rectangle: after a random rotation, zoom, shift and mirror the
+    painted positive lies on the bar and its angle is the bar's long axis (OpenCV minAreaRect)."""
+    import cv2
+
+    rect = np.array([[140.0, 160.0, 0.3, 24.0, 90.0]])
+    x = (gn.training_maps(rect * [1, 1, 1, 2, 3])[0] > 0).astype(np.float32)[None]  # the bar
+    rng = np.random.default_rng(4)
+    for _ in range(8):
+        img, maps = gn.augment(x, rect, gn.GraspTrainConfig(), rng)
+        bar = img[0] > 0.5
+        on = maps[0] > 0
+        assert on.any() and bar[on].mean() > 0.97
+        assert np.argwhere(on).mean(axis=0) == pytest.approx(np.argwhere(bar).mean(axis=0), abs=0.5)
+        (_, _), (w, h), deg = cv2.minAreaRect(np.argwhere(bar)[:, ::-1].astype(np.float32))
+        long_axis = np.radians(deg if w >= h else deg + 90)
+        theta = 0.5 * np.arctan2(maps[2][on].mean(), maps[1][on].mean())
+        assert gn.angle_gap(theta, long_axis) < np.radians(4)
 
 
 def test_inpainting_fills_holes_from_their_surroundings():
     depth = np.full((40, 40), 0.55, np.float32)
     depth[10:14, 10:14] = 0.0
-    filled = inpaint(depth)
+    filled = inpaint(depth, depth <= 0)
     assert filled[12, 12] == pytest.approx(0.55, abs=1e-3)
     assert (filled > 0).all()
 
 
+def top_down_view():
+    """A camera 0.55 m above the table looking straight down (GG-CNN's view)."""
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    pose[2, 3] = 0.55
+    return CropView(0, 0, (625.0, 625.0, 150.0, 150.0), pose, 0.0)
+
+
+def table_depth(frame, top: int, left: int, box_m: float = 0.0) -> np.ndarray:
+    """The crop's z depth of a flat table (z = 0) seen through ``frame``, with a ``box_m`` high
+    box over |x|, |y| < 3 cm."""
+    k, pose = frame.intrinsics, frame.cam_to_world
+    v, u = np.mgrid[top:top + CROP_PX, left:left + CROP_PX].astype(float)
+    rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones_like(u)], axis=-1)
+    world = rays @ pose[:3, :3].T
+    z = -pose[2, 3] / world[..., 2]  # the ray's depth where it meets the table
+    hit = pose[:3, 3] + world * z[..., None]
+    on_box = (np.abs(hit[..., 0]) < 0.03) & (np.abs(hit[..., 1]) < 0.03)
+    z_box = (box_m - pose[2, 3]) / world[..., 2]  # where it meets the box's top
+    return np.where(on_box & (box_m > 0), z_box, z).astype(np.float32)
+
+
+def test_the_input_is_the_height_above_the_table_through_an_oblique_view():
+    """Regression: the input was depth below the crop's median, which through the 55-degree
+    view is the table's slope (over 1 unit across the crop) and hides a 4 cm box on it."""
+    frame = oblique_frame()
+    top, left = 90, 170
+    view = CropView.of(frame, (top, left), 0.0)
+    table = preprocess(table_depth(frame, top, left), view)
+    assert np.abs(table).max() < 0.01
+    boxed = preprocess(table_depth(frame, top, left, 0.04), view)
+    assert boxed.max() == pytest.approx(0.04 / HEIGHT_SCALE_M, abs=0.01)
+    old = (np.median(table_depth(frame, top, left)) - table_depth(frame, top, left)) / 0.1
+    assert old.max() - old.min() > 1.0  # what the first version fed the network
+
+
 def disk_scenes(count: int, rng: np.random.Generator):
-    """Depth crops of a disk on a table, positives across the disk through its centre."""
-    xs, rects, labels, owner = [], [], [], []
+    """Height crops of a disk on a table, positives across the disk through its centre."""
+    xs, positives = [], []
     yy, xx = np.mgrid[:CROP_PX, :CROP_PX]
-    for i in range(count):
+    for _ in range(count):
         cx, cy, r = rng.uniform(90, 210), rng.uniform(90, 210), rng.uniform(25, 45)
         depth = np.full((CROP_PX, CROP_PX), 0.55, np.float32)
         depth[(xx - cx) ** 2 + (yy - cy) ** 2 < r * r] = 0.50
-        xs.append(preprocess(depth)[None])
-        for theta in rng.uniform(-np.pi / 2, np.pi / 2, 4):
-            rects.append([cx, cy, theta, 20.0, 2 * r + 10])
-            labels.append(True)
-            owner.append(i)
-    return np.stack(xs), np.array(rects), np.array(labels), np.array(owner)
+        xs.append(preprocess(depth, top_down_view())[None])
+        positives.append(np.array([[cx, cy, t, 20.0, 2 * r + 10]
+                                   for t in rng.uniform(-np.pi / 2, np.pi / 2, 4)]))
+    return np.stack(xs), positives
 
 
 def test_a_few_epochs_lower_the_loss():
-    x, rects, labels, owner = disk_scenes(16, np.random.default_rng(0))
-    y = np.stack([gn.training_maps(rects[owner == i], labels[owner == i]) for i in range(len(x))])
-    model, losses = gn.fit(x, y, gn.GraspTrainConfig(lr=3e-3), epochs=6)
-    assert losses[-1] < 0.85 * losses[0], losses  # 1.36 to 1.03 when measured
+    x, positives = disk_scenes(16, np.random.default_rng(0))
+    model, losses = gn.fit(x, positives, gn.GraspTrainConfig(lr=3e-3), epochs=12)
+    # augmented batches are noisy: the last three epochs against the first three
+    assert np.mean(losses[-3:]) < 0.9 * np.mean(losses[:3]), losses  # 1.79 to 1.46 measured
 
 
 def test_training_twice_gives_the_same_weights():
-    x, rects, labels, owner = disk_scenes(8, np.random.default_rng(1))
-    y = np.stack([gn.training_maps(rects[owner == i], labels[owner == i]) for i in range(len(x))])
-    a = gn.fit(x, y, gn.GraspTrainConfig(seed=3), epochs=1)[0].state_dict()
-    b = gn.fit(x, y, gn.GraspTrainConfig(seed=3), epochs=1)[0].state_dict()
+    x, positives = disk_scenes(8, np.random.default_rng(1))
+    a = gn.fit(x, positives, gn.GraspTrainConfig(seed=3), epochs=1)[0].state_dict()
+    b = gn.fit(x, positives, gn.GraspTrainConfig(seed=3), epochs=1)[0].state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
