@@ -134,19 +134,29 @@ def augment(x: np.ndarray, positives: np.ndarray, cfg: GraspTrainConfig,
     return img[None], training_maps(rects)
 
 
-POSITIVE_WEIGHT = 20.0  # positive pixels are a few percent of a crop: unweighted, the net
-# learned the empty map (quality 0.03 everywhere on the 52 training crops)
+TABLE_WEIGHT = 0.1  # the quality loss's weight on the table's pixels; 1 on everything standing
+OBJECT_HEIGHT_M = 0.005  # a pixel this far above the table stands on it
+QUALITY_GAIN = 10.0  # the quality term's weight against the angle and width terms
+# The first loss weighted positive pixels 20 to 1 instead: a pixel that half the pinches over
+# it hold then has the optimum 20 p / (19 p + 1) = 0.95, so every pixel of the produce came out
+# near 0.8 and the best one was anywhere on it (benchmarks/grasp_maps.py drew it).
 
 
-def map_loss(out, target):
-    """Quality MSE with positive pixels weighted ``POSITIVE_WEIGHT``; angle and width MSE on the
-    positive pixels only (elsewhere they mean nothing)."""
+def map_loss(out, target, net_input):
+    """Quality MSE over the pixels standing above the table (the table's own weighted
+    ``TABLE_WEIGHT``), so a pixel's optimum is the share of the pinches over it that hold;
+    angle and width MSE on the positive pixels only (elsewhere they mean nothing)."""
+    import torch
+
+    from dfgrasp.perception.grasp_learned import HEIGHT_SCALE_M
+
     positive = (target[:, 0] > 0).float()
-    weight = 1.0 + (POSITIVE_WEIGHT - 1.0) * positive
+    standing = (net_input[:, 0] > OBJECT_HEIGHT_M / HEIGHT_SCALE_M).float()
+    weight = TABLE_WEIGHT + (1.0 - TABLE_WEIGHT) * torch.maximum(standing, positive)
     quality = (weight * (out[:, 0] - target[:, 0]) ** 2).sum() / weight.sum()
     count = positive.sum().clamp(min=1.0)
     rest = ((out[:, 1:] - target[:, 1:]) ** 2).sum(dim=1)
-    return quality + (positive * rest).sum() / count
+    return QUALITY_GAIN * quality + (positive * rest).sum() / count
 
 
 def fit(x: np.ndarray, positives: list[np.ndarray], cfg: GraspTrainConfig, epochs: int):
@@ -168,7 +178,8 @@ def fit(x: np.ndarray, positives: list[np.ndarray], cfg: GraspTrainConfig, epoch
         for start in range(0, len(x), cfg.batch_size):
             idx = order[start:start + cfg.batch_size]
             xb, yb = zip(*(augment(x[i], positives[i], cfg, rng) for i in idx))
-            loss = map_loss(model(torch.from_numpy(np.stack(xb))), torch.from_numpy(np.stack(yb)))
+            xb = torch.from_numpy(np.stack(xb))
+            loss = map_loss(model(xb), torch.from_numpy(np.stack(yb)), xb)
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -15,7 +15,7 @@ planner's (half the bulk's height); the rectangle's centre and pinch axis become
 their rays meet the horizontal plane at that height (the training rectangles are the poses'
 projections, and the primary view looks 55 degrees down: the surface seen at the centre pixel
 lies 25 mm nearer the camera than the pinch centre on an apple, 9 mm on a strawberry). The
-opening is the network's, never below what the cloud's column needs plus the clearance.
+opening is what the cloud's column along the pinch needs plus the clearance (``rect_pose``).
 """
 
 from __future__ import annotations
@@ -188,10 +188,13 @@ def rect_pose(rect: np.ndarray, origin: tuple[int, int], points_m: np.ndarray, t
               gripper: GripperSpec, frame: CameraFrame,
               clearance_m: float = 0.005) -> tuple[GraspPose | None, str]:
     """The top-down pinch of a (x, y, theta, h, w) rectangle in crop pixels (the crop's
-    top-left pixel ``origin``) over the fused target cloud, or None and why there is none."""
+    top-left pixel ``origin``) over the fused target cloud, or None and why there is none.
+    The opening is what the cloud's column along the pinch needs plus the clearance, as the
+    labels' pinches opened: the network's opening (``w``) is not used. Regression: the first
+    planner opened to the larger of the two, and on held-out berries the width map asked for
+    54 to 62 mm where 27 to 34 mm held; opened that wide, the pads never both touched."""
     from dfgrasp.geometry import pinch_at, wrap_half_turn
     from dfgrasp.learned.grasp_data import image_to_world_yaw, pixel_on_plane
-    from dfgrasp.perception.cloud import to_camera
     from dfgrasp.perception.grasp import grasp_height_z
 
     top, left = origin
@@ -203,9 +206,7 @@ def rect_pose(rect: np.ndarray, origin: tuple[int, int], points_m: np.ndarray, t
     centre, span, width = pinch_at(points_m, point[:2], yaw, z, pad_w / 2, pad_h / 2)
     if not np.isfinite(span):
         return None, "the learned pinch line misses the target's cloud"
-    range_m = float(to_camera(point[None], frame.cam_to_world)[0, 2])
-    net_opening = float(rect[4]) * range_m / frame.intrinsics.fx
-    opening = max(net_opening, span + 2 * clearance_m)
+    opening = span + 2 * clearance_m  # as the labels' pinches opened, not the width map's
     if opening > gripper.max_opening_m:
         return None, (f"the learned pinch needs {opening * 1000:.0f} mm; the gripper opens "
                       f"{gripper.max_opening_m * 1000:.0f} mm")

@@ -63,3 +63,26 @@ def test_the_learned_planner_runs_in_an_episode(generated, tmp_path, monkeypatch
     (row,) = read_rows(tmp_path / "run")
     assert calls, "the episode did not plan with the learned planner"
     assert row["outcome"] != "error", row
+
+
+def test_the_pose_opens_as_the_labels_did_not_as_the_width_map_asks():
+    """Regression: the pose opened to the larger of the network's opening and the cloud's
+    column; on held-out berries the width map asked for 54 to 62 mm where 27 to 34 mm held,
+    and opened that wide the pads never both touched. The rectangle's centre and axis place
+    the pinch; its opening is the cloud's column plus the clearance."""
+    from dfgrasp.perception.grasp import grasp_rect
+    from dfgrasp.sim.gripper import GRIPPER
+    from dfgrasp.types import GraspPose
+    from tests.learned.test_grasp_net import oblique_frame
+
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(4000, 3))
+    cloud = 0.015 * d / np.linalg.norm(d, axis=1, keepdims=True) + [0.0, 0.0, 0.015]  # a berry
+    frame = oblique_frame()
+    pose = GraspPose((0.0, 0.0, 0.015), 0.4, 0.04, 0.0)
+    g = grasp_rect(pose, GRIPPER, frame)
+    wide = np.array([g.x_px, g.y_px, g.theta_rad, g.h_px, 3 * g.w_px])  # the width map's 120 mm
+    out, why = grasp_learned.rect_pose(wide, (0, 0), cloud, 0.0, GRIPPER, frame, clearance_m=0.005)
+    assert out is not None, why
+    assert np.hypot(*out.position_m[:2]) < 0.001 and abs(out.yaw_rad - 0.4) < 1e-6
+    assert out.opening_m == pytest.approx(0.030 + 0.010, abs=0.002)
