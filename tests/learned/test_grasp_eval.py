@@ -105,13 +105,14 @@ def test_a_version_2_dataset_is_refused_and_upgraded_by_replay(tiny_grasps, tmp_
         assert np.array_equal(getattr(up, key), getattr(data, key)), key
 
 
-def test_the_simulators_positives_through_the_pose_conversion(tiny_grasps):
+def test_the_simulators_positives_through_the_pose_conversion(tmp_path):
     """The conversion check: every positive of the crop becomes a pose near its labelled pinch
-    and runs its episode (the network plays no part)."""
+    and runs its episode (the network plays no part). A berry: most of its pinches hold."""
     from dfgrasp.learned.grasp_eval import convert_positives
 
-    root, data = tiny_grasps
-    rows = convert_positives(root, [1000], progress=False)
+    spec = GraspDatasetSpec(types=("grape",), seeds=(1000,), scenes=("tabletop",), candidates=4)
+    data, _ = build_grasp_dataset(tmp_path, spec, progress=False)
+    rows = convert_positives(tmp_path, [1000], progress=False)
     assert len(rows) == int(data.labels.sum()) > 0
     assert {r["outcome"] for r in rows} <= {"no_grasp", "slip", "crush", "success"}
     assert all(r["offset_mm"] < 5 and r["yaw_deg"] < 2 for r in rows), rows
