@@ -20,6 +20,11 @@ The cheap label of the first build (the quasi-static minimum grip force of the p
 still computed for every pinch and stored beside the episode's (``cheap_labels``, ``forces``):
 ``benchmarks/grasp_labels.py`` measures where it disagrees with the episodes.
 
+Each crop's view (``VIEW_FIELDS``: its top-left pixel, the primary camera's intrinsics and pose,
+the table's height) is stored beside it: the network's input is the height above the table, which
+the depth alone does not give through the oblique camera. A build into a folder that holds the
+same spec with fewer seeds adds the missing seeds only.
+
 Rectangles are stored in the Cornell/Jacquard convention (``DIR/cornell``: per crop a
 float32 depth ``.tiff`` and ``cpos.txt``/``cneg.txt`` with four ``x y`` corner lines per
 rectangle, the first edge along the opening) and as arrays in ``DIR/grasp.npz``.

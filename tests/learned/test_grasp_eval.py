@@ -105,14 +105,52 @@ def test_a_version_2_dataset_is_refused_and_upgraded_by_replay(tiny_grasps, tmp_
         assert np.array_equal(getattr(up, key), getattr(data, key)), key
 
 
-def test_the_simulators_positives_through_the_pose_conversion(tmp_path):
+@pytest.fixture(scope="module")
+def grape_grasps(tmp_path_factory):
+    """A berry's crop: most of its pinches hold."""
+    root = tmp_path_factory.mktemp("grape-grasps")
+    spec = GraspDatasetSpec(types=("grape",), seeds=(1000,), scenes=("tabletop",), candidates=4)
+    return root, build_grasp_dataset(root, spec, progress=False)[0]
+
+
+def test_the_simulators_positives_through_the_pose_conversion(grape_grasps):
     """The conversion check: every positive of the crop becomes a pose near its labelled pinch
-    and runs its episode (the network plays no part). A berry: most of its pinches hold."""
+    and runs its episode (the network plays no part)."""
     from dfgrasp.learned.grasp_eval import convert_positives
 
-    spec = GraspDatasetSpec(types=("grape",), seeds=(1000,), scenes=("tabletop",), candidates=4)
-    data, _ = build_grasp_dataset(tmp_path, spec, progress=False)
-    rows = convert_positives(tmp_path, [1000], progress=False)
+    root, data = grape_grasps
+    rows = convert_positives(root, [1000], progress=False)
     assert len(rows) == int(data.labels.sum()) > 0
     assert {r["outcome"] for r in rows} <= {"no_grasp", "slip", "crush", "success"}
     assert all(r["offset_mm"] < 5 and r["yaw_deg"] < 2 for r in rows), rows
+
+
+def test_leave_one_category_out_runs_each_category_with_its_split(grape_grasps, tmp_path):
+    """A split checkpoint whose network outputs zeros: the berry is planned with it (best
+    quality 0.00, a no_grasp saying so), not with the packaged network."""
+    import torch
+
+    from dfgrasp.errors import DfgraspError
+    from dfgrasp.learned import grasp_net as gn
+    from dfgrasp.learned.grasp_eval import evaluate_loco
+
+    root, _ = grape_grasps
+    with pytest.raises(DfgraspError, match="no split checkpoint"):
+        evaluate_loco(root, tmp_path, progress=False)
+    cfg = gn.GraspTrainConfig()
+    model = gn.build_ggcnn(cfg)
+    with torch.no_grad():
+        for w in model.parameters():
+            w.zero_()
+    gn.save(tmp_path / "berries.pt", model, cfg, {"left_out": "berries"})
+    (row,) = evaluate_loco(root, tmp_path, progress=False)
+    assert (row["planner"], row["category"], row["outcome"]) == ("learned", "berries", "no_grasp")
+    assert "quality on the target is 0.00, below 0.1" in row["reason"], row
+
+
+def test_loco_needs_an_out_beside_which_its_splits_go(tiny_grasps):
+    from dfgrasp.errors import ConfigError
+    from dfgrasp.learned.grasp_net import train_grasp_command
+
+    with pytest.raises(ConfigError, match="--loco writes its eight split checkpoints"):
+        train_grasp_command(tiny_grasps[0], loco=True)
