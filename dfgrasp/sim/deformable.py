@@ -19,18 +19,15 @@ The flex is hidden from rendering (group 3, like collision geoms). Scenes with a
 
 from __future__ import annotations
 
-import faulthandler
-import multiprocessing
 import os
+import subprocess
+import sys
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pymeshfix
-import tetgen
 import trimesh
 
 from dfgrasp.errors import SimulationError
@@ -58,10 +55,6 @@ DAMPING_S = 1e-3
 FLEX_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)
 FLEX_GROUP = 3  # hidden like the collision geoms; the mocap body shows the visual meshes
 MIN_TET_SHARE = 1e-3  # a fan tetrahedron thinner than this share of the mean one is degenerate
-# TetGen fills the closed surface (plc) without adding points on it (nobisect: the flex's
-# surface is the body mesh) and without refining for quality: the flex's dofs are the grid
-# nodes, the tetrahedra only carry the mass and stiffness integration onto them.
-TETGEN_OPTIONS = dict(plc=True, nobisect=True, quality=False, quiet=True, nowarning=True)
 
 
 def rest_body(index: int) -> str:
@@ -137,14 +130,6 @@ def tetrahedra(mesh: trimesh.Trimesh, com_m: np.ndarray) -> tuple[np.ndarray, np
     return np.vstack([mesh.vertices, origin]), fan
 
 
-def _tetgen(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    faulthandler.disable()  # an abort here is reported by the parent, without a stack dump
-    with tempfile.TemporaryDirectory(prefix="dfgrasp-tetgen-") as tmp:
-        os.chdir(tmp)  # TetGen leaves _skipped.face/.node in the working folder on bad input
-        nodes, tets, *_ = tetgen.TetGen(vertices, faces).tetrahedralize(**TETGEN_OPTIONS)
-    return nodes, tets
-
-
 def repaired(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     """``mesh`` with its self-intersections removed by MeshFix (the generated button and
     shiitake caps touch themselves where they meet the stipe), for TetGen to fill."""
@@ -170,15 +155,23 @@ def tetrahedralise(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
 
 def _fill(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
     # TetGen aborts its process on some bad input (a surface through itself): it runs in a
-    # child process, whose end becomes the error.
-    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
-        try:
-            nodes, tets = pool.submit(_tetgen, mesh.vertices, mesh.faces).result()
-        except BrokenProcessPool:
+    # child interpreter (`tetgen_fill`), whose end becomes the error.
+    with tempfile.TemporaryDirectory(prefix="dfgrasp-tetgen-") as tmp:
+        surface, filled = Path(tmp) / "surface.npz", Path(tmp) / "filled.npz"
+        np.savez(surface, vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces))
+        env = dict(os.environ)
+        package_root = str(Path(__file__).resolve().parents[2])  # the child imports this package
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [package_root, env.get("PYTHONPATH")]))
+        done = subprocess.run([sys.executable, "-m", "dfgrasp.sim.tetgen_fill", str(surface),
+                               str(filled)], env=env, capture_output=True, text=True)
+        if done.returncode != 0 or not filled.exists():
             raise SimulationError("TetGen aborted on the body mesh (does its surface intersect "
-                                  "itself?)") from None
-        except RuntimeError as exc:
-            raise SimulationError(f"TetGen cannot tetrahedralise the body mesh: {exc}") from None
+                                  "itself?)")
+        with np.load(filled) as out:
+            if "error" in out:
+                raise SimulationError(
+                    f"TetGen cannot tetrahedralise the body mesh: {out['error']}")
+            nodes, tets = out["nodes"], out["tets"]
     if len(tets) == 0:
         raise SimulationError("TetGen cannot tetrahedralise the body mesh: no tetrahedra")
     corner = nodes[tets]

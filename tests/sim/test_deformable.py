@@ -80,6 +80,23 @@ def test_a_body_that_is_not_star_shaped_is_filled_by_tetgen():
     assert (np.hypot(np.hypot(*inner[:, :2].T) - 0.02, inner[:, 2]) < 0.008).all()
 
 
+def test_tetgen_fills_a_body_inside_a_benchmark_worker():
+    """Regression: pool workers are daemonic, and TetGen's child was a multiprocessing one
+    ("daemonic processes are not allowed to have children"), so no mushroom's flex could be
+    built in a worker: `--workers 2` deformable runs lost their flex F_min and episodes."""
+    from dfgrasp.bench.executor import ProcessPool, job_results, run_jobs
+
+    ring = trimesh.creation.torus(major_radius=0.02, minor_radius=0.008)
+    [(nodes, tets)] = run_jobs(deformable.tetrahedralise, [ring], ProcessPool(2, body=job_results))
+    corner = nodes[tets]
+    six_vol = np.einsum("ti,ti->t", corner[:, 1] - corner[:, 0],
+                        np.cross(corner[:, 2] - corner[:, 0], corner[:, 3] - corner[:, 0]))
+    assert six_vol.sum() / 6 == pytest.approx(ring.volume, rel=1e-6)
+    with pytest.raises(SimulationError, match="TetGen aborted"):
+        run_jobs(deformable.tetrahedralise, [_rings_through_each_other()],
+                 ProcessPool(2, body=job_results))
+
+
 def _rings_through_each_other() -> trimesh.Trimesh:
     """Two closed rings through each other: not star-shaped, and TetGen aborts on it."""
     a = trimesh.creation.torus(major_radius=0.02, minor_radius=0.008)
