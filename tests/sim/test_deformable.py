@@ -128,6 +128,17 @@ def test_kabsch_recovers_a_rigid_motion():
     assert np.allclose(fit_rot, rot) and np.allclose(fit_shift, [0.1, -0.2, 0.3])
 
 
+def test_the_rigid_fit_from_the_nodes_is_kabsch_over_the_vertices(strawberry):
+    """`FlexItem.rigid_fit` uses the vertices' moments, which are linear in the nodes."""
+    scene = Scene("tabletop", [Placement(strawberry, (0.0, 0.0), 0.4)], deformable=True,
+                  resolution=3)
+    nodes = scene.flex.nodes(scene.data) + np.random.default_rng(5).normal(
+        scale=1e-3, size=(len(scene.flex.node_bodies), 3))  # deformed, not rigidly moved
+    fit_rot, fit_shift = scene.flex.rigid_fit(nodes)
+    rot, shift = kabsch(scene.flex.rest_m, scene.flex.surface(nodes)[0])
+    assert np.allclose(fit_rot, rot, atol=1e-12) and np.allclose(fit_shift, shift, atol=1e-12)
+
+
 def test_rigid_motion_is_no_deformation_and_a_uniform_squeeze_is_measured(strawberry):
     scene = Scene("tabletop", [Placement(strawberry, (0.01, -0.02), 0.7)], deformable=True,
                   resolution=3)
