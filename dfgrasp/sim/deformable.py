@@ -164,9 +164,12 @@ def _fill(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [package_root, env.get("PYTHONPATH")]))
         done = subprocess.run([sys.executable, "-m", "dfgrasp.sim.tetgen_fill", str(surface),
                                str(filled)], env=env, capture_output=True, text=True)
-        if done.returncode != 0 or not filled.exists():
+        if done.returncode < 0:  # killed by a signal: TetGen's abort
             raise SimulationError("TetGen aborted on the body mesh (does its surface intersect "
                                   "itself?)")
+        if done.returncode != 0 or not filled.exists():  # the child itself failed
+            last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+            raise SimulationError(f"the TetGen child process failed: {last}")
         with np.load(filled) as out:
             if "error" in out:
                 raise SimulationError(

@@ -97,6 +97,15 @@ def test_tetgen_fills_a_body_inside_a_benchmark_worker():
                  ProcessPool(2, body=job_results))
 
 
+def test_a_tetgen_child_that_fails_is_told_apart_from_an_abort(monkeypatch):
+    """Only a child killed by a signal is TetGen's abort; a child that exits with an error
+    (here: no interpreter at all) says that, not "does its surface intersect itself?"."""
+    monkeypatch.setattr(deformable.sys, "executable", "/bin/false")
+    ring = trimesh.creation.torus(major_radius=0.02, minor_radius=0.008)
+    with pytest.raises(SimulationError, match="the TetGen child process failed"):
+        deformable.tetrahedralise(ring)
+
+
 def _rings_through_each_other() -> trimesh.Trimesh:
     """Two closed rings through each other: not star-shaped, and TetGen aborts on it."""
     a = trimesh.creation.torus(major_radius=0.02, minor_radius=0.008)
