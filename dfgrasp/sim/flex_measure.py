@@ -171,10 +171,6 @@ class FlexItem:
         """(3,) centre of mass of the lumped node masses."""
         return self.node_mass_kg @ self.nodes(data) / self.node_mass_kg.sum()
 
-    def vertices(self, data: mujoco.MjData) -> np.ndarray:
-        """(S, 3) surface vertices, world frame."""
-        return self.interp_and_fibre[: len(self.rest_m)] @ self.nodes(data)
-
     def rigid_fit(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`kabsch` of the rest surface onto the surface these (N, 3) nodes carry, from the
         nodes (the vertices' moments are linear in them)."""
