@@ -182,21 +182,23 @@ def profile(root: Path) -> None:
         trace = hold(scene, reference_pose(scene), force, ExecutionConfig(), record=False)
     finally:
         mujoco.set_mjcb_time(None)
-    timer = scene.data.timer
-    steps = timer[mujoco.mjtTimer.mjTIMER_STEP].number
-    tm = mujoco.mjtTimer
-    per = {t: timer[t].duration / steps * 1e3 for t in range(tm.mjNTIMER)}
-    rest = per[int(tm.mjTIMER_FORWARD)] - sum(per[int(t)] for t in (
-        tm.mjTIMER_POSITION, tm.mjTIMER_VELOCITY, tm.mjTIMER_ACTUATION, tm.mjTIMER_CONSTRAINT))
+    timer, tm = scene.data.timer, mujoco.mjtTimer
+    steps = timer[tm.mjTIMER_STEP].number
+
+    def ms(*stages) -> float:  # per physics step, summed over the stages
+        return sum(timer[int(t)].duration for t in stages) / steps * 1e3
+
     total = trace.wall_s / trace.steps * 1e3
-    rows = [("collision (broad + narrow phase)", per[int(tm.mjTIMER_POS_COLLISION)]),
+    rows = [("collision (broad + narrow phase)", ms(tm.mjTIMER_POS_COLLISION)),
             ("rest of position (kinematics, flex, inertia)",
-             per[int(tm.mjTIMER_POSITION)] - per[int(tm.mjTIMER_POS_COLLISION)]),
-            ("velocity (incl. passive forces)", per[int(tm.mjTIMER_VELOCITY)]),
-            ("acceleration (discrete integrator's M + hD + h^2 K)", rest),
-            ("constraint solver (Newton in that metric)", per[int(tm.mjTIMER_CONSTRAINT)]),
-            ("advance", per[int(tm.mjTIMER_ADVANCE)] + per[int(tm.mjTIMER_ACTUATION)]),
-            ("Python outside mj_step (deformation tracker)", total - per[int(tm.mjTIMER_STEP)])]
+             ms(tm.mjTIMER_POSITION) - ms(tm.mjTIMER_POS_COLLISION)),
+            ("velocity (incl. passive forces)", ms(tm.mjTIMER_VELOCITY)),
+            ("acceleration (discrete integrator's M + hD + h^2 K)", ms(tm.mjTIMER_FORWARD) - ms(
+                tm.mjTIMER_POSITION, tm.mjTIMER_VELOCITY, tm.mjTIMER_ACTUATION,
+                tm.mjTIMER_CONSTRAINT)),
+            ("constraint solver (Newton in that metric)", ms(tm.mjTIMER_CONSTRAINT)),
+            ("actuation and advance", ms(tm.mjTIMER_ACTUATION, tm.mjTIMER_ADVANCE)),
+            ("Python outside mj_step (deformation tracker)", total - ms(tm.mjTIMER_STEP))]
     print(f"{trace.steps} steps, {trace.wall_s:.1f} s; ms per step:")
     for name, value in rows:
         print(f"{name:>52} {value:6.2f} ms {value / total:5.0%}")
