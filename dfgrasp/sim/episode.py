@@ -11,7 +11,9 @@ physics steps in `mujoco.rollout`, which returns the state and sensor data of ev
 only the guarded approach (a finger servo and a strike check at every step) and the guarded
 close (a contact check at every step) step in Python. Slip, drops and the recorded series are
 sampled where each control step ends (10 ms by default: slip is millimetres over tenths of a
-second), from the rollout's per-step sensors (`names.EPISODE_SENSORS`).
+second), from the rollout's per-step sensors (`names.EPISODE_SENSORS`); a flex target's
+deformation is judged at every physics step, from the rollout's states (its nodes) and the
+pads' frames.
 
 `advance` may run several control steps with one command (`GraspEnvironment.repeat`: a policy
 that holds its force): a phase then runs in one rollout call however many control steps it
@@ -137,8 +139,8 @@ class GraspEpisode:
         # less 90 degrees; the shake moves along the palm's x axis, across the pinch axis.
         self.palm_yaw = wrap_half_turn(pose.yaw_rad - np.pi / 2)
         self.across = np.array([np.cos(self.palm_yaw), np.sin(self.palm_yaw), 0.0])
-        # A flex target's deformation is judged at every physics step, like the pad forces;
-        # it steps in Python (a flex episode runs ~190 steps/s, the loop costs nothing there).
+        # A flex target's deformation is judged at every physics step, like the pad forces,
+        # from the rollout's states and pad frames in batches (`DeformationTracker`).
         self.tracker = (DeformationTracker(scene.flex, scene.model, ids.pad_sites)
                         if scene.flex is not None else None)
         self.t_start = float(self.d.time)  # trace times count from the episode's start
@@ -156,8 +158,9 @@ class GraspEpisode:
         # rollout's outputs, one pair per segment length (at most ``substeps`` of them)
         self._out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._roller = rollout.Rollout(nthread=0)
-        self._sensors = scene.episode_sensors  # a rigid target's (a flex steps in Python)
-        self._finger_state = 1 + ids.finger_qpos  # FULLPHYSICS state: time, qpos, qvel, ...
+        self._sensors = scene.episode_sensors
+        self._qpos = slice(1, 1 + self.m.nq)  # FULLPHYSICS state: time, qpos, qvel, ...
+        self._finger_state = 1 + ids.finger_qpos
         self.pad_sensors = _contiguous(ids.pad_sensor_adr, "pad touch sensors")
         self._mark("approach")
 
@@ -220,26 +223,17 @@ class GraspEpisode:
                          d.qpos[self.ids.finger_qpos][None])
 
     def _open_loop(self, ctrl: np.ndarray) -> None:
-        """Physics steps with these controls (n, nu): in one `mujoco.rollout` call, or in
-        Python for a flex (its deformation is tracked at every step)."""
-        if self.tracker is not None:
-            for row in ctrl:
-                self.d.ctrl[:] = row
-                self.finger_ctrl = float((row[self.fingers][0] + row[self.fingers][1]) / 2)
-                self._one_step(row[self.fingers])
-                self.index += 1
-                if self.done:  # dropped
-                    return
-            return
+        """Physics steps with these controls (n, nu), in one `mujoco.rollout` call."""
         states, sensors = self._rollout(ctrl, restart=False)
         used, n = len(ctrl), self.substeps
         first = n - 1 - self.step_count % n
         ends = slice(first, used, n)  # the steps that end a control step
         sampled, at = sensors[ends], self._sensors
+        qpos = states[:, self._qpos]
         if len(sampled) and self.phase in HOLDING:
             kept = self._track_slip(np.einsum(  # rel_pos: site_xmat.T @ (com - site)
                 "nkj,nj->nk", sampled[:, at["ep_grasp_axes"]].reshape(-1, 3, 3),
-                sampled[:, at["ep_item_com"]] - sampled[:, at["ep_grasp_pos"]]))
+                self._item_com(qpos[ends], sampled) - sampled[:, at["ep_grasp_pos"]]))
             if self.dropped:  # the episode ends at the step where the item fell
                 ends, sampled = slice(first, first + (kept - 1) * n + 1, n), sampled[:kept]
                 if ends.stop < used:
@@ -249,18 +243,39 @@ class GraspEpisode:
         fingers = ctrl[:used, self.fingers]
         fingers = (fingers[:, 0] + fingers[:, 1]) / 2
         if self.record and len(sampled):
-            self._record(states[ends, 0], pads[ends], fingers[ends], sampled[:, at["ep_item_pos"]],
-                         sampled[:, at["ep_item_quat"]], sampled[:, at["ep_grasp_pos"]],
-                         states[ends][:, self._finger_state])
+            pos, quat = self._item_pose(qpos[ends], sampled)
+            self._record(states[ends, 0], pads[ends], fingers[ends], pos, quat,
+                         sampled[:, at["ep_grasp_pos"]], states[ends][:, self._finger_state])
         self.pads[:] = pads[used - 1]
         self.finger_ctrl = float(fingers[used - 1])
         if self.scoring:
             top = float(pads[:used].max())
             if top > self.peak:
                 self.peak = top
+            if self.tracker is not None:
+                frames = sensors[:used, at["ep_pads"]].reshape(used, -1, 4, 3)
+                self.tracker.update_many(qpos[:used], frames[:, :, 0], frames[:, :, 1:])
         self.step_count += used
         self.index += used
         self.last_phase = self.phase
+
+    def _item_com(self, qpos: np.ndarray, sensors: np.ndarray) -> np.ndarray:
+        """(k, 3) target centre of mass at k rollout steps, from their qpos and sensors."""
+        flex = self.s.flex
+        if flex is None:
+            return sensors[:, self._sensors["ep_item_com"]]
+        return flex.com_of(flex.nodes_of(qpos))
+
+    def _item_pose(self, qpos: np.ndarray, sensors: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """(k, 3) positions and (k, 4) quaternions of the target's frame (a flex: its best
+        rigid fit) at k rollout steps."""
+        flex = self.s.flex
+        if flex is None:
+            return sensors[:, self._sensors["ep_item_pos"]], sensors[:, self._sensors[
+                "ep_item_quat"]]
+        poses = [flex.pose_of(nodes) for nodes in flex.nodes_of(qpos)]
+        return np.array([p for p, _ in poses]), np.array([q for _, q in poses])
 
     def _rollout(self, ctrl: np.ndarray, restart: bool) -> tuple[np.ndarray, np.ndarray]:
         """``len(ctrl)`` physics steps in `mujoco.rollout` from the data's state (``restart``:

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 import scipy.sparse
 
+from dfgrasp.errors import SimulationError
 from dfgrasp.sim import deformable, names
 from dfgrasp.types import DeformationRecord
 
@@ -33,18 +34,22 @@ def kabsch(rest: np.ndarray, current: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """Rotation (3, 3) and translation (3,) minimising sum |R rest_i + t - current_i|^2."""
     share = np.full(len(rest), 1.0 / len(rest))
     # matrix products: 10x faster than mean(axis=0)
-    return _fit(rest.T @ current, share @ rest, share @ current, len(rest))
+    rot, shift = _fit((rest.T @ current)[None], share @ rest, (share @ current)[None], len(rest))
+    return rot[0], shift[0]
 
 
 def _fit(cross: np.ndarray, rest_c: np.ndarray, cur_c: np.ndarray, count: int
          ) -> tuple[np.ndarray, np.ndarray]:
-    """Kabsch from the point sets' moments: ``cross`` = sum_i rest_i current_i^T, the centroids
-    and the number of points."""
+    """Kabsch from the point sets' moments, for T sets at once: ``cross`` (T, 3, 3) = sum_i
+    rest_i current_i^T, the rest centroid (3,), the current centroids (T, 3) and the number of
+    points; returns (T, 3, 3) rotations and (T, 3) translations."""
     # sum_i (rest_i - rest_c)(current_i - cur_c)^T without forming the centred copies
-    u, _, vt = np.linalg.svd(cross - count * np.outer(rest_c, cur_c))
-    flip = np.sign(np.linalg.det(vt.T @ u.T))  # a reflection is no rigid motion
-    rot = vt.T @ np.diag([1.0, 1.0, flip]) @ u.T
-    return rot, cur_c - rot @ rest_c
+    u, _, vt = np.linalg.svd(cross - count * np.einsum("i,tj->tij", rest_c, cur_c))
+    v, ut = vt.transpose(0, 2, 1), u.transpose(0, 2, 1)
+    flip = np.sign(np.linalg.det(v @ ut))  # a reflection is no rigid motion
+    rot = v @ (np.concatenate([np.ones((len(flip), 2)), flip[:, None]], axis=1)[:, :, None]
+               * ut)
+    return rot, cur_c - np.einsum("tij,j->ti", rot, rest_c)
 
 
 def _outward_normals(verts: np.ndarray, shell: np.ndarray, elems: np.ndarray) -> np.ndarray:
@@ -95,7 +100,16 @@ class FlexItem:
     mocap: int  # mocap index of the body carrying the visual meshes
     node_bodies: np.ndarray  # (N,) body ids of the grid nodes
     node_mass_kg: np.ndarray  # (N,)
-    dofs: np.ndarray  # (3N,) dof addresses of the nodes' slide joints
+    dofs: np.ndarray  # (3N',) dof addresses of the slide joints of the N' nodes that move
+    # Node positions are affine in qpos (slides on static parents): node_rest_m (N, 3) at qpos0,
+    # plus, for the N' moving nodes (node_moving, (N',)), their three slides' displacements
+    # (qpos addresses node_qpos (N', 3), rest values node_qpos0) along their world axes
+    # (node_axes (N', 3, 3), one axis a column).
+    node_rest_m: np.ndarray
+    node_moving: np.ndarray
+    node_qpos: np.ndarray
+    node_qpos0: np.ndarray
+    node_axes: np.ndarray
     rest_m: np.ndarray  # (S, 3) surface vertices at rest, world frame
     rest_normals: np.ndarray  # (S, 3) outward unit normals at rest
     rest_support_m: np.ndarray  # (S,) rest_normals . rest_m: the offset of each tangent plane
@@ -146,11 +160,27 @@ class FlexItem:
         rest_m = verts[surface].copy()
 
         body = names.lookup(model, mujoco.mjtObj.mjOBJ_BODY, names.item_body(index))
+        moving = np.flatnonzero(model.body_jntnum[node_bodies] > 0)  # MuJoCo pins some nodes
+        if not np.all(model.body_jntnum[node_bodies[moving]] == 3):
+            raise SimulationError(f"{deformable.flex_name(index)}: a grid node has other "
+                                  "than three slide joints")
+        joints = model.body_jntadr[node_bodies[moving]][:, None] + np.arange(3)  # (N', 3)
+        if not np.all(model.jnt_type[joints] == mujoco.mjtJoint.mjJNT_SLIDE):
+            raise SimulationError(f"{deformable.flex_name(index)}: a grid node's joint is "
+                                  "no slide")
+        node_qpos = model.jnt_qposadr[joints]
+        node_rot = data.xmat[node_bodies[moving]].reshape(-1, 3, 3)
         return cls(
             mocap=int(model.body_mocapid[body]),
             node_bodies=node_bodies,
             node_mass_kg=model.body_mass[node_bodies].copy(),
-            dofs=(model.body_dofadr[node_bodies][:, None] + np.arange(3)).ravel(),
+            dofs=model.jnt_dofadr[joints].ravel(),
+            node_rest_m=data.xpos[node_bodies].copy(),
+            node_moving=moving,
+            node_qpos=node_qpos,
+            node_qpos0=model.qpos0[node_qpos].copy(),
+            # world axis of slide k of moving node i: its body's rotation times the joint axis
+            node_axes=np.einsum("nij,nkj->nik", node_rot, model.jnt_axis[joints]),
             rest_m=rest_m,
             rest_normals=normals,
             rest_support_m=np.einsum("si,si->s", normals, rest_m),
@@ -164,22 +194,38 @@ class FlexItem:
             resolution=resolution,
         )
 
+    def nodes_of(self, qpos: np.ndarray) -> np.ndarray:
+        """(T, N, 3) node positions of the (T, nq) qpos rows (as MuJoCo's kinematics puts
+        them, to rounding)."""
+        out = np.repeat(self.node_rest_m[None], len(qpos), axis=0)
+        out[:, self.node_moving] += np.einsum("nik,tnk->tni", self.node_axes,
+                                              qpos[:, self.node_qpos] - self.node_qpos0)
+        return out
+
     def nodes(self, data: mujoco.MjData) -> np.ndarray:
-        return data.xpos[self.node_bodies]
+        return self.nodes_of(data.qpos[None])[0]
+
+    def com_of(self, nodes: np.ndarray) -> np.ndarray:
+        """(..., 3) centre of mass of the lumped node masses of (..., N, 3) nodes."""
+        return np.einsum("n,...ni->...i", self.node_mass_kg, nodes) / self.node_mass_kg.sum()
 
     def com(self, data: mujoco.MjData) -> np.ndarray:
-        """(3,) centre of mass of the lumped node masses."""
-        return self.node_mass_kg @ self.nodes(data) / self.node_mass_kg.sum()
+        return self.com_of(self.nodes(data))
 
     def rigid_fit(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`kabsch` of the rest surface onto the surface these (N, 3) nodes carry, from the
         nodes (the vertices' moments are linear in them)."""
-        return _fit(self.fit_cross.T @ nodes, self.rest_centre_m, self.fit_centre @ nodes,
-                    len(self.rest_m))
+        rot, shift = _fit((self.fit_cross.T @ nodes)[None], self.rest_centre_m,
+                          (self.fit_centre @ nodes)[None], len(self.rest_m))
+        return rot[0], shift[0]
 
     def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        """Position and quaternion of the item frame moved by the best rigid motion."""
-        rot, shift = self.rigid_fit(self.nodes(data))
+        return self.pose_of(self.nodes(data))
+
+    def pose_of(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Position and quaternion of the item frame moved by the best rigid motion of these
+        (N, 3) nodes."""
+        rot, shift = self.rigid_fit(nodes)
         quat, out = np.empty(4), np.empty(4)
         mujoco.mju_mat2Quat(quat, rot.ravel())
         mujoco.mju_mulQuat(out, quat, self.rest_quat_wxyz)
@@ -190,36 +236,54 @@ class FlexItem:
         data.mocap_pos[self.mocap], data.mocap_quat[self.mocap] = self.pose(data)
 
     def surface(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(S, 3) vertices and (S, 3) deformed fibres along the rest normals."""
-        both = self.interp_and_fibre @ nodes
-        return both[: len(self.rest_m)], both[len(self.rest_m):]
+        """(S, 3) vertices and (S, 3) deformed fibres along the rest normals of (N, 3) nodes."""
+        current, fibre = self.surfaces(nodes[None])
+        return current[0], fibre[0]
 
     def deformation(self, data: mujoco.MjData,
                     near: np.ndarray | None = None) -> tuple[float, float]:
         """Current indentation (metres) and compressive strain at the contact, among the
         surface vertices where ``near`` (S,) is true (all when None)."""
-        nodes = self.nodes(data)
-        current, fibre = self.surface(nodes)
-        return self.deformation_of(nodes, current, fibre,
-                                   np.arange(len(current)) if near is None else
-                                   np.flatnonzero(near))
+        nodes = self.nodes(data)[None]
+        current, fibre = self.surfaces(nodes)
+        among = np.ones((1, len(self.rest_m)), bool) if near is None else near[None]
+        indentation, strain = self.deformation_of(nodes, current, fibre, among)
+        return float(indentation[0]), float(strain[0])
+
+    def surfaces(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`surface` of (T, N, 3) nodes: (T, S, 3) vertices and fibres, one sparse product."""
+        t, n, _ = nodes.shape
+        both = (self.interp_and_fibre @ nodes.transpose(1, 0, 2).reshape(n, 3 * t)
+                ).reshape(-1, t, 3).transpose(1, 0, 2)
+        return both[:, : len(self.rest_m)], both[:, len(self.rest_m):]
 
     def deformation_of(self, nodes: np.ndarray, current: np.ndarray, fibre: np.ndarray,
-                       among: np.ndarray) -> tuple[float, float]:
-        """`deformation` from the nodes and their `surface`, among the vertex indices given."""
-        if not among.size:
-            return 0.0, 0.0
-        rot, shift = self.rigid_fit(nodes)
-        # depth below the moved rest tangent plane: (R n) . (R rest + t) - (R n) . current
-        normals = self.rest_normals[among] @ rot.T
-        depth = self.rest_support_m[among] - np.einsum("si,si->s", current[among] - shift,
-                                                       normals)
-        deepest = float(depth.max())
-        if deepest <= 0.0:  # nothing pressed in (the pads only graze the surface)
-            return 0.0, 0.0
-        contact = fibre[among[depth >= CONTACT_DEPTH_SHARE * deepest]]
-        strain = 1.0 - np.sqrt(np.einsum("si,si->s", contact, contact))
-        return deepest, float(strain.max())
+                       among: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`deformation` of T states at once: (T, N, 3) nodes, their `surfaces` and (T, S)
+        masks of the vertices that count; returns (T,) indentations and strains (0 where no
+        vertex counts or none is pressed in)."""
+        cross = np.einsum("ni,tnj->tij", self.fit_cross, nodes)
+        centre = np.einsum("n,tni->ti", self.fit_centre, nodes)
+        rot, shift = _fit(cross, self.rest_centre_m, centre, len(self.rest_m))
+        t, v = np.nonzero(among)  # the (state, vertex) pairs that count, by state
+        # depth below the moved rest tangent plane: (R n) . (R rest + t) - (R n) . current,
+        # i.e. the rest support less n . R^T (current - t)
+        back = np.einsum("pj,pji->pi", current[t, v] - shift[t], rot[t])
+        depth = self.rest_support_m[v] - np.einsum("pi,pi->p", back, self.rest_normals[v])
+        indentation, strain = np.zeros(len(among)), np.zeros(len(among))
+        if not len(t):
+            return indentation, strain
+        states, starts = np.unique(t, return_index=True)
+        deepest = np.maximum.reduceat(depth, starts)
+        pressed = deepest > 0.0  # else nothing pressed in (the pads only graze the surface)
+        limit = np.repeat(np.where(pressed, CONTACT_DEPTH_SHARE * deepest, np.inf),
+                          np.diff(np.append(starts, len(t))))
+        contact = fibre[t, v]
+        squeezed = np.where(depth >= limit, 1.0 - np.sqrt(np.einsum("pi,pi->p", contact,
+                                                                    contact)), -np.inf)
+        indentation[states] = np.where(pressed, deepest, 0.0)
+        strain[states] = np.where(pressed, np.maximum.reduceat(squeezed, starts), 0.0)
+        return indentation, strain
 
 
 class DeformationTracker:
@@ -238,23 +302,37 @@ class DeformationTracker:
         self.peak_indentation_m = 0.0
         self.peak_strain = 0.0
 
-    def _near_pads(self, data: mujoco.MjData, verts: np.ndarray) -> np.ndarray:
-        """(S,) whether each vertex lies in a pad's reach: both pads' frames in one product."""
-        axes = data.site_xmat[self.sites].reshape(-1, 3, 3)  # (pads, 3, 3), columns the axes
-        local = verts @ np.hstack(axes) - np.einsum("pi,pij->pj", data.site_xpos[self.sites],
-                                                     axes).ravel()
-        inside = (np.abs(local) <= self.reach.ravel()).reshape(len(verts), -1, 3)
-        return inside.all(axis=2).any(axis=1)
+    # states judged in one batch: (T, S, 3) arrays of a few megabytes
+    BATCH = 64
+
+    def _near_pads(self, verts: np.ndarray, pad_pos: np.ndarray, pad_axes: np.ndarray
+                   ) -> np.ndarray:
+        """(T, S) whether each of the (T, S, 3) vertices lies in a pad's reach, the pads at
+        (T, P, 3) with (T, P, 3, 3) axes (one axis a row)."""
+        local = verts[:, None] @ pad_axes.transpose(0, 1, 3, 2) - (
+            pad_pos[:, :, None] @ pad_axes.transpose(0, 1, 3, 2))  # (T, P, S, 3)
+        return (np.abs(local) <= self.reach[None, :, None]).all(axis=3).any(axis=1)
 
     def update(self, data: mujoco.MjData) -> None:
-        nodes = self.item.nodes(data)
-        current, fibre = self.item.surface(nodes)
-        near = np.flatnonzero(self._near_pads(data, current))
-        if not near.size:
-            return
-        indentation, strain = self.item.deformation_of(nodes, current, fibre, near)
-        self.peak_indentation_m = max(self.peak_indentation_m, indentation)
-        self.peak_strain = max(self.peak_strain, strain)
+        """The current state (a physics step run in Python)."""
+        axes = data.site_xmat[self.sites].reshape(-1, 3, 3).transpose(0, 2, 1)
+        self.update_many(data.qpos[None], data.site_xpos[self.sites][None], axes[None])
+
+    def update_many(self, qpos: np.ndarray, pad_pos: np.ndarray, pad_axes: np.ndarray) -> None:
+        """T states at once (the steps of a rollout): (T, nq) qpos, the pads' positions
+        (T, P, 3) and axes (T, P, 3, 3), one axis a row."""
+        for k in range(0, len(qpos), self.BATCH):
+            nodes = self.item.nodes_of(qpos[k : k + self.BATCH])
+            current, fibre = self.item.surfaces(nodes)
+            near = self._near_pads(current, pad_pos[k : k + self.BATCH],
+                                   pad_axes[k : k + self.BATCH])
+            some = near.any(axis=1)
+            if not some.any():
+                continue
+            indentation, strain = self.item.deformation_of(nodes[some], current[some],
+                                                           fibre[some], near[some])
+            self.peak_indentation_m = max(self.peak_indentation_m, float(indentation.max()))
+            self.peak_strain = max(self.peak_strain, float(strain.max()))
 
     def record(self) -> DeformationRecord:
         return DeformationRecord(self.peak_indentation_m, self.peak_strain, self.item.resolution)

@@ -21,17 +21,23 @@ PALM_BODY = "palm"
 GRASP_SITE = "grasp_centre"
 TABLE_GEOM = "table_top"
 CAMERAS = ("primary", "left", "right")
-# What a rigid target's episode reads after every physics step inside `mujoco.rollout`: the
-# item's frame and centre of mass and the grasp centre's frame (its axes are the columns of its
-# rotation matrix), all in the world frame as MuJoCo computed them for that step.
+# What an episode reads after every physics step inside `mujoco.rollout`, all in the world
+# frame as MuJoCo computed them for that step: the grasp centre's frame (its axes are the
+# columns of its rotation matrix); a rigid target's frame and centre of mass; a flex target's
+# pad frames (its deformation is judged under the pads at every step; its nodes are in the
+# state). Each row: name, sensor kind, object, the targets that carry it ("rigid", "flex",
+# "both").
 EPISODE_SENSORS = (
-    ("ep_item_pos", "framepos", "xbody"), ("ep_item_quat", "framequat", "xbody"),
-    ("ep_item_com", "framepos", "body"), ("ep_grasp_pos", "framepos", "site"),
-    ("ep_grasp_x", "framexaxis", "site"), ("ep_grasp_y", "frameyaxis", "site"),
-    ("ep_grasp_z", "framezaxis", "site"),
+    ("ep_item_pos", "framepos", "xbody", "rigid"), ("ep_item_quat", "framequat", "xbody", "rigid"),
+    ("ep_item_com", "framepos", "body", "rigid"), ("ep_grasp_pos", "framepos", "site", "both"),
+    ("ep_grasp_x", "framexaxis", "site", "both"), ("ep_grasp_y", "frameyaxis", "site", "both"),
+    ("ep_grasp_z", "framezaxis", "site", "both"),
+    *((f"ep_{pad}_{kind[5:]}", kind, pad, "flex") for pad in PAD_SITES
+      for kind in ("framepos", "framexaxis", "frameyaxis", "framezaxis")),
 )
-# the three axes are consecutive in sensordata: together, the site's rotation matrix transposed
 GRASP_AXES = ("ep_grasp_x", "ep_grasp_y", "ep_grasp_z")
+# a flex target's pads, consecutive too: per pad its position and its three axes, (2, 4, 3)
+PAD_FRAMES = tuple(name for name, _, _, carried in EPISODE_SENSORS if carried == "flex")
 
 
 def item_body(index: int) -> str:

@@ -154,15 +154,31 @@ _SENSOR_TYPES = {"framepos": mujoco.mjtSensor.mjSENS_FRAMEPOS,
                  "framezaxis": mujoco.mjtSensor.mjSENS_FRAMEZAXIS}
 _SENSOR_OBJECTS = {"xbody": (mujoco.mjtObj.mjOBJ_XBODY, names.item_body(1)),
                    "body": (mujoco.mjtObj.mjOBJ_BODY, names.item_body(1)),
-                   "site": (mujoco.mjtObj.mjOBJ_SITE, names.GRASP_SITE)}
+                   "site": (mujoco.mjtObj.mjOBJ_SITE, names.GRASP_SITE),
+                   **{pad: (mujoco.mjtObj.mjOBJ_SITE, pad) for pad in names.PAD_SITES}}
 
 
-def _add_episode_sensors(spec: mujoco.MjSpec) -> None:
-    """`names.EPISODE_SENSORS` on a rigid target and the grasp centre (they feed no force
-    back: the physics is the same with or without them)."""
-    for name, kind, obj in names.EPISODE_SENSORS:
+def _episode_sensors(deformable: bool) -> list[tuple[str, str, str]]:
+    """The rows of `names.EPISODE_SENSORS` that a rigid or a flex target's episode reads."""
+    target = "flex" if deformable else "rigid"
+    return [(name, kind, obj) for name, kind, obj, carried in names.EPISODE_SENSORS
+            if carried in ("both", target)]
+
+
+def _add_episode_sensors(spec: mujoco.MjSpec, deformable: bool) -> None:
+    """The episode's sensors (they feed no force back: the physics is the same with or
+    without them)."""
+    for name, kind, obj in _episode_sensors(deformable):
         objtype, objname = _SENSOR_OBJECTS[obj]
         spec.add_sensor(name=name, type=_SENSOR_TYPES[kind], objtype=objtype, objname=objname)
+
+
+def _block(sensors: dict[str, slice], block: tuple[str, ...]) -> slice:
+    """One slice over sensors that must be consecutive in sensordata."""
+    parts = [sensors[n] for n in block]
+    if any(a.stop != b.start for a, b in zip(parts, parts[1:])):
+        raise SimulationError(f"the sensors {', '.join(block)} must be consecutive")
+    return slice(parts[0].start, parts[-1].stop)
 
 
 class Scene:
@@ -185,8 +201,7 @@ class Scene:
                 _add_flex_item(spec, i, placement, resolution)
             else:
                 _add_item(spec, i, placement)
-        if not deformable:
-            _add_episode_sensors(spec)
+        _add_episode_sensors(spec, deformable)
         try:
             self.model = spec.compile()
         except ValueError as exc:
@@ -203,17 +218,15 @@ class Scene:
         for i, body in enumerate(self.item_bodies, start=1):
             self.geom_item[self.model.geom_bodyid == body] = i
         self.flex = FlexItem.of(self.model, 1, resolution) if deformable else None
-        # sensordata slice of each episode sensor (rigid targets only)
+        # sensordata slice of each episode sensor, and of the blocks read together
         self.episode_sensors: dict[str, slice] = {}
-        for name, _, _ in names.EPISODE_SENSORS if not deformable else ():
+        for name, _, _ in _episode_sensors(deformable):
             sensor = self.model.sensor(name)
             self.episode_sensors[name] = slice(int(sensor.adr[0]),
                                                int(sensor.adr[0] + sensor.dim[0]))
-        if self.episode_sensors:
-            axes = [self.episode_sensors[n] for n in names.GRASP_AXES]
-            if axes[0].stop != axes[1].start or axes[1].stop != axes[2].start:
-                raise SimulationError("the grasp-centre axis sensors must be consecutive")
-            self.episode_sensors["ep_grasp_axes"] = slice(axes[0].start, axes[2].stop)
+        self.episode_sensors["ep_grasp_axes"] = _block(self.episode_sensors, names.GRASP_AXES)
+        if deformable:
+            self.episode_sensors["ep_pads"] = _block(self.episode_sensors, names.PAD_FRAMES)
         # settling watches the free joints of the rigid items and the slides of the flex nodes
         rigid = self.item_bodies[1:] if deformable else self.item_bodies
         adr = self.model.body_dofadr[rigid]

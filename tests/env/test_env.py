@@ -114,6 +114,21 @@ def test_repeat_is_the_loop_of_steps_bit_for_bit(apple, force):
         assert trace.steps < stepped_steps_without_drop(apple)
 
 
+def test_a_flex_episode_repeated_is_the_loop_of_steps_bit_for_bit(assets):
+    """A flex target's deformation is judged from the rollout's states in batches: one call
+    over the whole episode and one call a control step judge the same steps alike."""
+    from dfgrasp.types import ExecutionConfig
+
+    short = ExecutionConfig(lift_s=0.3, hold_s=0.2, shake_cycles=1, shake_hz=4.0)
+    env = make("strawberry", root=assets, deformable=True, cfg=short)
+    _episode(env, HoldForce(0.6))
+    trace = env.trace()
+    assert trace.contact and trace.deformation.peak_indentation_m > 0
+    env.reset()
+    assert env.repeat([0.6]).last()
+    _same_trace(trace, env.trace())
+
+
 def stepped_steps_without_drop(env) -> int:
     """Physics steps of an episode that holds on (a drop ends it earlier)."""
     return run_policy(env, HoldForce(2.5)).steps

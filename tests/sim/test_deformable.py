@@ -41,11 +41,8 @@ def strawberry(root):
 def _move_nodes(scene: Scene, target: np.ndarray) -> None:
     """Put the flex nodes at ``target`` (N, 3) through their slide joints, then forward."""
     m, d, flex = scene.model, scene.data, scene.flex
-    rest_rot = d.xmat[m.body(deformable.rest_body(1)).id].reshape(3, 3)  # the slide axes
-    adr = m.jnt_qposadr[m.body_jntadr[flex.node_bodies]]
-    delta = (target - flex.nodes(d)) @ rest_rot
-    for k in range(len(adr)):
-        d.qpos[adr[k] : adr[k] + 3] += delta[k]
+    delta = (target - flex.nodes(d))[flex.node_moving]
+    d.qpos[flex.node_qpos] += np.einsum("nik,ni->nk", flex.node_axes, delta)  # axes orthonormal
     mujoco.mj_forward(m, d)
 
 
@@ -146,6 +143,68 @@ def test_the_rigid_fit_from_the_nodes_is_kabsch_over_the_vertices(strawberry):
     fit_rot, fit_shift = scene.flex.rigid_fit(nodes)
     rot, shift = kabsch(scene.flex.rest_m, scene.flex.surface(nodes)[0])
     assert np.allclose(fit_rot, rot, atol=1e-12) and np.allclose(fit_shift, shift, atol=1e-12)
+
+
+def test_the_nodes_from_qpos_are_where_mujoco_puts_them(strawberry):
+    """`FlexItem.nodes_of` (what the tracker reads from a rollout's states) equals MuJoCo's
+    kinematics on a settled, then squeezed, flex."""
+    scene = Scene("tabletop", [Placement(strawberry, (0.0, 0.0), 0.4)], deformable=True)
+    scene.settle(max_s=0.2)
+    flex = scene.flex
+    assert len(flex.node_moving) < len(flex.node_bodies)  # the grid's empty corners are pinned
+    np.testing.assert_allclose(flex.nodes(scene.data), scene.data.xpos[flex.node_bodies],
+                               rtol=0, atol=1e-12)
+    assert np.all(np.abs(scene.data.qvel[flex.dofs]) < 1.0)  # the slides of the moving nodes
+
+
+def _deformation_one_state(flex, nodes, near):
+    """The tracker's rule for one state, written out: Kabsch over the surface vertices, depth
+    under the moved rest tangent planes among the ``near`` vertices, strain at those at least
+    half as deep as the deepest."""
+    verts, fibres = flex.surface(nodes)
+    rot, shift = kabsch(flex.rest_m, verts)
+    idx = np.flatnonzero(near)
+    if not idx.size:
+        return 0.0, 0.0
+    moved_normals = flex.rest_normals[idx] @ rot.T
+    depth = np.array([n @ (rot @ r + shift) - n @ v for n, r, v in
+                      zip(moved_normals, flex.rest_m[idx], verts[idx])])
+    if depth.max() <= 0:
+        return 0.0, 0.0
+    contact = idx[depth >= 0.5 * depth.max()]
+    return depth.max(), max(1 - np.linalg.norm(fibres[k]) for k in contact)
+
+
+def test_the_tracker_judges_a_batch_of_states_as_one_state_at_a_time(strawberry):
+    from dfgrasp.sim.flex_measure import DeformationTracker
+
+    scene = Scene("tabletop", [Placement(strawberry, (0.0, 0.0), 0.4)], deformable=True,
+                  resolution=3)
+    flex, d = scene.flex, scene.data
+    rng = np.random.default_rng(3)
+    base = flex.nodes(d)
+    states = np.repeat(d.qpos[None], 12, axis=0)
+    states[:, flex.node_qpos] += rng.normal(scale=4e-4, size=(12, *flex.node_qpos.shape))
+    # pads from far away (no vertex in reach) to across the item (some in reach)
+    centre = base.mean(axis=0)
+    pad_pos = np.stack([centre + [dx, 0.0, 0.0] for dx in np.linspace(0.2, 0.0, 12)])
+    pad_pos = np.stack([pad_pos, pad_pos - [0.03, 0.0, 0.0]], axis=1)  # (12, 2, 3)
+    turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    pad_axes = np.broadcast_to(np.stack([np.eye(3), turn]), (12, 2, 3, 3)).copy()
+
+    batch = DeformationTracker(flex, scene.model, scene.ids.pad_sites)
+    batch.update_many(states, pad_pos, pad_axes)
+    expected = []
+    for q, pos, axes in zip(states, pad_pos, pad_axes):
+        nodes = flex.nodes_of(q[None])[0]
+        verts = flex.surface(nodes)[0]
+        local = np.einsum("pij,spj->spi", axes, verts[:, None] - pos)
+        near = (np.abs(local) <= batch.reach).all(axis=2).any(axis=1)
+        expected.append(_deformation_one_state(flex, nodes, near))
+    expected = np.array(expected)
+    assert (expected[:, 0] == 0).any() and (expected[:, 0] > 0).sum() >= 3  # both kinds
+    assert batch.peak_indentation_m == pytest.approx(expected[:, 0].max(), rel=1e-9)
+    assert batch.peak_strain == pytest.approx(expected[:, 1].max(), rel=1e-9)
 
 
 def test_rigid_motion_is_no_deformation_and_a_uniform_squeeze_is_measured(strawberry):
