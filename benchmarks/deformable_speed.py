@@ -1,10 +1,11 @@
 """Deformable produce: speed and accuracy of each flex resolution, and the damage calibration.
 
     PYTHONPATH=. python benchmarks/deformable_speed.py [--parts speed,profile,convergence,
-        candidates,timestep,calibration,generated,fmin] [--produce TYPE]
+        candidates,timestep,calibration,generated,fmin,episodes,repeats] [--produce TYPE]
 
 - speed: a full grasp episode (approach, close, lift, hold, shake, release) of a tomato-sized
-  probe, rigid and at each resolution: physics steps per second and episode wall time.
+  probe, rigid and at each resolution (and resolution 5 at a 5 ms step):
+  physics steps per second, episode wall time, and CPU time with the scene's build and settling.
 - convergence: peak indentation and strain of probes (one per probe shape) pinched at their
   crush force, with the pinch turned 0, 22.5 and 45 degrees against the flex grid, at each
   resolution; the error is against the finest resolution (the converged model). The generated
@@ -27,6 +28,11 @@
 - fmin: flex against rigid F_min of the deformable suite's instances (seed 0 of every deformable
   type) from the instance store, measured there where missing (about ten flex episodes an
   instance; `bench run --suite deformable` measures and caches them).
+- episodes: the same instances' flex F_min bisected at a 5 ms physics step and at the
+  benchmark's 2 ms, and their full flex episodes (approach to release, at 1.5x the 2 ms flex
+  F_min) at both: held, slip, peaks, CPU.
+- repeats: that episode at forces 1e-4 apart, at 2 and 5 ms: how chaotic its peak force is.
+  --produce keeps the types named (about 4 min a type; TetGen mushrooms longer).
 
 Timings are wall clock on one core of whatever machine runs this: compare within one run.
 """
@@ -53,7 +59,7 @@ from dfgrasp.scoring.damage import hertz_pinch, model_ratio
 from dfgrasp.sim.deformable import CONVERGED_RESOLUTION, RESOLUTION
 from dfgrasp.env import hold
 from dfgrasp.sim.flex_probes import SQUEEZE, probe_instance, squeeze
-from dfgrasp.sim.reference import reference_pose
+from dfgrasp.sim.reference import find_reference_force, reference_pose
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig
 
@@ -66,22 +72,31 @@ CONVERGENCE_PROBES = (("strawberry", "ellipsoid"), ("tomato", "ellipsoid"),
                       ("button-mushroom", "generated"))
 CATEGORY_SHAPE = {"part-of-produce": "box", "mushroom-family": "mushroom"}  # else ellipsoid
 TOLERANCE = 0.20
+LONGER_TIMESTEP_S = 0.005  # the longer flex step studied against the benchmark's
 
 
 def speed(root: Path) -> None:
     inst = probe_instance("tomato", root)
-    print(f"\n== speed: full episode of {inst.name} at 1.5x its Coulomb force")
-    print(f"{'model':>8} {'steps':>6} {'steps/s':>8} {'episode s':>10} {'indent mm':>10}")
+    print(f"\n== speed: full episode of {inst.name} at 1.5x its Coulomb force (and resolution "
+          f"{RESOLUTION} at a {LONGER_TIMESTEP_S * 1e3:g} ms step)")
+    print(f"{'model':>14} {'steps':>6} {'steps/s':>8} {'episode s':>10} {'CPU s':>6} "
+          f"{'indent mm':>10}")
     force = 1.5 * inst.mass_kg * 9.81 / (2 * inst.friction)
-    for resolution in (None, *RESOLUTIONS):
+    runs = [(resolution, ExecutionConfig()) for resolution in (None, *RESOLUTIONS)]
+    runs.insert(RESOLUTIONS.index(RESOLUTION) + 2,
+                (RESOLUTION, ExecutionConfig(timestep_s=LONGER_TIMESTEP_S)))
+    for resolution, cfg in runs:
         kwargs = {} if resolution is None else {"deformable": True, "resolution": resolution}
+        t0 = time.thread_time()
         scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], **kwargs)
         scene.settle()
         pose = reference_pose(scene)
-        trace = hold(scene, pose, force, ExecutionConfig(), record=False)
+        trace = hold(scene, pose, force, cfg, record=False)
+        cpu = time.thread_time() - t0
         dfm = trace.deformation
-        print(f"{'rigid' if resolution is None else f'flex {resolution}':>8} {trace.steps:>6} "
-              f"{trace.steps / trace.wall_s:>8.0f} {trace.wall_s:>10.2f} "
+        label = "rigid" if resolution is None else f"flex {resolution} {cfg.timestep_s * 1e3:g} ms"
+        print(f"{label:>14} {trace.steps:>6} {trace.steps / trace.wall_s:>8.0f} "
+              f"{trace.wall_s:>10.2f} {cpu:>6.2f} "
               f"{'-' if dfm is None else f'{dfm.peak_indentation_m * 1e3:.3f}':>10}"
               f"{'' if trace.error is None else '  error: ' + trace.error}", flush=True)
 
@@ -336,10 +351,78 @@ def fmin(root: Path, produce_only: str | None = None) -> None:
               f"{np.median(dev):.0%}, max {dev.max():.0%}")
 
 
+
+
+def _episode_row(trace, cpu_s: float) -> str:
+    d = trace.deformation
+    held = "error" if trace.error else ("drop" if trace.dropped else "held")
+    return (f"{held:>5} {trace.slip_m * 1e3:>6.2f} {trace.peak_force_n:>7.3f} "
+            f"{d.peak_indentation_m * 1e3:>7.4f} {d.peak_strain:>6.4f} {cpu_s:>6.1f}")
+
+
+def episodes(root: Path, produce_only: str | None = None) -> None:
+    """Full flex episodes and the flex F_min at a 5 ms physics step against the benchmark's
+    2 ms, on the store's seed-0 instance of every deformable type."""
+    del root
+    types = [t for t in elastic.deformable_types()
+             if not produce_only or t in produce_only.split(",")]
+    slow = ExecutionConfig()
+    fast = replace(slow, timestep_s=LONGER_TIMESTEP_S)
+    now, before = f"{fast.timestep_s * 1e3:g}", f"{slow.timestep_s * 1e3:g}"
+    print(f"\n== episodes: full flex episodes (at 1.5x the {before} ms flex F_min) and the flex "
+          f"F_min (bisection to 1%) at {now} ms against {before} ms, seed 0 of each type")
+    print(f"{'instance':>24} {'dt':>3} {'held':>5} {'slip mm':>6} {'peak N':>7} {'ind mm':>7} "
+          f"{'strain':>6} {'CPU s':>6} {'F_min N':>8} {'CPU s':>6}")
+    for inst in ensure_instances(types, 1, workers=1, progress=False):
+        refs, rows = {}, {}
+        for label, cfg in ((before, slow), (now, fast)):
+            t0 = time.thread_time()
+            refs[label] = (find_reference_force(inst, replace(cfg, release=False),
+                                                deformable=True), time.thread_time() - t0)
+        f_min = refs[before][0].force_n
+        if f_min is None:
+            print(f"{inst.name:>24} no flex F_min at {before} ms: {refs[before][0].reason}")
+            continue
+        for label, cfg in ((before, slow), (now, fast)):
+            t0 = time.thread_time()
+            try:
+                trace = squeeze(inst, 1.5 * f_min, RESOLUTION, 0.0, cfg)
+            except SimulationError as exc:
+                print(f"{inst.name:>24} {label:>3} failed: {exc}")
+                continue
+            ref, cpu = refs[label]
+            force = "-" if ref.force_n is None else f"{ref.force_n:.4f}"
+            print(f"{inst.name:>24} {label:>3} {_episode_row(trace, time.thread_time() - t0)} "
+                  f"{force:>8} {cpu:>6.1f}", flush=True)
+        if refs[now][0].force_n is not None:
+            print(f"{'':>24} flex F_min {now} ms / {before} ms: "
+                  f"{refs[now][0].force_n / f_min:.3f}")
+
+
+NUDGES = (1.0, 1.0 + 1e-4, 1.0 - 1e-4)  # forces a hair apart: how chaotic an episode is
+
+
+def repeats(root: Path, produce_only: str | None = None) -> None:
+    """The `episodes` part's episode of each type at forces a hair apart, at 2 and 5 ms."""
+    del root
+    types = [t for t in elastic.deformable_types()
+             if not produce_only or t in produce_only.split(",")]
+    print(f"\n== repeats: full flex episodes at 1.5x the cached flex F_min times "
+          f"{', '.join(f'{n:g}' for n in NUDGES)}: peak pad force N and indentation mm")
+    for inst in ensure_instances(types, 1, workers=1, progress=False, deformable=True):
+        for cfg in (ExecutionConfig(), ExecutionConfig(timestep_s=LONGER_TIMESTEP_S)):
+            traces = [squeeze(inst, 1.5 * nudge * inst.ref_force_n, RESOLUTION, 0.0, cfg)
+                      for nudge in NUDGES]
+            print(f"{inst.name:>24} {cfg.timestep_s * 1e3:g} ms: peaks "
+                  f"{' '.join(f'{t.peak_force_n:.3f}' for t in traces)} N, indentation "
+                  f"{' '.join(f'{t.deformation.peak_indentation_m * 1e3:.4f}' for t in traces)}"
+                  f" mm", flush=True)
+
+
 PARTS = {"speed": speed, "profile": profile, "convergence": convergence,
          "candidates": candidates, "timestep": timestep, "calibration": calibration,
-         "generated": generated, "fmin": fmin}
-BY_TYPE = ("convergence", "timestep", "generated", "fmin")  # parts that take --produce
+         "generated": generated, "fmin": fmin, "episodes": episodes, "repeats": repeats}
+BY_TYPE = ("convergence", "timestep", "generated", "fmin", "episodes", "repeats")  # parts that take --produce
 
 
 def main(argv: list[str] | None = None) -> None:
