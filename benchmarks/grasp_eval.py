@@ -23,6 +23,12 @@ go to ``--out``/loco.json.
 
     python benchmarks/grasp_eval.py --data /work/data/grasp3 --loco /work/data/grasp3_loco-loco
 
+With ``--tables FILE ...``: the tables of rows written earlier (``heldout.json``,
+``loco.json``), pooled: e.g. the held-out seeds of two datasets.
+
+    python benchmarks/grasp_eval.py --tables /work/data/grasp3_eval/heldout.json \
+        /work/data/grasp4_eval/heldout.json
+
 With ``--produce``: the benchmark's own runs. Each planner runs the ``oracle`` method (true
 mass and friction, Coulomb force: the force is right, so what fails is the grasp) over the
 same instances. The benchmark's instance seeds
@@ -35,8 +41,13 @@ dozen episodes per instance), as in any run.
 
 (no rectangle metric there: the benchmark's instances have no simulator positives).
 
-Imported scans: the suite selects instances by type and count; once ``--instance-names`` /
-``--imported`` exist (helper "own-objects"), pass them through ``Suite`` here.
+With ``--imported``: the same runs over every imported instance of the store
+(``$DFGRASP_ASSETS_DIR``, filled by ``bench assets import``) instead of ``--produce``, with the
+rates also per instance. Imported instances are shapes the grasp dataset's generator did not
+make: for the learned planner they are unseen shapes of seen types.
+
+    DFGRASP_ASSETS_DIR=STORE python benchmarks/grasp_eval.py --imported \
+        --scenes tabletop,clutter --out runs/grasp-imported
 """
 
 from __future__ import annotations
@@ -57,13 +68,14 @@ from dfgrasp.learned.grasp_eval import (PLANNERS, convert_positives, evaluate_lo
                                         evaluate_planners, planner_table)
 
 
-def rates(rows: list[dict]) -> dict[str, dict[str, float]]:
+def rates(rows: list[dict], key: str = "category") -> dict[str, dict[str, float]]:
+    """no_grasp, slip and success rates per value of ``key`` and over all rows."""
     by: dict[str, list[str]] = defaultdict(list)
     for r in rows:
-        by[r["category"]].append(r["outcome"])
+        by[r[key]].append(r["outcome"])
         by["all"].append(r["outcome"])
-    return {cat: {"n": len(o), **{k: o.count(k) / len(o) for k in ("no_grasp", "slip", "success")}}
-            for cat, o in sorted(by.items())}
+    return {k: {"n": len(o), **{x: o.count(x) / len(o) for x in ("no_grasp", "slip", "success")}}
+            for k, o in sorted(by.items())}
 
 
 def heldout(args: argparse.Namespace) -> None:
@@ -111,24 +123,45 @@ def conversion(args: argparse.Namespace) -> None:
                   f" {rate['no_grasp']:.2f} | {off:.1f} | {yaw:.1f} |")
 
 
+def tables(args: argparse.Namespace) -> None:
+    rows = [r for path in args.tables for r in json.loads(path.read_text())]
+    seeds = sorted({r["seed"] for r in rows})
+    for scene in sorted({r["scene"] for r in rows}, reverse=True):
+        print(f"\n{', '.join(map(str, args.tables))}, seeds {seeds}, {scene}\n")
+        print(planner_table(rows, scene))
+
+
 def benchmark_runs(args: argparse.Namespace) -> None:
-    produce = tuple(p for p in args.produce.split(",") if p)
+    if args.imported:
+        from dfgrasp.bench.assets import imported_names
+        from dfgrasp.paths import produce_dir
+
+        names = imported_names()
+        if not names:
+            raise DfgraspError(f"--imported: no imported instance in {produce_dir()}; import "
+                               "meshes with `bench assets import` (or set DFGRASP_ASSETS_DIR)")
+        select, keys = dict(instance_names=names), ("category", "instance")
+    else:
+        select = dict(produce=tuple(p for p in args.produce.split(",") if p),
+                      instances=args.instances)
+        keys = ("category",)
     for scene in args.scenes.split(","):
-        table = {}
+        rows = {}
         for planner in PLANNERS:
-            suite = Suite(name=f"grasp-{planner}-{scene}", produce=produce,
-                          instances=args.instances, methods=("oracle",), scene=scene,
-                          perception=PerceptionSettings(grasp_planner=planner)).validate()
+            suite = Suite(name=f"grasp-{planner}-{scene}", methods=("oracle",), scene=scene,
+                          perception=PerceptionSettings(grasp_planner=planner), **select).validate()
             run_dir = args.out / f"{planner}-{scene}"
             run(suite, run_dir, workers=args.workers, progress=False)
-            table[planner] = rates(read_rows(run_dir))
-        print(f"\n{scene}: oracle force, rates per category (geometric / learned)\n")
-        print("| category | n | no_grasp | slip | success |\n|---|---|---|---|---|")
-        for cat in table["geometric"]:
-            g, lrn = table["geometric"][cat], table["learned"].get(cat, {})
-            cells = [f"{g[k]:.2f} / {lrn.get(k, float('nan')):.2f}"
-                     for k in ("no_grasp", "slip", "success")]
-            print(f"| {cat} | {g['n']} | " + " | ".join(cells) + " |")
+            rows[planner] = read_rows(run_dir)
+        for key in keys:
+            table = {p: rates(r, key) for p, r in rows.items()}
+            print(f"\n{scene}: oracle force, rates per {key} (geometric / learned)\n")
+            print(f"| {key} | n | no_grasp | slip | success |\n|---|---|---|---|---|")
+            for k in table["geometric"]:
+                g, lrn = table["geometric"][k], table["learned"].get(k, {})
+                cells = [f"{g[x]:.2f} / {lrn.get(x, float('nan')):.2f}"
+                         for x in ("no_grasp", "slip", "success")]
+                print(f"| {k} | {g['n']} | " + " | ".join(cells) + " |")
 
 
 def main() -> None:
@@ -141,21 +174,29 @@ def main() -> None:
     ap.add_argument("--loco", type=Path,
                     help="with --data: the split checkpoints of `bench train grasp --loco` "
                          "(DIR/NAME-loco): each category through episodes with its split")
-    ap.add_argument("--produce", help="types, comma-separated: the benchmark's runs")
+    ap.add_argument("--tables", type=Path, nargs="+", metavar="FILE",
+                    help="print the pooled tables of rows written earlier (heldout.json, loco.json)")
+    runs = ap.add_mutually_exclusive_group()
+    runs.add_argument("--produce", help="types, comma-separated: the benchmark's runs")
+    runs.add_argument("--imported", action="store_true",
+                      help="the benchmark's runs over every imported instance of the store")
     ap.add_argument("--instances", type=int, default=1)
     ap.add_argument("--scenes", default="tabletop,clutter")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, default=Path("runs/grasp-eval"))
     args = ap.parse_args()
-    if args.data is None and args.produce is None:
-        ap.error("give --data (held-out observations) and/or --produce (benchmark runs)")
+    if args.data is None and args.produce is None and not args.imported and not args.tables:
+        ap.error("give --data (held-out observations), --tables (rows written earlier) and/or "
+                 "--produce or --imported (benchmark runs)")
+    if args.tables:
+        tables(args)
     if args.data is not None and args.loco is not None:
         loco(args)
     elif args.data is not None and args.positives:
         conversion(args)
     elif args.data is not None:
         heldout(args)
-    if args.produce is not None:
+    if args.produce is not None or args.imported:
         benchmark_runs(args)
 
 

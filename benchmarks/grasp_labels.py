@@ -10,7 +10,7 @@ statics label not?
 2. The cheap label (geometry and statics, stored beside every episode label) against the
    episode labels over the whole dataset, per category and by the episode's outcome.
 
-    python benchmarks/grasp_labels.py --data /work/data/grasp2 --sample 40 --seed 1
+    python benchmarks/grasp_labels.py --data /work/data/grasp3 --sample 50 --seed 1
 """
 
 from __future__ import annotations
@@ -82,11 +82,13 @@ def main() -> None:
         i = int(ds.owner[c])
         outcome = replay(ds, args.data, int(c), types)
         agree += (outcome == "success") == bool(ds.labels[c])
-        print(f"{ds.instance[i]:>26} {ds.scene[i]:>8}  label {ds.outcomes[c]:>8}  "
-              f"replayed {outcome}")
+        print(f"{ds.instance[i]:>26} {ds.seed[i]:>5} {ds.scene[i]:>8}  label "
+              f"{ds.outcomes[c]:>8}  replayed {outcome}")
     n = len(picks)
+    seeds = Counter(ds.seed[ds.owner[picks]].tolist())
     print(f"\n{n} pinches replayed in {time.perf_counter() - t0:.0f} s: the stored label and the "
-          f"replayed episode agree on {agree}/{n} = {100 * agree / n:.0f} %")
+          f"replayed episode agree on {agree}/{n} = {100 * agree / n:.0f} %; pinches per seed "
+          f"{dict(sorted(seeds.items()))}")
     cheap_against_episodes(ds)
 
 
