@@ -154,3 +154,46 @@ def test_loco_needs_an_out_beside_which_its_splits_go(tiny_grasps):
 
     with pytest.raises(ConfigError, match="--loco writes its eight split checkpoints"):
         train_grasp_command(tiny_grasps[0], loco=True)
+
+
+def _grasp_eval_script(monkeypatch, *argv: str) -> None:
+    """``benchmarks/grasp_eval.py`` run in this process with ``argv``."""
+    import runpy
+    import sys
+
+    from dfgrasp.paths import benchmarks_dir
+
+    monkeypatch.setattr(sys, "argv", ["grasp_eval.py", *argv])
+    runpy.run_path(str(benchmarks_dir() / "grasp_eval.py"), run_name="__main__")
+
+
+def test_the_imported_mode_runs_both_planners_over_the_imported_instances(
+        tmp_path, monkeypatch, capsys):
+    """``grasp_eval.py --imported``: every imported instance of the store goes through the
+    benchmark with each planner, the learned one included, reported per category and per
+    instance; without an imported instance it says how to import one."""
+    import json
+
+    import trimesh
+
+    from dfgrasp.bench.assets import import_scan
+    from dfgrasp.bench.results import read_rows
+    from tests.bench.hermetic import offline_env
+
+    offline_env(monkeypatch, tmp_path)
+    with pytest.raises(SystemExit, match="no imported instance in .*bench assets import"):
+        _grasp_eval_script(monkeypatch, "--imported", "--out", str(tmp_path / "none"))
+    mesh = tmp_path / "plum.ply"
+    trimesh.creation.icosphere(subdivisions=4, radius=3.3).export(mesh)  # centimetres
+    import_scan(mesh, "nectarine", mass_g=130, name="my-plum", root=tmp_path / "default-assets")
+    _grasp_eval_script(monkeypatch, "--imported", "--scenes", "tabletop", "--out",
+                       str(tmp_path / "runs"))
+    out = capsys.readouterr().out
+    assert "tabletop: oracle force, rates per instance (geometric / learned)" in out
+    assert "| my-plum | 1 |" in out and "| round-fruits | 1 |" in out
+    for planner in ("geometric", "learned"):
+        run_dir = tmp_path / "runs" / f"{planner}-tabletop"
+        (row,) = read_rows(run_dir)
+        assert (row["instance"], row["source"], row["method"]) == ("my-plum", "imported", "oracle")
+        suite = json.loads((run_dir / "run.json").read_text())["suite"]
+        assert suite["perception"]["grasp_planner"] == planner
