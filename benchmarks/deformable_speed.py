@@ -1,7 +1,8 @@
 """Deformable produce: speed and accuracy of each flex resolution, and the damage calibration.
 
     PYTHONPATH=. python benchmarks/deformable_speed.py [--parts speed,profile,convergence,
-        candidates,timestep,calibration,generated,fmin,episodes,repeats] [--produce TYPE]
+        candidates,timestep,calibration,generated,fmin,episodes,repeats,stability]
+        [--produce TYPE]
 
 - speed: a full grasp episode (approach, close, lift, hold, shake, release) of a tomato-sized
   probe, rigid and at each resolution (and resolution 5 at a 5 ms step):
@@ -33,6 +34,10 @@
   F_min) at both: held, slip, peaks, CPU.
 - repeats: that episode at forces 1e-4 apart, at 2 and 5 ms: how chaotic its peak force is.
   --produce keeps the types named (about 4 min a type; TetGen mushrooms longer).
+- stability: each deformable type's probe and generated seeds 0 .. 2 settled on the table with
+  every grid node weighing its own lumped mass, then with the light nodes' weight spread over
+  the others (deformable.balance_weight) at growing shares until the flex comes to rest: the
+  largest node speed left after settling. --produce keeps the types named.
 
 Timings are wall clock on one core of whatever machine runs this: compare within one run.
 """
@@ -56,11 +61,12 @@ from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
 from dfgrasp.produce.generate import generate_set
 from dfgrasp.scoring.damage import hertz_pinch, model_ratio
-from dfgrasp.sim.deformable import CONVERGED_RESOLUTION, RESOLUTION
+from dfgrasp.sim.deformable import (CONVERGED_RESOLUTION, RESOLUTION, WEIGHTLESS_NODE_SHARE,
+                                    balance_weight)
 from dfgrasp.env import hold
 from dfgrasp.sim.flex_probes import SQUEEZE, probe_instance, squeeze
 from dfgrasp.sim.reference import find_reference_force, reference_pose
-from dfgrasp.sim.scene import Placement, Scene
+from dfgrasp.sim.scene import FLEX_UNSTABLE_SPEED_M_S, Placement, Scene
 from dfgrasp.types import ExecutionConfig
 
 RESOLUTIONS = (1, 3, 5, CONVERGED_RESOLUTION)
@@ -419,10 +425,52 @@ def repeats(root: Path, produce_only: str | None = None) -> None:
                   f" mm", flush=True)
 
 
+SHARES = (0.0, 0.001, 0.003, WEIGHTLESS_NODE_SHARE)  # 0: every node weighs its own mass
+
+
+def _settled_speed(inst, share: float) -> tuple[float, str, int]:
+    """Largest node speed after settling with the nodes below ``share`` weightless; how many
+    moving nodes that made weightless (a pinned node weighs nothing) and their share of the
+    mass; how many nodes move."""
+    scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], deformable=True)
+    nodes = scene.flex.node_bodies[scene.flex.node_moving]
+    balance_weight(scene.model, scene.flex.node_bodies, share)
+    light = scene.model.body_gravcomp[nodes] == 1.0
+    mass = scene.model.body_mass[nodes]
+    moved = f"{light.sum():>3} {mass[light].sum() / mass.sum():>4.1%}"
+    try:
+        return scene.settle(), moved, len(nodes)
+    except SimulationError:  # the flex ran away; its speed is what settling measured last
+        return float(np.abs(scene.data.qvel[scene.item_dofs]).max()), moved, len(nodes)
+
+
+def stability(root: Path, produce_only: str | None = None) -> None:
+    print(f"\n== stability: largest node speed m/s after settling (a flex faster than "
+          f"{FLEX_UNSTABLE_SPEED_M_S:g} m/s has run away), with the nodes lighter than each share "
+          f"of the heaviest weightless (how many of the moving nodes, their share of the mass); the shares below the benchmark's "
+          f"{WEIGHTLESS_NODE_SHARE:.0%} are tried only while the flex has not come to rest")
+    print(f"{'instance':>26} {'moving':>6} " + " ".join(f"{s:>19.1%}" for s in SHARES))
+    for produce in elastic.deformable_types():
+        if produce_only and produce not in produce_only.split(","):
+            continue
+        shape = CATEGORY_SHAPE.get(produce_type(produce).category, "ellipsoid")
+        for inst in [probe_instance(produce, root, shape),
+                     *generate_set([produce], [0, 1, 2], root=root, progress=False)]:
+            cells, speed, nodes = [], np.inf, 0
+            for share in SHARES:
+                if share != WEIGHTLESS_NODE_SHARE and speed <= FLEX_UNSTABLE_SPEED_M_S:
+                    cells.append(f"{'':>19}")
+                    continue
+                speed, light, nodes = _settled_speed(inst, share)
+                cells.append(f"{speed:>8.4f} ({light})")
+            print(f"{inst.name:>26} {nodes:>6} " + " ".join(cells), flush=True)
+
+
 PARTS = {"speed": speed, "profile": profile, "convergence": convergence,
          "candidates": candidates, "timestep": timestep, "calibration": calibration,
-         "generated": generated, "fmin": fmin, "episodes": episodes, "repeats": repeats}
-BY_TYPE = ("convergence", "timestep", "generated", "fmin", "episodes", "repeats")  # parts that take --produce
+         "generated": generated, "fmin": fmin, "episodes": episodes, "repeats": repeats,
+         "stability": stability}
+BY_TYPE = ("convergence", "timestep", "generated", "fmin", "episodes", "repeats", "stability")  # parts that take --produce
 
 
 def main(argv: list[str] | None = None) -> None:

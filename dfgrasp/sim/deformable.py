@@ -54,6 +54,14 @@ DAMPING_S = 1e-3
 # 0.17 mm, and the blueberry indents 0.69 mm.
 FLEX_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)
 FLEX_GROUP = 3  # hidden like the collision geoms; the mocap body shows the visual meshes
+# Grid nodes lighter than this share of the heaviest carry no weight of their own (theirs is
+# spread over the others, the total unchanged; `balance_weight`). The finite cell method lumps
+# mass by the material in a node's cells, and a node of a barely filled cell keeps its mass
+# longer than its stiffness as the fill shrinks, so its own weight sagged it away from the body
+# and the flex ran away on the table: generated strawberry-001 and -002, avocado-001, button
+# mushroom-002, the shiitake probe (benchmarks/deformable_speed.py --parts stability). At 0.1%
+# and 0.3% strawberry-001 still does; 1% settles all five.
+WEIGHTLESS_NODE_SHARE = 0.01
 MIN_TET_SHARE = 1e-3  # a fan tetrahedron thinner than this share of the mean one is degenerate
 
 
@@ -234,3 +242,19 @@ def add_flex_item(spec: mujoco.MjSpec, index: int, pos_m: list[float], quat_wxyz
     flex.damping = DAMPING_S
     flex.group = FLEX_GROUP
     return flex
+
+
+def balance_weight(model: mujoco.MjModel, node_bodies: np.ndarray,
+                   share: float | None = None) -> None:
+    """Spread the weight of the grid nodes lighter than ``share`` of the heaviest (default
+    `WEIGHTLESS_NODE_SHARE`; 0 gives every node its own weight) over the others by gravity
+    compensation: +1 on the light ones, minus their share of the mass on the rest, so the flex
+    weighs what the instance does and every node keeps its inertia."""
+    share = WEIGHTLESS_NODE_SHARE if share is None else share
+    if model.ngravcomp == 0:  # MuJoCo applies body_gravcomp only to a model compiled with some
+        raise SimulationError("the scene has no gravity-compensated body, so the flex's "
+                              "light nodes cannot be made weightless")
+    mass = model.body_mass[node_bodies]
+    light = mass < share * mass.max()
+    model.body_gravcomp[node_bodies[light]] = 1.0
+    model.body_gravcomp[node_bodies[~light]] = -mass[light].sum() / mass[~light].sum()

@@ -29,7 +29,7 @@ REL_TOL = 0.01
 REFERENCE_VERSION = "ref-2"
 # The same for the flex variant's F_min (``find_reference_force(..., deformable=True)``), which
 # also changes when the flex model does.
-FLEX_REFERENCE_VERSION = "flex-ref-1"
+FLEX_REFERENCE_VERSION = "flex-ref-2"  # 2: the light grid nodes weightless
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from dfgrasp.errors import SimulationError
 from dfgrasp.paths import scenes_dir
 from dfgrasp.registry import Registry
 from dfgrasp.sim import names
-from dfgrasp.sim.deformable import (FLEX_SOLIMP, RESOLUTION, add_flex_item,
+from dfgrasp.sim.deformable import (FLEX_SOLIMP, RESOLUTION, add_flex_item, balance_weight,
                                     configure_options)
 from dfgrasp.sim.flex_measure import FlexItem
 from dfgrasp.types import ProduceInstance
@@ -218,6 +218,8 @@ class Scene:
         for i, body in enumerate(self.item_bodies, start=1):
             self.geom_item[self.model.geom_bodyid == body] = i
         self.flex = FlexItem.of(self.model, 1, resolution) if deformable else None
+        if self.flex is not None:
+            balance_weight(self.model, self.flex.node_bodies)
         # sensordata slice of each episode sensor, and of the blocks read together
         self.episode_sensors: dict[str, slice] = {}
         for name, _, _ in _episode_sensors(deformable):

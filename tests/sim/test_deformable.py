@@ -230,16 +230,7 @@ def test_rigid_motion_is_no_deformation_and_a_uniform_squeeze_is_measured(strawb
     assert strain == pytest.approx(0.02, rel=0.05)
 
 
-# The shiitake probe (a 70 mm cap on a thin stipe) is unstable as a flex at resolution 5: its
-# nodes reach 5.5 m/s within 0.4 s on the table (docs/damage_model.md, "Limits of this model").
-# Strict: the test fails when that is fixed, and the mark must go.
-UNSTABLE_PROBES = {"shiitake-mushroom"}
-
-
-@pytest.mark.parametrize("produce", [
-    pytest.param(p, marks=pytest.mark.xfail(raises=SimulationError, strict=True,
-                                            reason="the flex does not come to rest"))
-    if p in UNSTABLE_PROBES else p for p in elastic.deformable_types()])
+@pytest.mark.parametrize("produce", elastic.deformable_types())
 def test_every_deformable_type_compiles_and_settles_without_warnings(produce, root):
     inst = probe_instance(produce, root, SHAPE.get(produce_type(produce).category, "ellipsoid"))
     with warnings.catch_warnings():
@@ -369,11 +360,13 @@ def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
 
 # Peak indentation (mm) at resolution 5 of the convergence probes pinched at their crush force,
 # the pinch turned 0, 22.5 and 45 degrees (docs/damage_model.md, `benchmarks/deformable_speed.py
-# --parts convergence`), measured with MuJoCo's own fanned mesh flex before the flex was built
-# from explicit tetrahedra.
+# --parts convergence`). The ellipsoids' were measured with MuJoCo's own fanned mesh flex before
+# the flex was built from explicit tetrahedra, and read the same on those; the mushroom probe's
+# did not (2.00, 2.13, 1.99 before) and are its reading since on the explicit fan and MuJoCo
+# 4.1.0, with the light nodes weightless or not (docs/damage_model.md).
 CONVERGENCE_AT_5_MM = {("strawberry", "ellipsoid"): (1.11, 1.10, 1.29),
                        ("tomato", "ellipsoid"): (1.96, 2.29, 2.09),
-                       ("button-mushroom", "mushroom"): (2.00, 2.13, 1.99)}
+                       ("button-mushroom", "mushroom"): (2.04, 1.93, 2.01)}
 
 
 @pytest.mark.slow
@@ -385,10 +378,31 @@ def test_convergence_probes_read_what_they_did_within_5_percent(produce, shape, 
         assert trace.deformation.peak_indentation_m * 1e3 == pytest.approx(before, rel=0.05)
 
 
-def test_a_flex_that_does_not_come_to_rest_ends_as_an_error_row(tmp_path):
-    """Generated strawberry-001 is unstable as a flex at resolution 5 (its light corner nodes
-    run away on the table, 29 m/s within a second); settling says so, and its episode rows
-    and flex F_min carry the reason instead of a pinch that never finds the item."""
+def test_the_light_nodes_weight_is_spread_and_strawberry_001_comes_to_rest(tmp_path):
+    """Regression: with every node weighing its lumped mass, generated strawberry-001's light
+    corner nodes sagged away and the flex ran away on the table (29 m/s within a second)."""
+    inst = generate_set(["strawberry"], [1], root=tmp_path, progress=False)[0]
+    scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], deformable=True)
+    m, d, flex = scene.model, scene.data, scene.flex
+    mujoco.mj_forward(m, d)
+    mass = m.body_mass[flex.node_bodies]
+    light = mass < deformable.WEIGHTLESS_NODE_SHARE * mass.max()
+    assert 0 < light.sum() < len(light)
+    # the compensating forces, in the world frame: each light node's weight lifted, the sum
+    # of all of them zero (the flex weighs the instance's mass)
+    lift = np.einsum("nik,nk->ni", flex.node_axes, d.qfrc_gravcomp[flex.dofs].reshape(-1, 3))
+    moving_light = light[flex.node_moving]
+    np.testing.assert_allclose(lift[moving_light, 2], mass[flex.node_moving][moving_light] * 9.81,
+                               rtol=1e-9)
+    np.testing.assert_allclose(lift.sum(axis=0), 0.0, atol=1e-12)
+    assert scene.settle() < 0.01
+
+
+def test_a_flex_that_does_not_come_to_rest_ends_as_an_error_row(tmp_path, monkeypatch):
+    """A flex that runs away on the table (generated strawberry-001 with every node weighing
+    its lumped mass, as before `deformable.balance_weight`); settling says so, and its episode
+    rows and flex F_min carry the reason instead of a pinch that never finds the item."""
+    monkeypatch.setattr(deformable, "WEIGHTLESS_NODE_SHARE", 0.0)
     from dfgrasp.bench.assets import measure_reference
     from dfgrasp.bench.episodes import InstanceTask, iter_instance
     from dfgrasp.bench.runner import episode_specs
