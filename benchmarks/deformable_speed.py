@@ -24,7 +24,8 @@
 - calibration: every deformable type's probe pinched at its crush force at the chosen
   resolution, over the Hertz values of scoring.damage: the first calibration, for comparison.
 - generated: the same ratios on generated instances (seeds 0 .. 2 of every deformable type)
-  pinched at their own crush force: their spread per type and their means, damage.MODEL_RATIOS.
+  pinched at their own crush force: their spread per type, means and medians (the medians are
+  damage.MODEL_RATIOS).
   --produce keeps the types named.
 - fmin: flex against rigid F_min of the deformable suite's instances (seed 0 of every deformable
   type) from the instance store, measured there where missing (about ten flex episodes an
@@ -296,7 +297,7 @@ def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> No
           f"force, seeds 0..{seeds - 1}")
     print(f"{'type':>22} {'used k_d':>9} {'k_d per seed':>20} {'spread':>7} {'used k_e':>9} "
           f"{'k_e per seed':>20} {'spread':>7}")
-    means: dict[str, np.ndarray] = {}
+    medians: dict[str, np.ndarray] = {}
     for produce in elastic.deformable_types():
         if produce_only and produce not in produce_only.split(","):
             continue
@@ -322,10 +323,11 @@ def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> No
             spread = np.ptp(values[:, k]) / np.mean(values[:, k])  # (max - min) / mean
             cells.append(f"{ref:>9.2f} {' '.join(f'{v:.2f}' for v in values[:, k]):>20} "
                          f"{spread:>7.0%}")
-        print(f"{produce:>22} {' '.join(cells)}", flush=True)
-        means[produce] = values.mean(axis=0)
-    print("damage.MODEL_RATIOS from these seeds' means = {")
-    for produce, (k_d, k_e) in means.items():
+        print(f"{produce:>22} {' '.join(cells)}   mean {values.mean(axis=0).round(2)}",
+              flush=True)
+        medians[produce] = np.median(values, axis=0)
+    print("damage.MODEL_RATIOS from these seeds' medians = {")
+    for produce, (k_d, k_e) in medians.items():
         print(f'    "{produce}": ModelRatio({k_d:.2f}, {k_e:.2f}),')
     print("}")
 

@@ -38,28 +38,28 @@ class ModelRatio:
     strain: float  # k_e
 
 
-# Per produce type, the mean over generated instances (seeds 0 to 2) pinched at their own crush
-# force at deformable.RESOLUTION (benchmarks/deformable_speed.py --parts generated). Seeds whose
-# flex does not come to rest are left out (strawberry 1 and 2, avocado 1, button mushroom 2), and
-# avocado 2, which jitters at 0.43 m/s. The ratio depends on the type: the grid resolves a
-# contact well when the Hertz patch is large against a cell, and a small, stiff item's is not.
-# Its spread over the seeds is in docs/damage_model.md (up to 16% in indentation on fruit, 64%
-# on the cut watermelon flesh).
+# Per produce type, the median over generated instances (seeds 0 to 2) pinched at their own
+# crush force at deformable.RESOLUTION (benchmarks/deformable_speed.py --parts generated): of
+# three seeds the median follows no one outlier (strawberry-002 reads 2.44 strain ratio where its
+# siblings read 0.67 and 0.62). The ratio depends on the type: the grid resolves a contact well
+# when the Hertz patch is large against a cell, and a small, stiff item's is not. Its spread over
+# the seeds is in docs/damage_model.md (up to 30% in indentation on fruit, 64% on the cut
+# watermelon flesh, 50% on the mushrooms).
 MODEL_RATIOS = {
-    "grape": ModelRatio(0.69, 0.39),
-    "cherry": ModelRatio(0.74, 0.43),
-    "blueberry": ModelRatio(0.67, 0.34),
-    "strawberry": ModelRatio(0.85, 0.68),
-    "cherry-tomato": ModelRatio(0.84, 0.55),
-    "tomato": ModelRatio(0.81, 0.44),
-    "apple": ModelRatio(0.43, 0.12),
-    "nectarine": ModelRatio(0.49, 0.20),
-    "kiwi-fruit": ModelRatio(0.35, 0.12),
-    "avocado": ModelRatio(0.66, 0.26),
-    "watermelon-flesh": ModelRatio(0.48, 0.21),
-    "button-mushroom": ModelRatio(1.64, 0.59),
-    "shiitake-mushroom": ModelRatio(2.15, 0.52),
-    "king-oyster-mushroom": ModelRatio(0.26, 0.16),
+    "grape": ModelRatio(0.70, 0.39),
+    "cherry": ModelRatio(0.73, 0.44),
+    "blueberry": ModelRatio(0.67, 0.33),
+    "strawberry": ModelRatio(0.85, 0.67),
+    "cherry-tomato": ModelRatio(0.82, 0.55),
+    "tomato": ModelRatio(0.77, 0.44),
+    "apple": ModelRatio(0.41, 0.11),
+    "nectarine": ModelRatio(0.48, 0.19),
+    "kiwi-fruit": ModelRatio(0.36, 0.12),
+    "avocado": ModelRatio(0.55, 0.21),
+    "watermelon-flesh": ModelRatio(0.52, 0.23),
+    "button-mushroom": ModelRatio(1.78, 0.66),
+    "shiitake-mushroom": ModelRatio(2.14, 0.56),
+    "king-oyster-mushroom": ModelRatio(0.27, 0.17),
 }
 
 
