@@ -36,10 +36,10 @@ PRODUCE_SOLREF = (0.005, 1.0)
 PRODUCE_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 DROP_CLEARANCE_M = 5e-4  # items start this far above the table and settle onto it
 # A flex whose grid nodes still move this fast after settling has gone unstable (a rigid item
-# left rocking moves at mm/s): generated strawberry-001 at resolution 5 reaches 29 m/s within a
-# second on the table, its light corner nodes first (with no gravity it stays at rest), and the
-# shiitake probe 5.5 m/s. Some items keep a light node jittering at 0.1 to 0.5 m/s
-# (strawberry-000), which this lets through (docs/damage_model.md, "Limits of this model").
+# left rocking moves at mm/s). Before `deformable.balance_weight`, generated strawberry-001 at
+# resolution 5 reached 32 m/s within a second on the table, its light corner nodes first (with
+# no gravity it stayed at rest); since, every type's probe and seeds 0 to 2 rest below 0.013
+# m/s (docs/damage_model.md, "Runaway flexes"). Slower jitter passes.
 FLEX_UNSTABLE_SPEED_M_S = 1.0
 PARK_POSITION = (-0.30, 0.0, 0.35)  # palm (x, y, z): outside all three cameras' views
 
