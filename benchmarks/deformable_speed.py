@@ -1,7 +1,7 @@
 """Deformable produce: speed and accuracy of each flex resolution, and the damage calibration.
 
     PYTHONPATH=. python benchmarks/deformable_speed.py [--parts speed,profile,convergence,
-        candidates,timestep,calibration,generated,fmin,episodes,repeats,stability]
+        candidates,timestep,calibration,limits,generated,fmin,episodes,repeats,stability]
         [--produce TYPE]
 
 - speed: a full grasp episode (approach, close, lift, hold, shake, release) of a tomato-sized
@@ -23,10 +23,12 @@
   error of each pinch's peak indentation and strain.
 - calibration: every deformable type's probe pinched at its crush force at the chosen
   resolution, over the Hertz values of scoring.damage: the first calibration, for comparison.
+- limits: the indentation and strain limits at each type's nominal crush force, modulus and
+  size (its probe), from damage.MODEL_RATIOS.
 - generated: the same ratios on generated instances (seeds 0 .. 2 of every deformable type)
-  pinched at their own crush force: their spread per type, means and medians (the medians are
-  damage.MODEL_RATIOS).
-  --produce keeps the types named.
+  pinched at their own crush force, each pinch turned 0, 22.5 and 45 degrees against the flex
+  grid: per pinch, and per type their median (damage.MODEL_RATIOS) and spread over the seeds
+  and over the turns. --produce keeps the types named.
 - fmin: flex against rigid F_min of the deformable suite's instances (seed 0 of every deformable
   type) from the instance store, measured there where missing (about ten flex episodes an
   instance; `bench run --suite deformable` measures and caches them).
@@ -61,7 +63,7 @@ from dfgrasp.errors import SimulationError
 from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
 from dfgrasp.produce.generate import generate_set
-from dfgrasp.scoring.damage import hertz_pinch, model_ratio
+from dfgrasp.scoring.damage import hertz_pinch, limits_for, model_ratio
 from dfgrasp.sim.deformable import (CONVERGED_RESOLUTION, RESOLUTION, WEIGHTLESS_NODE_SHARE,
                                     balance_weight)
 from dfgrasp.env import hold
@@ -292,42 +294,66 @@ def calibration(root: Path) -> None:
     print("}")
 
 
+def limits(root: Path) -> None:
+    """The deformation limits at each type's nominal crush force, modulus and size (its probe)
+    from damage.MODEL_RATIOS: what the benchmark scores against."""
+    print("\n== limits at each type's nominal values (damage.limits_for on its probe)")
+    print(f"{'category':>18} {'type':>22} {'F_c N':>6} {'E kPa':>6} {'R mm':>5} {'Hertz d':>7} "
+          f"{'a/R':>6} {'k_d':>5} {'k_e':>5} {'d_lim mm':>8} {'e_lim':>6}")
+    for produce in elastic.deformable_types():
+        category = produce_type(produce).category
+        inst = probe_instance(produce, root, CATEGORY_SHAPE.get(category, "ellipsoid"))
+        hertz = hertz_pinch(inst.crush_force_n, elastic.young_modulus_pa(inst),
+                            elastic.elasticity(produce).poisson, inst.dims_m)
+        ratio, lim = model_ratio(produce), limits_for(inst)
+        print(f"{category:>18} {produce:>22} {inst.crush_force_n:>6.0f} "
+              f"{elastic.young_modulus_pa(inst) / 1e3:>6.0f} {hertz.radius_m * 1e3:>5.1f} "
+              f"{hertz.indentation_m * 1e3:>7.2f} {hertz.strain:>6.3f} {ratio.indentation:>5.2f} "
+              f"{ratio.strain:>5.2f} {lim.indentation_m * 1e3:>8.2f} {lim.strain:>6.3f}",
+              flush=True)
+
+
 def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> None:
+    """Generated instances pinched at their own crush force, each pinch turned against the flex
+    grid as in `convergence`: flex model / Hertz per pinch. A type's ratio is the median of its
+    pinches (damage.MODEL_RATIOS); the spread is split into the seeds' and the turns' share."""
+    angles = ", ".join(f"{np.degrees(y):g}" for y in YAW_OFFSETS_RAD)
     print(f"\n== generated instances at resolution {RESOLUTION}: flex model / Hertz at the crush "
-          f"force, seeds 0..{seeds - 1}")
-    print(f"{'type':>22} {'used k_d':>9} {'k_d per seed':>20} {'spread':>7} {'used k_e':>9} "
-          f"{'k_e per seed':>20} {'spread':>7}")
-    medians: dict[str, np.ndarray] = {}
+          f"force, seeds 0..{seeds - 1}, each pinch turned {angles} degrees")
+    print(f"{'instance':>26} {'k_d per turn':>16} {'k_e per turn':>16}")
+    by_type: dict[str, np.ndarray] = {}  # (seeds, turns, 2)
     for produce in elastic.deformable_types():
         if produce_only and produce not in produce_only.split(","):
             continue
-        ratios = []
+        rows = []
         for inst in generate_set([produce], list(range(seeds)), root=root, progress=False):
-            try:
-                trace = squeeze(inst, inst.crush_force_n, RESOLUTION)
-            except SimulationError as exc:  # e.g. a flex that does not settle
-                print(f"{inst.name:>22} failed: {exc}", flush=True)
-                continue
-            if trace.error or not trace.contact:
-                print(f"{inst.name:>22} failed: {trace.error or 'no contact'}", flush=True)
+            values, _, failed = _pinches(inst)
+            if values is None:  # e.g. a flex that does not settle
+                print(f"{inst.name:>26} failed: {failed[0]}", flush=True)
                 continue
             hertz = hertz_pinch(inst.crush_force_n, elastic.young_modulus_pa(inst),
                                 elastic.elasticity(produce).poisson, inst.dims_m)
-            ratios.append((trace.deformation.peak_indentation_m / hertz.indentation_m,
-                           trace.deformation.peak_strain / hertz.strain))
-        if not ratios:
-            continue
-        values, probe = np.array(ratios), model_ratio(produce)
-        cells = []
-        for k, ref in ((0, probe.indentation), (1, probe.strain)):
-            spread = np.ptp(values[:, k]) / np.mean(values[:, k])  # (max - min) / mean
-            cells.append(f"{ref:>9.2f} {' '.join(f'{v:.2f}' for v in values[:, k]):>20} "
-                         f"{spread:>7.0%}")
-        print(f"{produce:>22} {' '.join(cells)}   mean {values.mean(axis=0).round(2)}",
-              flush=True)
-        medians[produce] = np.median(values, axis=0)
-    print("damage.MODEL_RATIOS from these seeds' medians = {")
-    for produce, (k_d, k_e) in medians.items():
+            rows.append(values / [hertz.indentation_m * 1e3, hertz.strain])
+            print(f"{inst.name:>26} {' '.join(f'{v:.2f}' for v in rows[-1][:, 0]):>16} "
+                  f"{' '.join(f'{v:.2f}' for v in rows[-1][:, 1]):>16}", flush=True)
+        if rows:
+            by_type[produce] = np.array(rows)
+    print("\nper type: the median of every pinch; spread (max - min) / mean of the seeds' "
+          "medians, and over the turns (mean over the seeds)")
+    print(f"{'type':>22} {'used':>6} {'k_d':>5} {'seeds':>6} {'turns':>6} {'used':>6} "
+          f"{'k_e':>5} {'seeds':>6} {'turns':>6}")
+    for produce, k in by_type.items():
+        used, cells = model_ratio(produce), []
+        for i, ref in ((0, used.indentation), (1, used.strain)):
+            per_seed = np.median(k[:, :, i], axis=1)
+            over_seeds = np.ptp(per_seed) / per_seed.mean()
+            over_turns = np.mean(np.ptp(k[:, :, i], axis=1) / k[:, :, i].mean(axis=1))
+            cells.append(f"{ref:>6.2f} {np.median(k[:, :, i]):>5.2f} {over_seeds:>6.0%} "
+                         f"{over_turns:>6.0%}")
+        print(f"{produce:>22} {' '.join(cells)}", flush=True)
+    print("damage.MODEL_RATIOS, the medians of every pinch = {")
+    for produce, k in by_type.items():
+        k_d, k_e = np.median(k.reshape(-1, 2), axis=0)
         print(f'    "{produce}": ModelRatio({k_d:.2f}, {k_e:.2f}),')
     print("}")
 
@@ -470,9 +496,10 @@ def stability(root: Path, produce_only: str | None = None) -> None:
 
 PARTS = {"speed": speed, "profile": profile, "convergence": convergence,
          "candidates": candidates, "timestep": timestep, "calibration": calibration,
-         "generated": generated, "fmin": fmin, "episodes": episodes, "repeats": repeats,
-         "stability": stability}
-BY_TYPE = ("convergence", "timestep", "generated", "fmin", "episodes", "repeats", "stability")  # parts that take --produce
+         "limits": limits, "generated": generated, "fmin": fmin, "episodes": episodes,
+         "repeats": repeats, "stability": stability}
+BY_TYPE = ("convergence", "timestep", "generated", "fmin", "episodes", "repeats",
+           "stability")  # parts that take --produce
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -39,27 +39,28 @@ class ModelRatio:
 
 
 # Per produce type, the median over generated instances (seeds 0 to 2) pinched at their own
-# crush force at deformable.RESOLUTION (benchmarks/deformable_speed.py --parts generated): of
-# three seeds the median follows no one outlier (strawberry-002 reads 2.44 strain ratio where its
-# siblings read 0.67 and 0.62). The ratio depends on the type: the grid resolves a contact well
-# when the Hertz patch is large against a cell, and a small, stiff item's is not. Its spread over
-# the seeds is in docs/damage_model.md (up to 30% in indentation on fruit, 64% on the cut
-# watermelon flesh, 50% on the mushrooms).
+# crush force at deformable.RESOLUTION, each pinch turned 0, 22.5 and 45 degrees against the flex
+# grid (benchmarks/deformable_speed.py --parts generated): nine pinches a type. A grasp meets the
+# grid at any turn, and the turn moves a reading as much as the seed does (a pinch square to the
+# grid mostly reads least: apple strain 0.11 at 0 degrees, 0.50 at 45); the median follows no
+# one outlier (strawberry-002's 2.44 strain ratio square to the grid, 0.87 and 1.04 turned). The
+# ratio depends on the type: the grid resolves a contact well when the Hertz patch is large
+# against a cell, and a small, stiff item's is not. Spreads: docs/damage_model.md.
 MODEL_RATIOS = {
-    "grape": ModelRatio(0.70, 0.39),
-    "cherry": ModelRatio(0.73, 0.44),
-    "blueberry": ModelRatio(0.67, 0.33),
-    "strawberry": ModelRatio(0.85, 0.67),
-    "cherry-tomato": ModelRatio(0.82, 0.55),
-    "tomato": ModelRatio(0.77, 0.44),
-    "apple": ModelRatio(0.41, 0.11),
-    "nectarine": ModelRatio(0.48, 0.19),
-    "kiwi-fruit": ModelRatio(0.36, 0.12),
-    "avocado": ModelRatio(0.55, 0.21),
-    "watermelon-flesh": ModelRatio(0.52, 0.23),
-    "button-mushroom": ModelRatio(1.78, 0.66),
-    "shiitake-mushroom": ModelRatio(2.14, 0.56),
-    "king-oyster-mushroom": ModelRatio(0.27, 0.17),
+    "grape": ModelRatio(0.72, 0.49),
+    "cherry": ModelRatio(0.73, 0.45),
+    "blueberry": ModelRatio(0.67, 0.37),
+    "strawberry": ModelRatio(0.94, 0.73),
+    "cherry-tomato": ModelRatio(0.90, 0.69),
+    "tomato": ModelRatio(0.87, 0.60),
+    "apple": ModelRatio(0.48, 0.17),
+    "nectarine": ModelRatio(0.53, 0.30),
+    "kiwi-fruit": ModelRatio(0.51, 0.19),
+    "avocado": ModelRatio(0.58, 0.34),
+    "watermelon-flesh": ModelRatio(0.54, 0.28),
+    "button-mushroom": ModelRatio(2.00, 0.70),
+    "shiitake-mushroom": ModelRatio(1.98, 0.56),
+    "king-oyster-mushroom": ModelRatio(0.44, 0.17),
 }
 
 

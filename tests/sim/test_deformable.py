@@ -272,8 +272,11 @@ def test_twice_the_limit_is_crushed_and_half_is_not(squeezes, strawberry):
     tol = ExecutionConfig().slip_tolerance_m
     twice = score_episode(squeezes["twice"], strawberry, 2 * strawberry.crush_force_n, tol, limits)
     half = score_episode(squeezes["half"], strawberry, 0.5 * strawberry.crush_force_n, tol, limits)
+    # by indentation (the strain limit is the type's median over generated seeds and turns
+    # against the grid, which this ellipsoid pinched square to the grid reads half of: its k_e
+    # 0.36 against the type's 0.73, docs/damage_model.md)
     assert twice.outcome is Outcome.CRUSH and twice.crushed_by_deformation
-    assert "indentation" in twice.reason and "strain" in twice.reason
+    assert "indentation" in twice.reason
     assert half.outcome is not Outcome.CRUSH and not half.crushed_by_deformation
 
 
