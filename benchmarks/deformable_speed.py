@@ -63,7 +63,7 @@ from dfgrasp.errors import SimulationError
 from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
 from dfgrasp.produce.generate import generate_set
-from dfgrasp.scoring.damage import hertz_pinch, limits_for, model_ratio
+from dfgrasp.scoring.damage import crush_pinch, limits_for, model_ratio
 from dfgrasp.sim.deformable import (CONVERGED_RESOLUTION, RESOLUTION, WEIGHTLESS_NODE_SHARE,
                                     balance_weight)
 from dfgrasp.env import hold
@@ -279,8 +279,7 @@ def calibration(root: Path) -> None:
         if trace.error or not trace.contact:
             print(f"{produce:>22} failed: {trace.error or 'no contact'}")
             continue
-        hertz = hertz_pinch(inst.crush_force_n, elastic.young_modulus_pa(inst),
-                            elastic.elasticity(produce).poisson, inst.dims_m)
+        hertz = crush_pinch(inst)
         dfm = trace.deformation
         ratios[produce] = (dfm.peak_indentation_m / hertz.indentation_m,
                            dfm.peak_strain / hertz.strain)
@@ -303,8 +302,7 @@ def limits(root: Path) -> None:
     for produce in elastic.deformable_types():
         category = produce_type(produce).category
         inst = probe_instance(produce, root, CATEGORY_SHAPE.get(category, "ellipsoid"))
-        hertz = hertz_pinch(inst.crush_force_n, elastic.young_modulus_pa(inst),
-                            elastic.elasticity(produce).poisson, inst.dims_m)
+        hertz = crush_pinch(inst)
         ratio, lim = model_ratio(produce), limits_for(inst)
         print(f"{category:>18} {produce:>22} {inst.crush_force_n:>6.0f} "
               f"{elastic.young_modulus_pa(inst) / 1e3:>6.0f} {hertz.radius_m * 1e3:>5.1f} "
@@ -331,8 +329,7 @@ def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> No
             if values is None:  # e.g. a flex that does not settle
                 print(f"{inst.name:>26} failed: {failed[0]}", flush=True)
                 continue
-            hertz = hertz_pinch(inst.crush_force_n, elastic.young_modulus_pa(inst),
-                                elastic.elasticity(produce).poisson, inst.dims_m)
+            hertz = crush_pinch(inst)
             rows.append(values / [hertz.indentation_m * 1e3, hertz.strain])
             print(f"{inst.name:>26} {' '.join(f'{v:.2f}' for v in rows[-1][:, 0]):>16} "
                   f"{' '.join(f'{v:.2f}' for v in rows[-1][:, 1]):>16}", flush=True)
@@ -342,18 +339,18 @@ def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> No
           "medians, and over the turns (mean over the seeds)")
     print(f"{'type':>22} {'used':>6} {'k_d':>5} {'seeds':>6} {'turns':>6} {'used':>6} "
           f"{'k_e':>5} {'seeds':>6} {'turns':>6}")
+    medians = {produce: np.median(k.reshape(-1, 2), axis=0) for produce, k in by_type.items()}
     for produce, k in by_type.items():
         used, cells = model_ratio(produce), []
         for i, ref in ((0, used.indentation), (1, used.strain)):
             per_seed = np.median(k[:, :, i], axis=1)
             over_seeds = np.ptp(per_seed) / per_seed.mean()
             over_turns = np.mean(np.ptp(k[:, :, i], axis=1) / k[:, :, i].mean(axis=1))
-            cells.append(f"{ref:>6.2f} {np.median(k[:, :, i]):>5.2f} {over_seeds:>6.0%} "
+            cells.append(f"{ref:>6.2f} {medians[produce][i]:>5.2f} {over_seeds:>6.0%} "
                          f"{over_turns:>6.0%}")
         print(f"{produce:>22} {' '.join(cells)}", flush=True)
     print("damage.MODEL_RATIOS, the medians of every pinch = {")
-    for produce, k in by_type.items():
-        k_d, k_e = np.median(k.reshape(-1, 2), axis=0)
+    for produce, (k_d, k_e) in medians.items():
         print(f'    "{produce}": ModelRatio({k_d:.2f}, {k_e:.2f}),')
     print("}")
 
@@ -475,8 +472,9 @@ def _settled_speed(inst, share: float) -> tuple[float, str, int]:
 def stability(root: Path, produce_only: str | None = None) -> None:
     print(f"\n== stability: largest node speed m/s after settling (a flex faster than "
           f"{FLEX_UNSTABLE_SPEED_M_S:g} m/s has run away), with the nodes lighter than each share "
-          f"of the heaviest weightless (how many of the moving nodes, their share of the mass); the shares below the benchmark's "
-          f"{WEIGHTLESS_NODE_SHARE:.0%} are tried only while the flex has not come to rest")
+          f"of the heaviest weightless (how many of the moving nodes, their share of the mass); "
+          f"the shares below the benchmark's {WEIGHTLESS_NODE_SHARE:.0%} are tried only while "
+          f"the flex has not come to rest")
     print(f"{'instance':>26} {'moving':>6} " + " ".join(f"{s:>19.1%}" for s in SHARES))
     for produce in elastic.deformable_types():
         if produce_only and produce not in produce_only.split(","):

@@ -100,12 +100,17 @@ def model_ratio(produce: str) -> ModelRatio:
                                f"types with them: {', '.join(MODEL_RATIOS)}") from None
 
 
+def crush_pinch(instance: ProduceInstance) -> HertzPinch:
+    """Hertz contact of a deformable instance pinched at its own crush force, with its own
+    modulus and size; raises UnknownNameError for types without a deformable variant."""
+    return hertz_pinch(instance.crush_force_n, elastic.young_modulus_pa(instance),
+                       elastic.elasticity(instance.produce).poisson, instance.dims_m)
+
+
 def limits_for(instance: ProduceInstance) -> DamageLimits:
     """Indentation and strain limits of a deformable instance, from its own crush force,
     modulus and size; raises UnknownNameError for types without a deformable variant."""
-    material = elastic.elasticity(instance.produce)
+    hertz = crush_pinch(instance)
     ratio = model_ratio(instance.produce)
-    hertz = hertz_pinch(instance.crush_force_n, elastic.young_modulus_pa(instance),
-                        material.poisson, instance.dims_m)
     return DamageLimits(indentation_m=ratio.indentation * hertz.indentation_m,
                         strain=ratio.strain * hertz.strain)
