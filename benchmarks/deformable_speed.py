@@ -1,7 +1,8 @@
 """Deformable produce: speed and accuracy of each flex resolution, and the damage calibration.
 
     PYTHONPATH=. python benchmarks/deformable_speed.py [--parts speed,profile,convergence,
-        candidates,timestep,calibration,limits,generated,fmin,episodes,repeats,stability]
+        candidates,timestep,calibration,limits,generated,fmin,episodes,repeats,longstep,
+        stability]
         [--produce TYPE]
 
 - speed: a full grasp episode (approach, close, lift, hold, shake, release) of a tomato-sized
@@ -37,6 +38,9 @@
   F_min) at both: held, slip, peaks, CPU.
 - repeats: that episode at forces 1e-4 apart, at 2 and 5 ms: how chaotic its peak force is.
   --produce keeps the types named (about 4 min a type; TetGen mushrooms longer).
+- longstep: full episodes, flex and rigid, of the same instances at 1.5x the cached flex F_min
+  at 2 ms and at a 10 ms step (one physics step a control step), with MuJoCo's refsafe on and
+  off: whether the one step that is 5x fewer holds. --produce keeps the types named.
 - stability: each deformable type's probe and generated seeds 0 .. 2 settled on the table with
   every grid node weighing its own lumped mass, then with the light nodes' weight spread over
   the others (deformable.balance_weight) at growing shares until the flex comes to rest: the
@@ -147,17 +151,25 @@ def convergence(root: Path, produce_only: str | None = None) -> None:
           f"{min(passing) if passing else 'none'} (deformable.RESOLUTION = {RESOLUTION})")
 
 
+def _held(inst) -> tuple[Scene, np.ndarray, np.ndarray]:
+    """The flex scene of ``inst`` held at its crush force: the scene, its state and controls."""
+    scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], deformable=True)
+    scene.settle()
+    hold(scene, reference_pose(scene), inst.crush_force_n, SQUEEZE, record=False)
+    return scene, scene.state(), scene.data.ctrl.copy()
+
+
+COARSER_SURFACES = (3, 2)  # icosphere subdivisions: 1280 and 320 faces (tetrahedra)
+
+
 def candidates(root: Path, repeats: int = 4, steps: int = 40) -> None:
     inst = probe_instance("tomato", root)
     print(f"\n== candidates: CPU ms per physics step, {inst.name} held at {inst.crush_force_n:.0f} N "
           f"(min of {repeats} interleaved repeats of {steps} steps)")
-    scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], deformable=True)
-    scene.settle()
-    hold(scene, reference_pose(scene), inst.crush_force_n, SQUEEZE, record=False)
-    state, ctrl = scene.state(), scene.data.ctrl.copy()
+    scene, state, ctrl = _held(inst)
     off = mujoco.mjtDisableBit
 
-    def changed(**opt) -> mujoco.MjModel:
+    def changed(**opt) -> tuple[mujoco.MjModel, np.ndarray, np.ndarray]:
         model = copy.deepcopy(scene.model)
         for key, value in opt.items():
             if key == "flex_selfcollide":
@@ -166,28 +178,37 @@ def candidates(root: Path, repeats: int = 4, steps: int = 40) -> None:
                 model.opt.disableflags |= value
             else:
                 setattr(model.opt, key, value)
-        return model
+        return model, state, ctrl
+
+    def coarser(subdivisions: int) -> tuple[mujoco.MjModel, np.ndarray, np.ndarray]:
+        with tempfile.TemporaryDirectory(prefix="dfgrasp-coarser-") as tmp:
+            held, held_state, held_ctrl = _held(probe_instance("tomato", Path(tmp),
+                                                               subdivisions=subdivisions))
+        return held.model, held_state, held_ctrl
 
     models = {
-        "as built (fan, 5120 tetrahedra)": scene.model,
+        f"as built (fan, {scene.model.nflexelem} tetrahedra)": (scene.model, state, ctrl),
         "flex self-collision off": changed(flex_selfcollide=0),
         "solver tolerance 1e-6": changed(tolerance=1e-6),
         "solver 5 iterations, 5 line search": changed(iterations=5, ls_iterations=5),
         "islands off": changed(disable=off.mjDSBL_ISLAND),
         "conjugate-gradient solver": changed(solver=mujoco.mjtSolver.mjSOL_CG),
+        "dense Jacobians": changed(jacobian=mujoco.mjtJacobian.mjJAC_DENSE),
+        **{f"coarser surface ({m.nflexelem} tetrahedra)": (m, st, ct)
+           for m, st, ct in map(coarser, COARSER_SURFACES)},
         "bound: no contacts": changed(disable=off.mjDSBL_CONTACT),
         "bound: no constraints": changed(disable=off.mjDSBL_CONSTRAINT),
     }
     best = dict.fromkeys(models, np.inf)
     for _ in range(repeats):
-        for name, model in models.items():
+        for name, (model, start, controls) in models.items():
             data = mujoco.MjData(model)
-            mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
-            data.ctrl[:] = ctrl
+            mujoco.mj_setState(model, data, start, mujoco.mjtState.mjSTATE_INTEGRATION)
+            data.ctrl[:] = controls
             t0 = time.thread_time()
             mujoco.mj_step(model, data, nstep=steps)
             best[name] = min(best[name], (time.thread_time() - t0) / steps)
-    base = best["as built (fan, 5120 tetrahedra)"]
+    base = next(iter(best.values()))
     for name, value in best.items():
         print(f"{name:>38} {value * 1e3:7.2f} ms  {base / value:5.2f}x")
 
@@ -228,12 +249,13 @@ def profile(root: Path) -> None:
         print(f"{name:>52} {value:6.2f} ms {value / total:5.0%}")
 
 
-def _pinches(inst, cfg: ExecutionConfig = SQUEEZE, resolution: int = RESOLUTION):
+def _pinches(inst, cfg: ExecutionConfig = SQUEEZE, resolution: int = RESOLUTION,
+             disableflags: int = 0):
     """Peak indentation (mm) and strain (3, 2) of the squeezes turned by YAW_OFFSETS_RAD, the
     CPU seconds per squeeze, and the failures."""
     t0 = time.thread_time()
     try:
-        traces = [squeeze(inst, inst.crush_force_n, resolution, yaw, cfg)
+        traces = [squeeze(inst, inst.crush_force_n, resolution, yaw, cfg, disableflags)
                   for yaw in YAW_OFFSETS_RAD]
     except SimulationError as exc:  # e.g. a flex that does not settle
         return None, time.thread_time() - t0, [str(exc)]
@@ -244,24 +266,30 @@ def _pinches(inst, cfg: ExecutionConfig = SQUEEZE, resolution: int = RESOLUTION)
     return values, cpu, failed
 
 
-TIMESTEPS_S = (0.002, 0.005, 0.01)  # whole fractions of the 10 ms control step
+CONTROL_STEP_S = 0.01  # the longest physics step an episode takes: one a control step
+NO_REFSAFE = int(mujoco.mjtDisableBit.mjDSBL_REFSAFE)
+# whole fractions of the 10 ms control step; at 10 ms also with MuJoCo's refsafe off, which
+# otherwise clamps the contacts' 5 ms time constant to two steps
+TIMESTEPS = ((0.002, 0), (0.005, 0), (CONTROL_STEP_S, 0), (CONTROL_STEP_S, NO_REFSAFE))
 
 
 def timestep(root: Path, produce_only: str | None = None) -> None:
     print(f"\n== timestep: the convergence probes at resolution {RESOLUTION}, error against "
-          f"{TIMESTEPS_S[0] * 1e3:g} ms (max over the pinches turned 0, 22.5, 45 degrees)")
-    print(f"{'probe':>30} {'dt ms':>5} {'CPU s':>6} {'indentation mm':>24} {'err':>6} "
-          f"{'strain':>21} {'err':>6}")
+          f"{TIMESTEPS[0][0] * 1e3:g} ms (max over the pinches turned 0, 22.5, 45 degrees)")
+    print(f"{'probe':>30} {'dt ms':>5} {'refsafe':>7} {'CPU s':>6} {'indentation mm':>24} "
+          f"{'err':>6} {'strain':>21} {'err':>6}")
     for inst in _convergence_instances(root, produce_only):
         base = None
-        for dt in TIMESTEPS_S:
-            values, cpu, failed = _pinches(inst, replace(SQUEEZE, timestep_s=dt))
+        for dt, off in TIMESTEPS:
+            values, cpu, failed = _pinches(inst, replace(SQUEEZE, timestep_s=dt),
+                                           disableflags=off)
+            step = f"{inst.name:>30} {dt * 1e3:>5g} {'off' if off else 'on':>7}"
             if values is None:
-                print(f"{inst.name:>30} {dt * 1e3:>5g} failed: {failed[0]}")
+                print(f"{step} failed: {failed[0]}")
                 continue
             base = values if base is None else base
             err = np.abs(values / base - 1).max(axis=0)
-            print(f"{inst.name:>30} {dt * 1e3:>5g} {cpu:>6.1f} "
+            print(f"{step} {cpu:>6.1f} "
                   f"{' '.join(f'{v:7.4f}' for v in values[:, 0]):>24} {err[0]:>6.1%} "
                   f"{' '.join(f'{v:6.4f}' for v in values[:, 1]):>21} {err[1]:>6.1%}",
                   flush=True)
@@ -430,6 +458,32 @@ def episodes(root: Path, produce_only: str | None = None) -> None:
                   f"{refs[now][0].force_n / f_min:.3f}")
 
 
+def longstep(root: Path, produce_only: str | None = None) -> None:
+    """Full episodes (rigid and flex) of the store's seed-0 instance of every deformable type
+    at 1.5x its cached flex F_min, at the benchmark's 2 ms and at a 10 ms step (one a control
+    step: 5x fewer), with MuJoCo's refsafe on (it clamps the contacts' 5 ms time constant to
+    two steps, 20 ms) and off (the 5 ms kept, as at 2 ms, where refsafe clamps nothing)."""
+    del root
+    types = [t for t in elastic.deformable_types()
+             if not produce_only or t in produce_only.split(",")]
+    runs = (("flex", 0.002, 0), ("flex", CONTROL_STEP_S, 0), ("flex", CONTROL_STEP_S, NO_REFSAFE),
+            ("rigid", 0.002, 0), ("rigid", CONTROL_STEP_S, 0))
+    print(f"\n== longstep: full episodes at 1.5x the cached flex F_min at 2 and "
+          f"{CONTROL_STEP_S * 1e3:g} ms (refsafe on / off), seed 0 of each type")
+    print(f"{'instance':>26} {'model':>5} {'dt':>3} {'refsafe':>7} {'held':>5} {'slip mm':>6} "
+          f"{'peak N':>7} {'ind mm':>7} {'strain':>6} {'CPU s':>6}")
+    for inst in ensure_instances(types, 1, workers=1, progress=False, deformable=True):
+        for model, dt, off in runs:
+            t0 = time.thread_time()
+            trace = squeeze(inst, 1.5 * inst.ref_force_n, RESOLUTION if model == "flex" else None,
+                            0.0, ExecutionConfig(timestep_s=dt), disableflags=off)
+            row = _episode_row(trace, time.thread_time() - t0) if model == "flex" else (
+                f"{'drop' if trace.dropped else 'held':>5} {trace.slip_m * 1e3:>6.2f} "
+                f"{trace.peak_force_n:>7.3f} {'-':>7} {'-':>6} {time.thread_time() - t0:>6.1f}")
+            print(f"{inst.name:>26} {model:>5} {dt * 1e3:>3g} {'off' if off else 'on':>7} {row}",
+                  flush=True)
+
+
 NUDGES = (1.0, 1.0 + 1e-4, 1.0 - 1e-4)  # forces a hair apart: how chaotic an episode is
 
 
@@ -495,8 +549,8 @@ def stability(root: Path, produce_only: str | None = None) -> None:
 PARTS = {"speed": speed, "profile": profile, "convergence": convergence,
          "candidates": candidates, "timestep": timestep, "calibration": calibration,
          "limits": limits, "generated": generated, "fmin": fmin, "episodes": episodes,
-         "repeats": repeats, "stability": stability}
-BY_TYPE = ("convergence", "timestep", "generated", "fmin", "episodes", "repeats",
+         "repeats": repeats, "longstep": longstep, "stability": stability}
+BY_TYPE = ("convergence", "timestep", "generated", "fmin", "episodes", "repeats", "longstep",
            "stability")  # parts that take --produce
 
 

@@ -27,18 +27,18 @@ SHAPES = ("ellipsoid", "box", "mushroom")
 # close, ramp to the force and settle there; no lift: the deformation of a squeeze is the topic
 SQUEEZE = ExecutionConfig(release=False, lift_m=0.0, lift_s=0.0, hold_s=0.0, shake_cycles=0)
 MAX_OPENING_M = GRIPPER.max_opening_m
-_SUBDIVISIONS = 4  # icosphere of 2562 vertices: enough at the pads (docs/physics_recipe.md, faceting)
+SUBDIVISIONS = 4  # icosphere of 2562 vertices: enough at the pads (docs/physics_recipe.md, faceting)
 
 
-def _solid(shape: str, dims_m: np.ndarray) -> trimesh.Trimesh:
+def _solid(shape: str, dims_m: np.ndarray, subdivisions: int) -> trimesh.Trimesh:
     if shape == "ellipsoid":
-        mesh = trimesh.creation.icosphere(subdivisions=_SUBDIVISIONS)
+        mesh = trimesh.creation.icosphere(subdivisions=subdivisions)
         mesh.apply_scale(dims_m / 2)
     elif shape == "box":
         mesh = trimesh.creation.box(extents=dims_m).subdivide_to_size(max(dims_m) / 24)
     elif shape == "mushroom":  # cap: upper 60% of the height; stipe: 40% of the cap's width
         cap_h, stipe_h = 0.6 * dims_m[2], 0.4 * dims_m[2]
-        cap = trimesh.creation.icosphere(subdivisions=_SUBDIVISIONS)
+        cap = trimesh.creation.icosphere(subdivisions=subdivisions)
         cap.apply_scale([dims_m[0] / 2, dims_m[1] / 2, cap_h])
         cap.vertices[:, 2] = np.maximum(cap.vertices[:, 2], 0.0) + stipe_h  # flat underside
         stipe = trimesh.creation.cylinder(radius=0.2 * min(dims_m[:2]), height=stipe_h * 1.1,
@@ -52,13 +52,15 @@ def _solid(shape: str, dims_m: np.ndarray) -> trimesh.Trimesh:
 
 
 def probe_instance(produce: str, root: Path, shape: str = "ellipsoid",
-                   young_pa: float | None = None, scale: float = 1.0) -> ProduceInstance:
-    """Write (or overwrite) ``root/<produce>/<produce>-<shape>-probe`` and load it."""
+                   young_pa: float | None = None, scale: float = 1.0,
+                   subdivisions: int = SUBDIVISIONS) -> ProduceInstance:
+    """Write (or overwrite) ``root/<produce>/<produce>-<shape>-probe`` and load it; its
+    curved surfaces are icospheres of ``subdivisions`` (4: 5120 faces, 3: 1280)."""
     ptype = produce_type(produce)
     name = f"{produce}-{shape}-probe"
     directory = store.instance_dir(name, produce, root)
     directory.mkdir(parents=True, exist_ok=True)
-    mesh = _solid(shape, np.asarray(ptype.dims_m) * scale)
+    mesh = _solid(shape, np.asarray(ptype.dims_m) * scale, subdivisions)
     mesh.export(directory / "body.obj")
     density = ptype.density_kg_m3.nominal
     mesh.density = density
@@ -80,14 +82,17 @@ def probe_instance(produce: str, root: Path, shape: str = "ellipsoid",
 
 
 def squeeze(instance: ProduceInstance, force_n: float, resolution: int | None = None,
-            yaw_offset_rad: float = 0.0, cfg: ExecutionConfig = SQUEEZE) -> ExecutionTrace:
+            yaw_offset_rad: float = 0.0, cfg: ExecutionConfig = SQUEEZE,
+            disableflags: int = 0) -> ExecutionTrace:
     """Pinch the settled item with ``force_n`` (rigid when ``resolution`` is None).
 
     The pinch is the reference grasp turned by ``yaw_offset_rad`` about the vertical, which
-    moves the contact against the flex's grid.
+    moves the contact against the flex's grid. ``disableflags`` (`mujoco.mjtDisableBit`) are
+    switched off in the scene's physics on top of the benchmark's, for studies of an option.
     """
     kwargs = {} if resolution is None else {"deformable": True, "resolution": resolution}
     scene = Scene("tabletop", [Placement(instance, (0.0, 0.0), 0.0)], **kwargs)
+    scene.model.opt.disableflags |= disableflags
     scene.settle()
     pose = reference_pose(scene, cfg.approach_clearance_m, MAX_OPENING_M)
     if yaw_offset_rad:  # a turned pinch may meet a wider item: open to its horizontal diagonal

@@ -285,6 +285,19 @@ def test_rigid_trace_has_no_deformation(strawberry):
     assert trace.contact and trace.deformation is None
 
 
+def test_a_squeeze_runs_with_the_physics_options_a_study_switches_off(strawberry):
+    """`squeeze`'s ``disableflags`` reach the scene it builds: without actuation the gripper
+    never closes on the item (the benchmark's refsafe study switches refsafe off this way)."""
+    assert squeeze(strawberry, 1.0).contact
+    trace = squeeze(strawberry, 1.0, disableflags=int(mujoco.mjtDisableBit.mjDSBL_ACTUATION))
+    assert not trace.contact
+
+
+def test_a_probe_surface_has_the_faces_of_its_icosphere(tmp_path):
+    coarse = probe_instance("tomato", tmp_path, subdivisions=3)
+    assert len(trimesh.load(coarse.body_mesh, force="mesh").faces) == 1280
+
+
 def test_flex_episodes_are_deterministic(strawberry):
     first, second = (squeeze(strawberry, 2.0, resolution=1) for _ in range(2))
     assert first.deformation == second.deformation and first.peak_force_n == second.peak_force_n
