@@ -144,8 +144,13 @@ def _model(path: str | None):
 
 @functools.lru_cache(maxsize=2)
 def _loaded(path: str):
+    """The network, loaded once per process; inference runs on one torch thread, as the
+    learned volume estimators' does (a worker process is one core's job: torch's own default,
+    a thread per core in each of two workers, oversubscribes a 2-core machine)."""
     from dfgrasp.learned.grasp_net import load
+    from dfgrasp.learned.train import deterministic
 
+    deterministic(1)
     return load(path)[0]
 
 

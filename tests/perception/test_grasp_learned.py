@@ -40,6 +40,20 @@ def test_learned_planner_plans_on_the_target(sphere_scene):
     assert p.grasp.opening_m <= obs.gripper.max_opening_m
 
 
+def test_the_learned_planner_infers_on_one_torch_thread():
+    """As the learned volume estimators do: two workers on two cores, a thread each."""
+    import torch
+
+    before = torch.get_num_threads()
+    grasp_learned._loaded.cache_clear()
+    torch.set_num_threads(2)
+    try:
+        grasp_learned._model(None)
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_the_learned_planner_runs_in_an_episode(generated, tmp_path, monkeypatch):
     from dfgrasp.bench.results import read_rows
     from dfgrasp.bench.runner import run
