@@ -272,6 +272,15 @@ def health(rm: RunMetrics) -> list[str]:
     return lines
 
 
+def _setting(suite) -> str:
+    """Where the episodes ran and what perceived them: what a run's rows do not say."""
+    p = suite.perception
+    body = ("soft produce as flex bodies" if suite.deformable else "rigid produce")
+    return (f"scene {suite.scene}, {body}; perception: {p.detector} detector, "
+            f"{p.grasp_planner} grasp planner, {p.width} x {p.height} RGB-D "
+            f"{'with' if p.noise else 'without'} depth noise")
+
+
 def _header(rm: RunMetrics) -> str:
     meta, suite = rm.meta, rm.suite
     counts = {o: sum(r.outcome == o for r in rm.rows) for o in OUTCOMES}
@@ -280,7 +289,8 @@ def _header(rm: RunMetrics) -> str:
              f"- created {meta.get('created', '?')}, commit {meta.get('git_commit') or 'unknown'}",
              f"- {len(rm.rows)} episodes: " + ", ".join(f"{n} {o}" for o, n in counts.items()),
              f"- models {', '.join(suite.models)}; methods {', '.join(suite.methods)}; "
-             f"force laws {', '.join(suite.force_laws) or 'each method its own'}"]
+             f"force laws {', '.join(suite.force_laws) or 'each method its own'}",
+             f"- {_setting(suite)}"]
     lines += [f"  - {line.strip()}" if line.startswith(" ") else f"- {line}"
               for line in health(rm)]
     return "\n".join(lines)

@@ -11,7 +11,7 @@ from dfgrasp.bench.report import write_report
 from dfgrasp.bench.run_metrics import load_run
 from dfgrasp.bench.tables import MISSING, Table
 
-from .conftest import synthetic_rows, write_run
+from .conftest import suite_for, synthetic_rows, write_run
 
 
 @pytest.fixture(scope="module")
@@ -33,6 +33,18 @@ def test_writes_markdown_tables_and_plots(report):
                                              "force_vs_reference.png", "volume_error.png"}
     for png in report.plots:
         assert png.read_bytes()[:4] == b"\x89PNG" and f"]({png.name})" in md
+
+
+def test_the_header_says_the_scene_and_the_grasp_planner(tmp_path, report):
+    md = report.markdown.read_text()
+    assert ("scene tabletop, rigid produce; perception: segmentation detector, geometric grasp "
+            "planner") in md
+    rows = synthetic_rows(instances=1, models=("table",), categories=("berries",))
+    suite = suite_for(rows)
+    learned = suite.replace(scene="clutter", perception=dataclasses.replace(
+        suite.perception, grasp_planner="learned"))
+    other = write_report(write_run(tmp_path / "run", rows, learned)).markdown.read_text()
+    assert "scene clutter, rigid produce; perception: segmentation detector, learned" in other
 
 
 def test_paper_numbers_beside_matching_models_only(report):
