@@ -114,11 +114,19 @@ def speed(root: Path) -> None:
               f"{'' if trace.error is None else '  error: ' + trace.error}", flush=True)
 
 
+def _wanted(produce: str, produce_only: str | None) -> bool:
+    """Whether --produce (comma-separated types; None: all) keeps ``produce``."""
+    return not produce_only or produce in produce_only.split(",")
+
+
+def _deformable_types(produce_only: str | None) -> list[str]:
+    return [t for t in elastic.deformable_types() if _wanted(t, produce_only)]
+
+
 def _convergence_instances(root: Path, produce_only: str | None = None) -> list:
     return [generate_set([produce], [0], root=root, progress=False)[0] if shape == "generated"
             else probe_instance(produce, root, shape)
-            for produce, shape in CONVERGENCE_PROBES
-            if not produce_only or produce in produce_only.split(",")]
+            for produce, shape in CONVERGENCE_PROBES if _wanted(produce, produce_only)]
 
 
 def convergence(root: Path, produce_only: str | None = None) -> None:
@@ -348,9 +356,7 @@ def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> No
           f"force, seeds 0..{seeds - 1}, each pinch turned {angles} degrees")
     print(f"{'instance':>26} {'k_d per turn':>16} {'k_e per turn':>16}")
     by_type: dict[str, np.ndarray] = {}  # (seeds, turns, 2)
-    for produce in elastic.deformable_types():
-        if produce_only and produce not in produce_only.split(","):
-            continue
+    for produce in _deformable_types(produce_only):
         rows = []
         for inst in generate_set([produce], list(range(seeds)), root=root, progress=False):
             values, _, failed = _pinches(inst)
@@ -385,8 +391,7 @@ def generated(root: Path, produce_only: str | None = None, seeds: int = 3) -> No
 
 def fmin(root: Path, produce_only: str | None = None) -> None:
     del root  # the store's instances: their F_min are cached there
-    types = [t for t in elastic.deformable_types()
-             if not produce_only or t in produce_only.split(",")]
+    types = _deformable_types(produce_only)
     rigid = ensure_instances(types, 1, workers=2, progress=False)
     flex = ensure_instances(types, 1, workers=2, progress=True, deformable=True)
     print("\n== fmin: flex against rigid F_min (bisection to 1%), seed 0 of each type")
@@ -413,18 +418,19 @@ def fmin(root: Path, produce_only: str | None = None) -> None:
 
 
 def _episode_row(trace, cpu_s: float) -> str:
+    """held, slip, peak force, indentation and strain (``-`` for a rigid item), CPU."""
     d = trace.deformation
     held = "error" if trace.error else ("drop" if trace.dropped else "held")
-    return (f"{held:>5} {trace.slip_m * 1e3:>6.2f} {trace.peak_force_n:>7.3f} "
-            f"{d.peak_indentation_m * 1e3:>7.4f} {d.peak_strain:>6.4f} {cpu_s:>6.1f}")
+    shape = (f"{'-':>7} {'-':>6}" if d is None else
+             f"{d.peak_indentation_m * 1e3:>7.4f} {d.peak_strain:>6.4f}")
+    return f"{held:>5} {trace.slip_m * 1e3:>6.2f} {trace.peak_force_n:>7.3f} {shape} {cpu_s:>6.1f}"
 
 
 def episodes(root: Path, produce_only: str | None = None) -> None:
     """Full flex episodes and the flex F_min at a 5 ms physics step against the benchmark's
     2 ms, on the store's seed-0 instance of every deformable type."""
     del root
-    types = [t for t in elastic.deformable_types()
-             if not produce_only or t in produce_only.split(",")]
+    types = _deformable_types(produce_only)
     slow = ExecutionConfig()
     fast = replace(slow, timestep_s=LONGER_TIMESTEP_S)
     now, before = f"{fast.timestep_s * 1e3:g}", f"{slow.timestep_s * 1e3:g}"
@@ -464,8 +470,7 @@ def longstep(root: Path, produce_only: str | None = None) -> None:
     step: 5x fewer), with MuJoCo's refsafe on (it clamps the contacts' 5 ms time constant to
     two steps, 20 ms) and off (the 5 ms kept, as at 2 ms, where refsafe clamps nothing)."""
     del root
-    types = [t for t in elastic.deformable_types()
-             if not produce_only or t in produce_only.split(",")]
+    types = _deformable_types(produce_only)
     runs = (("flex", 0.002, 0), ("flex", CONTROL_STEP_S, 0), ("flex", CONTROL_STEP_S, NO_REFSAFE),
             ("rigid", 0.002, 0), ("rigid", CONTROL_STEP_S, 0))
     print(f"\n== longstep: full episodes at 1.5x the cached flex F_min at 2 and "
@@ -477,11 +482,8 @@ def longstep(root: Path, produce_only: str | None = None) -> None:
             t0 = time.thread_time()
             trace = squeeze(inst, 1.5 * inst.ref_force_n, RESOLUTION if model == "flex" else None,
                             0.0, ExecutionConfig(timestep_s=dt), disableflags=off)
-            row = _episode_row(trace, time.thread_time() - t0) if model == "flex" else (
-                f"{'drop' if trace.dropped else 'held':>5} {trace.slip_m * 1e3:>6.2f} "
-                f"{trace.peak_force_n:>7.3f} {'-':>7} {'-':>6} {time.thread_time() - t0:>6.1f}")
-            print(f"{inst.name:>26} {model:>5} {dt * 1e3:>3g} {'off' if off else 'on':>7} {row}",
-                  flush=True)
+            print(f"{inst.name:>26} {model:>5} {dt * 1e3:>3g} {'off' if off else 'on':>7} "
+                  f"{_episode_row(trace, time.thread_time() - t0)}", flush=True)
 
 
 NUDGES = (1.0, 1.0 + 1e-4, 1.0 - 1e-4)  # forces a hair apart: how chaotic an episode is
@@ -490,8 +492,7 @@ NUDGES = (1.0, 1.0 + 1e-4, 1.0 - 1e-4)  # forces a hair apart: how chaotic an ep
 def repeats(root: Path, produce_only: str | None = None) -> None:
     """The `episodes` part's episode of each type at forces a hair apart, at 2 and 5 ms."""
     del root
-    types = [t for t in elastic.deformable_types()
-             if not produce_only or t in produce_only.split(",")]
+    types = _deformable_types(produce_only)
     print(f"\n== repeats: full flex episodes at 1.5x the cached flex F_min times "
           f"{', '.join(f'{n:g}' for n in NUDGES)}: peak pad force N and indentation mm")
     for inst in ensure_instances(types, 1, workers=1, progress=False, deformable=True):
@@ -530,9 +531,7 @@ def stability(root: Path, produce_only: str | None = None) -> None:
           f"the shares below the benchmark's {WEIGHTLESS_NODE_SHARE:.0%} are tried only while "
           f"the flex has not come to rest")
     print(f"{'instance':>26} {'moving':>6} " + " ".join(f"{s:>19.1%}" for s in SHARES))
-    for produce in elastic.deformable_types():
-        if produce_only and produce not in produce_only.split(","):
-            continue
+    for produce in _deformable_types(produce_only):
         shape = CATEGORY_SHAPE.get(produce_type(produce).category, "ellipsoid")
         for inst in [probe_instance(produce, root, shape),
                      *generate_set([produce], [0, 1, 2], root=root, progress=False)]:
