@@ -215,9 +215,13 @@ class FlexItem:
     def rigid_fit(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`kabsch` of the rest surface onto the surface these (N, 3) nodes carry, from the
         nodes (the vertices' moments are linear in them)."""
-        rot, shift = _fit((self.fit_cross.T @ nodes)[None], self.rest_centre_m,
-                          (self.fit_centre @ nodes)[None], len(self.rest_m))
+        rot, shift = self.rigid_fits(nodes[None])
         return rot[0], shift[0]
+
+    def rigid_fits(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`rigid_fit` of (T, N, 3) nodes: (T, 3, 3) rotations and (T, 3) translations."""
+        return _fit(np.einsum("ni,tnj->tij", self.fit_cross, nodes), self.rest_centre_m,
+                    np.einsum("n,tni->ti", self.fit_centre, nodes), len(self.rest_m))
 
     def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         return self.pose_of(self.nodes(data))
@@ -262,9 +266,7 @@ class FlexItem:
         """`deformation` of T states at once: (T, N, 3) nodes, their `surfaces` and (T, S)
         masks of the vertices that count; returns (T,) indentations and strains (0 where no
         vertex counts or none is pressed in)."""
-        cross = np.einsum("ni,tnj->tij", self.fit_cross, nodes)
-        centre = np.einsum("n,tni->ti", self.fit_centre, nodes)
-        rot, shift = _fit(cross, self.rest_centre_m, centre, len(self.rest_m))
+        rot, shift = self.rigid_fits(nodes)
         t, v = np.nonzero(among)  # the (state, vertex) pairs that count, by state
         # depth below the moved rest tangent plane: (R n) . (R rest + t) - (R n) . current,
         # i.e. the rest support less n . R^T (current - t)
