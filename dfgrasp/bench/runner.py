@@ -223,6 +223,7 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
     set_expected(run_dir, len(specs))
     drop_rows(run_dir, breaker.is_unreachable_row)  # a dead server's episodes run again
     done = {row["key"] for row in read_rows(run_dir)}
+    skipped = len(done & {s.key for s in specs})  # already in episodes.jsonl
     drop_orphan_calls(run_dir, done)  # pending episodes log their calls again
     pending = [s for s in specs if s.key not in done]
     if limit is not None:
@@ -231,7 +232,10 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
     for spec in pending:
         by_instance[spec.instance].append(spec)
     dirs = {r.name: r.directory for r in refs}
-    _prepare(refs, set(by_instance), suite, asset_root, workers, progress, cluster)
+    try:
+        _prepare(refs, set(by_instance), suite, asset_root, workers, progress, cluster)
+    except KeyboardInterrupt:  # the run folder exists: a resume makes what is still missing
+        return RunOutcome(run_dir, 0, skipped, signal.SIGINT)
     record_dir = run_dir / RECORDINGS_DIR if record else None
     # The run's circuit breakers, shared by every process that talks to a model: once one
     # gives up on a dead server, the others stop sending to it.
@@ -249,8 +253,7 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
             f"cannot write {run_dir / EPISODES_FILE}: {write_error.strerror or write_error}; "
             f"the {len(done) + len(written)} episodes written before are kept; make room and "
             f"continue with: bench run --resume {run_dir}")
-    return RunOutcome(run_dir, len(written), len(done & {s.key for s in specs}), interrupted,
-                      unreachable)
+    return RunOutcome(run_dir, len(written), skipped, interrupted, unreachable)
 
 
 def _execute(executor: Executor, by_instance: dict[str, list[EpisodeSpec]],

@@ -212,6 +212,30 @@ def test_a_full_disk_ends_with_one_line_and_keeps_what_was_written(assets, tmp_p
     assert len(read_rows(run_dir)) == 6
 
 
+def test_ctrl_c_while_the_instances_are_prepared_gives_the_resume_hint(assets, tmp_path,
+                                                                       monkeypatch, capsys):
+    """The run folder exists once its instances are being made or measured: stopping there
+    says how to continue, as stopping during the episodes does, and the resume runs them."""
+    from dfgrasp.bench import runner
+
+    monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
+    prepare = runner._prepare
+
+    def ctrl_c(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "_prepare", ctrl_c)
+    args = ["run", "--produce", "strawberry", "--instances", "1", "--methods", "fixed-force",
+            "--workers", "1", "--no-progress", "--out", str(tmp_path / "runs")]
+    assert main(args) == 130
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    assert f"interrupted; continue with: bench run --resume {run_dir}" in capsys.readouterr().out
+    assert read_rows(run_dir) == []
+    monkeypatch.setattr(runner, "_prepare", prepare)
+    assert main(["run", "--resume", str(run_dir), "--workers", "1", "--no-progress"]) == 0
+    assert len(read_rows(run_dir)) == 1
+
+
 def test_errored_episodes_exit_1_with_their_messages_unless_allowed(assets, tmp_path, monkeypatch,
                                                                     capsys):
     monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
