@@ -58,7 +58,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
 
-    from dfgrasp.bench.assets import ensure_instances
+    from dfgrasp.env.instances import ensure_instances
     from dfgrasp.bench.results import read_rows
     from dfgrasp.bench.runner import run
     from dfgrasp.bench.suite import Suite

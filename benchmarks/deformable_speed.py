@@ -62,7 +62,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from dfgrasp.bench.assets import ensure_instances
+from dfgrasp.env.instances import ensure_instances
 from dfgrasp.errors import SimulationError
 from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
@@ -71,8 +71,8 @@ from dfgrasp.scoring.damage import crush_pinch, limits_for, model_ratio
 from dfgrasp.sim.deformable import (CONVERGED_RESOLUTION, RESOLUTION, WEIGHTLESS_NODE_SHARE,
                                     balance_weight)
 from dfgrasp.env import hold
-from dfgrasp.sim.flex_probes import SQUEEZE, probe_instance, squeeze
-from dfgrasp.sim.reference import find_reference_force, reference_pose
+from dfgrasp.env.flex_probes import SQUEEZE, probe_instance, squeeze
+from dfgrasp.env.reference import find_reference_force, reference_pose
 from dfgrasp.sim.scene import FLEX_UNSTABLE_SPEED_M_S, Placement, Scene
 from dfgrasp.types import ExecutionConfig
 

@@ -133,7 +133,7 @@ def tables(args: argparse.Namespace) -> None:
 
 def benchmark_runs(args: argparse.Namespace) -> None:
     if args.imported:
-        from dfgrasp.bench.assets import imported_names
+        from dfgrasp.env.instances import imported_names
         from dfgrasp.paths import produce_dir
 
         names = imported_names()

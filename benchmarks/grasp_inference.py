@@ -25,7 +25,7 @@ import torch
 from dfgrasp.errors import DfgraspError
 from dfgrasp.learned.grasp_data import CROP_PX, load_grasp_dataset
 from dfgrasp.learned.grasp_net import build_ggcnn, load
-from dfgrasp.perception.grasp_learned import CropView, best_rect, preprocess, run_net
+from dfgrasp.learned.grasp_planner import CropView, best_rect, preprocess, run_net
 
 TARGET_MS = 20.0
 

@@ -22,7 +22,7 @@ import numpy as np
 from dfgrasp.errors import DfgraspError
 from dfgrasp.learned.grasp_data import cornell_corners, load_grasp_dataset
 from dfgrasp.learned.grasp_net import NET_PX, SCALE, load, rect_correct
-from dfgrasp.perception.grasp_learned import best_rect, preprocess, run_net
+from dfgrasp.learned.grasp_planner import best_rect, preprocess, run_net
 
 PANEL = 2 * NET_PX  # pixels per panel on the sheet
 

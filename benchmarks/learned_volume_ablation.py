@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.learned.dataset import load_dataset
-from dfgrasp.learned.train import (TrainConfig, Trained, deterministic, fit_pointnet,
-                                   held_out_seeds, model_inputs, score)
+from dfgrasp.learned.train import (TrainConfig, Trained, fit_pointnet, held_out_seeds,
+                                   model_inputs, score)
+from dfgrasp.learned.volume_model import deterministic
 
 VARIANTS = {  # changes to the shipped TrainConfig
     "shipped": {},

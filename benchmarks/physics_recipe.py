@@ -27,7 +27,7 @@ from dfgrasp.produce.generate import generate_instance
 from dfgrasp.produce.importer import import_mesh
 from dfgrasp.produce.objio import read_obj
 from dfgrasp.env import hold
-from dfgrasp.sim.reference import find_reference_force, reference_pose
+from dfgrasp.env.reference import find_reference_force, reference_pose
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig
 

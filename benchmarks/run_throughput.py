@@ -85,7 +85,7 @@ def main() -> None:
     root = args.root or Path(tempfile.mkdtemp(prefix="dfgrasp-throughput-"))
     os.environ.setdefault("DFGRASP_CACHE_DIR", str(root / "cache"))  # workers inherit it
 
-    from dfgrasp.bench.assets import ensure_instances
+    from dfgrasp.env.instances import ensure_instances
     from dfgrasp.bench.runner import run
     from dfgrasp.bench.suite import load_suite
     from dfgrasp.reasoning.models.registry import spec_for
@@ -121,7 +121,7 @@ def main() -> None:
         for w in workers:
             with contextlib.ExitStack() as stack:
                 if kind == "ray":  # a local Ray of w CPUs, which the run connects to
-                    from dfgrasp.bench.ray_executor import RayCluster
+                    from dfgrasp.jobs.ray import RayCluster
 
                     t0 = time.perf_counter()
                     stack.enter_context(RayCluster(num_cpus=w)).start()

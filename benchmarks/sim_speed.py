@@ -32,7 +32,7 @@ from dfgrasp.env import EpisodeSetup, GraspEnvironment, HoldForce, run_policy
 from dfgrasp.produce.catalog import label
 from dfgrasp.produce.generate import generate_instance
 from dfgrasp.sim.episode import CONTROL_TIMESTEP_S
-from dfgrasp.sim.reference import find_reference_force, reference_pose
+from dfgrasp.env.reference import find_reference_force, reference_pose
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig
 

@@ -2,23 +2,53 @@
 
 A duplicate name raises; an unknown name raises listing the known ones; aliases resolve to
 their canonical name.
+
+Registries live in the layer that defines what they hold, and layers above fill the
+``extensible`` ones: a package's plugin module, named in the ``dfgrasp.plugins`` entry-point
+group of its distribution's metadata, is imported the first time an extensible registry is
+read (``dfgrasp.learned`` adds its volume estimators, grasp planner and method this way;
+another package adds its own methods or estimators the same way, without dfgrasp importing it).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from importlib.metadata import entry_points
 from typing import Generic, TypeVar
 
 from dfgrasp.errors import ConfigError, UnknownNameError
 
 T = TypeVar("T")
+PLUGIN_GROUP = "dfgrasp.plugins"
+_plugins = {"loaded": False}
+
+
+def load_plugins() -> None:
+    """Import every ``dfgrasp.plugins`` entry point once per process (each registers its parts
+    on import)."""
+    if _plugins["loaded"]:
+        return
+    _plugins["loaded"] = True
+    for entry in entry_points(group=PLUGIN_GROUP):
+        try:
+            entry.load()
+        except Exception as exc:
+            raise ConfigError(f"the dfgrasp plugin {entry.name!r} ({entry.value}) does not "
+                              f"load: {type(exc).__name__}: {exc}") from exc
 
 
 class Registry(Generic[T]):
-    def __init__(self, kind: str) -> None:
+    """``extensible``: layers above add to it through plugins (loaded when it is first read)."""
+
+    def __init__(self, kind: str, extensible: bool = False) -> None:
         self.kind = kind
+        self.extensible = extensible
         self._items: dict[str, T] = {}
         self._aliases: dict[str, str] = {}
+
+    def _complete(self) -> None:
+        if self.extensible:
+            load_plugins()
 
     def add(self, name: str, item: T, aliases: tuple[str, ...] = ()) -> T:
         for key in (name, *aliases):
@@ -38,6 +68,7 @@ class Registry(Generic[T]):
         return deco
 
     def canonical(self, name: str) -> str:
+        self._complete()
         if name in self._items:
             return name
         if name in self._aliases:
@@ -49,19 +80,23 @@ class Registry(Generic[T]):
         return self._items[self.canonical(name)]
 
     def names(self) -> list[str]:
+        self._complete()
         return list(self._items)
 
     def aliases_of(self, name: str) -> list[str]:
+        self._complete()
         return [a for a, target in self._aliases.items() if target == name]
 
     def __contains__(self, name: object) -> bool:
+        self._complete()
         return name in self._items or name in self._aliases
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self._items)
+        return iter(self.names())
 
     def __len__(self) -> int:
-        return len(self._items)
+        return len(self.names())
 
     def items(self) -> list[tuple[str, T]]:
+        self._complete()
         return list(self._items.items())

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dfgrasp.bench.run_metrics import Key, RunMetrics, load_run
-from dfgrasp.bench.tables import Table, delta, rate
+from dfgrasp.tables import Table, delta, rate
 from dfgrasp.config import load_json
 from dfgrasp.errors import ConfigError
 

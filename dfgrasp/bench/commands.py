@@ -76,7 +76,7 @@ def _runs_parent(out: Path | None) -> Path:
 
 def _instance_names(args: argparse.Namespace) -> tuple[str, ...] | None:
     """``--instance-names`` or ``--imported`` as names; None when neither was given."""
-    from dfgrasp.bench.assets import imported_names
+    from dfgrasp.env.instances import imported_names
     from dfgrasp.paths import produce_dir
 
     if not (args.instance_names or args.imported):
@@ -213,6 +213,7 @@ def _cluster(args: argparse.Namespace):
 
 def cmd_assets(args: argparse.Namespace) -> int:
     from dfgrasp.bench import assets, listing
+    from dfgrasp.env.instances import empty_windows, ensure_instances
 
     if args.assets_command == "generate":
         from dfgrasp.bench.suite import Suite
@@ -220,10 +221,10 @@ def cmd_assets(args: argparse.Namespace) -> int:
         suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
         cluster = _cluster(args)
         with cluster or contextlib.nullcontext():
-            instances = assets.ensure_instances(suite.produce_types(), args.instances,
-                                                workers=args.workers, cluster=cluster)
+            instances = ensure_instances(suite.produce_types(), args.instances,
+                                         workers=args.workers, cluster=cluster)
         print(listing.instance_table(instances))
-        problems = assets.empty_windows(instances)
+        problems = empty_windows(instances)
         for p in problems:
             print(f"empty safe window: {p.instance}: {p.problem} "
                   f"(F_min {p.ref_force_n}, F_crush {p.crush_force_n:.2f} N)")
@@ -245,14 +246,14 @@ def cmd_assets(args: argparse.Namespace) -> int:
 
 def _print_import(inst) -> None:
     """The unit assumed and the size, size warnings, and why a safe window is empty."""
-    from dfgrasp.bench import assets
+    from dfgrasp.env.instances import empty_windows
     from dfgrasp.produce.store import read_meta
 
     info = read_meta(inst.directory)["import"]
     print(f"{inst.name}: {info['size']}; colours: {info['colour']}")
     for warning in info.get("warnings", []):
         print(f"warning: {inst.name}: {warning}")
-    for p in assets.empty_windows([inst]):
+    for p in empty_windows([inst]):
         print(f"empty safe window: {p.instance}: {p.problem}; F_crush {p.crush_force_n:.2f} N. "
               "Imported, but no planned force can succeed on it in a run")
 
@@ -287,7 +288,7 @@ def _import_manifest(args: argparse.Namespace) -> int:
 
 
 def cmd_perception(args: argparse.Namespace) -> int:
-    from dfgrasp.bench.assets import ensure, generated_refs, named_refs
+    from dfgrasp.env.instances import ensure, generated_refs, named_refs
     from dfgrasp.bench.perception_report import perception_report
     from dfgrasp.bench.suite import Suite
     from dfgrasp.sim.depth_noise import D435
@@ -307,11 +308,11 @@ def cmd_perception(args: argparse.Namespace) -> int:
 
 def cmd_dataset(args: argparse.Namespace) -> int:
     from dfgrasp.bench.suite import Suite
-    from dfgrasp.learned.dataset import (SEED_BASE, DatasetSpec, build_dataset, build_profile,
-                                         dataset_meta)
+    from dfgrasp.learned.dataset import DatasetSpec, build_dataset, build_profile, dataset_meta
+    from dfgrasp.produce.generate import TRAINING_SEED_BASE
 
     suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
-    base = SEED_BASE if args.seed_base is None else args.seed_base
+    base = TRAINING_SEED_BASE if args.seed_base is None else args.seed_base
     cluster = _cluster(args)
     if args.dataset_command == "grasp" and args.upgrade:
         from dfgrasp.learned.grasp_data import upgrade_grasp_dataset

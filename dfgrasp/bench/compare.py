@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from dfgrasp.bench.run_metrics import RunMetrics, load_run
-from dfgrasp.bench.tables import Table, delta, pct, rate
+from dfgrasp.tables import Table, delta, pct, rate
 
 
 def _flat(value: Any, prefix: str = "") -> dict[str, Any]:

@@ -11,19 +11,21 @@ import time
 import traceback
 import zlib
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from dfgrasp.bench.assets import flex_reference
+from dfgrasp.env.instances import flex_reference
+from dfgrasp.bench.ray_models import ServedClient
 from dfgrasp.bench.suite import Suite
 from dfgrasp.env import EpisodeSetup, GraspEnvironment, prepare_scene, run_policy
 from dfgrasp.errors import DfgraspError, NoGraspError, ReplyParseError
 from dfgrasp.methods import METHODS, MethodContext
 from dfgrasp.perception import PerceptionConfig, perceive
 from dfgrasp.produce.store import load_instance
-from dfgrasp.reasoning.models import shared_client
+from dfgrasp.reasoning.models import serve_clients, shared_client
 from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.types import (EpisodeResult, EpisodeSpec, ExecutionTrace, GraspPlan, Observation,
@@ -32,12 +34,35 @@ from dfgrasp.types import (EpisodeResult, EpisodeSpec, ExecutionTrace, GraspPlan
 
 @dataclass(frozen=True)
 class InstanceTask:
+    """One instance's pending episodes: a :class:`dfgrasp.jobs.executor.Task`.
+
+    ``served``: model -> (name, Ray actor) of the models a Ray worker asks through the run's
+    one client per model (``bench.ray_models``); empty elsewhere.
+    """
+
     instance_dir: Path
     split: str
     specs: tuple[EpisodeSpec, ...]
     suite: Suite
     distractor_dirs: tuple[Path, ...] = ()
     record_dir: Path | None = None
+    served: dict[str, tuple[str, Any]] = field(default_factory=dict)
+
+    @property
+    def folders(self) -> tuple[Path, ...]:
+        return (self.instance_dir, *self.distractor_dirs)
+
+    def at(self, folders: tuple[Path, ...]) -> InstanceTask:
+        return replace(self, instance_dir=folders[0], distractor_dirs=folders[1:])
+
+    def remaining(self, done: set[str]) -> InstanceTask:
+        return replace(self, specs=tuple(s for s in self.specs if s.key not in done))
+
+    def run(self) -> Iterator[EpisodeResult]:
+        if self.served:
+            serve_clients({model: ServedClient(name, actor)
+                           for model, (name, actor) in self.served.items()})
+        yield from iter_instance(self)
 
 
 def episode_seed(suite_seed: int, instance: str, repeat: int) -> int:

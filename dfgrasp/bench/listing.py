@@ -91,7 +91,7 @@ def list_detectors() -> str:
 
 def list_instances() -> str:
     """What the instance store holds, generated and imported, with each safe window."""
-    from dfgrasp.bench.assets import empty_windows
+    from dfgrasp.env.instances import empty_windows
     from dfgrasp.paths import produce_dir
     from dfgrasp.produce.store import list_instances as stored, load_instance
 
@@ -119,7 +119,7 @@ LISTINGS: dict[str, Callable[[], str]] = {
 
 
 def instance_table(instances: list[ProduceInstance]) -> str:
-    from dfgrasp.sim.reference import coulomb_force
+    from dfgrasp.env.reference import coulomb_force
 
     rows, ratios = [], []
     for inst in instances:

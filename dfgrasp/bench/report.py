@@ -16,7 +16,7 @@ from dfgrasp.bench import plots
 from dfgrasp.bench.paper import PAPER_MASS_PARADIGM, paper_force, paper_mass, paper_models
 from dfgrasp.bench.results import EPISODES_FILE
 from dfgrasp.bench.run_metrics import MAX_LISTED, RunMetrics, line_list, load_run
-from dfgrasp.bench.tables import MISSING, Table, num, pct, rate
+from dfgrasp.tables import MISSING, Table, num, pct, rate
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.types import Outcome
 

@@ -11,8 +11,6 @@ import dataclasses
 import itertools
 import json
 import os
-import platform
-import subprocess
 import sys
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -21,7 +19,7 @@ from typing import Any
 
 from dfgrasp.config import load_json
 from dfgrasp.errors import ConfigError
-from dfgrasp.paths import REPO_ROOT
+from dfgrasp.provenance import git_commit, versions
 from dfgrasp.redact import redact_data
 from dfgrasp.types import EpisodeResult
 
@@ -206,37 +204,6 @@ class EpisodeWriter:
             except OSError:
                 if not discard:
                     raise
-
-
-def git_commit() -> str | None:
-    try:
-        out = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"],
-                             capture_output=True, text=True, timeout=5)
-        dirty = subprocess.run(["git", "-C", str(REPO_ROOT), "status", "--porcelain"],
-                               capture_output=True, text=True, timeout=5)
-    except (OSError, subprocess.TimeoutExpired):
-        return None
-    if out.returncode != 0:
-        return None
-    return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
-
-
-def versions() -> dict[str, str]:
-    import mujoco
-    import numpy
-
-    import dfgrasp
-
-    out = {"dfgrasp": dfgrasp.__version__, "mujoco": mujoco.__version__,
-           "numpy": numpy.__version__, "python": sys.version.split()[0],
-           "platform": platform.platform()}
-    try:
-        import open3d
-
-        out["open3d"] = open3d.__version__
-    except ImportError:
-        pass
-    return out
 
 
 def _write_json(path: Path, doc: dict[str, Any]) -> None:

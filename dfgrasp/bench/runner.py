@@ -22,14 +22,17 @@ from pathlib import Path
 from tqdm import tqdm
 
 from dfgrasp.bench import endpoints
-from dfgrasp.bench.assets import InstanceRef, ensure, suite_refs
+from dfgrasp.bench.assets import suite_refs
+from dfgrasp.env.instances import InstanceRef, ensure
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
-from dfgrasp.bench.executor import Executor, InProcess, ProcessPool, TaskFailed
+from dfgrasp.bench.ray_models import RayModels
 from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir, drop_rows,
                                    drop_orphan_calls, open_run_dir, read_rows, set_expected,
                                    write_run_json)
 from dfgrasp.bench.suite import ExecutorSettings, Suite
 from dfgrasp.errors import ConfigError, RunStoppedError
+from dfgrasp.jobs.executor import Executor, InProcess, ProcessPool, TaskFailed
+from dfgrasp.jobs.ray import RayCluster
 from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models import breaker, check_ready
@@ -177,8 +180,6 @@ def cluster_for(settings: ExecutorSettings, workers: int):
     """The Ray cluster ``settings`` name (not started yet), or None for worker processes."""
     if settings.kind != "ray":
         return None
-    from dfgrasp.bench.ray_executor import RayCluster
-
     return RayCluster(settings.address or None, num_cpus=workers)
 
 
@@ -241,12 +242,14 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
     # gives up on a dead server, the others stop sending to it.
     with breaker.run_scope() as breakers:
         setup = functools.partial(breaker.join, breakers.folder)
-        executor = cluster.executor(setup=setup) if cluster else executor_for(
-            workers, len(by_instance),
-            remote_models=any(not spec_for(m)[0].offline for m in models), setup=setup)
-        interrupted, written, write_error = _execute(
-            executor, by_instance, dirs, split_of, suite, record_dir, run_dir, len(pending),
-            progress)
+        ray_models = RayModels(cluster, setup) if cluster else nullcontext()
+        with ray_models:
+            executor = cluster.executor(ray_models.attach) if cluster else executor_for(
+                workers, len(by_instance),
+                remote_models=any(not spec_for(m)[0].offline for m in models), setup=setup)
+            interrupted, written, write_error = _execute(
+                executor, by_instance, dirs, split_of, suite, record_dir, run_dir, len(pending),
+                progress)
         unreachable = breakers.opened()
     if write_error is not None:
         raise RunStoppedError(

@@ -9,7 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
+from dfgrasp.env.environment import EpisodeSetup, GraspEnvironment
+from dfgrasp.env.instances import ensure_instances
 from dfgrasp.errors import ConfigError, NoGraspError
+from dfgrasp.perception import perceive
 from dfgrasp.paths import produce_dir
 from dfgrasp.produce.catalog import label, produce_type
 from dfgrasp.sim.camera import Cameras
@@ -59,10 +62,6 @@ def make(produce: str = "apple", instance: int = 0, seed: int = 0, deformable: b
     `GraspEnvironment` (``cfg``, ``control_timestep``, ``reward``, ``palm_control``,
     ``clip_actions``, ``perceived``, ``record``).
     """
-    from dfgrasp.bench.assets import ensure_instances
-    from dfgrasp.env.environment import EpisodeSetup, GraspEnvironment
-    from dfgrasp.perception import perceive
-
     produce_type(produce)  # unknown names raise listing the known ones
     SCENES.get(scene)
     if isinstance(instance, bool) or not isinstance(instance, int) or instance < 0:

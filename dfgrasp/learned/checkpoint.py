@@ -15,6 +15,7 @@ from typing import Any
 
 from dfgrasp.errors import ConfigError
 from dfgrasp.learned.features import HAND_FEATURES, MODEL_POINTS, SCALE
+from dfgrasp.learned.volume_model import build_model
 
 CHECKPOINT_FORMAT = 2  # 2: the PointNets' heads see the hand features over the scale
 PACKAGED = Path(__file__).parent / "data" / "volume.pt"
@@ -80,8 +81,6 @@ def read_checked(path: Path, fmt: int, spec: dict[str, Any],
 
 def load_checkpoint(path: Path | None = None) -> LoadedModels:
     """Load and check the checkpoint; the models come back in eval mode."""
-    from dfgrasp.learned.train import build_model
-
     path = checkpoint_path() if path is None else Path(path)
     payload = read_checked(path, CHECKPOINT_FORMAT, input_spec(), refuse)
     models = {}

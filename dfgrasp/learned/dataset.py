@@ -5,8 +5,8 @@ Each (type, seed) instance is generated into ``DIR/instances``, placed ``placeme
 by the three cameras with the D435 depth noise and perceived by the benchmark's chain. Per
 observation the dataset keeps the segmented primary-view cloud, the fused cloud (both
 resampled to ``POINTS`` points, world frame), the label, the table height and the truth
-(volume, mass, the paper box's occupancy). Seeds start at ``SEED_BASE``, apart from every
-suite's instance seeds (checked). The arrays come out in job order, so the same arguments give
+(volume, mass, the paper box's occupancy). Seeds are training seeds (from
+``TRAINING_SEED_BASE`` on), apart from every suite's instance seeds (checked). The arrays come out in job order, so the same arguments give
 the same file for any number of workers. Instances and each instance's observations are kept in
 ``DIR/instances`` and ``DIR/parts``, so a stopped build resumes without redoing them.
 """
@@ -23,9 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.errors import ConfigError, DfgraspError
+from dfgrasp.jobs.executor import jobs_executor, run_jobs
+from dfgrasp.produce.generate import TRAINING_SEED_BASE
 
 DATASET_VERSION = 2  # 2: one scene and one set of cameras per instance
-SEED_BASE = 1000  # instance seeds of the dataset start here; suites use 0 .. instances - 1
 POINTS = 1024  # points stored per cloud
 DATA_FILE = "volume.npz"
 META_FILE = "dataset.json"
@@ -48,18 +49,11 @@ class DatasetSpec:
             catalog().canonical(t)
         if not self.seeds or self.placements < 1:
             raise ConfigError("a dataset needs at least one seed and one placement per instance")
-        clash = sorted(set(self.seeds) & suite_seeds())
+        clash = sorted(s for s in self.seeds if s < TRAINING_SEED_BASE)
         if clash:
             raise ConfigError(f"dataset seeds {clash[:5]} are benchmark instance seeds; "
-                              f"use seeds from {max(suite_seeds()) + 1} up (default {SEED_BASE})")
+                              f"training seeds start at {TRAINING_SEED_BASE}")
         return self
-
-
-def suite_seeds() -> set[int]:
-    """Every instance seed a shipped suite runs (seeds 0 .. instances - 1)."""
-    from dfgrasp.bench.suite import load_suite, suite_names
-
-    return set(range(max(load_suite(name).instances for name in suite_names())))
 
 
 def resample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -193,11 +187,9 @@ def asdict_arrays(ds: VolumeDataset) -> dict[str, np.ndarray]:
 
 
 def map_jobs(fn, jobs: list, workers: int, bar, cluster=None) -> list:
-    """``fn`` over ``jobs`` in order, on the benchmark's executor (``bench.executor``): the Ray
+    """``fn`` over ``jobs`` in order, on the benchmark's executor (``dfgrasp.jobs``): the Ray
     ``cluster`` when one is given, else ``workers`` worker processes; ticks and closes ``bar``.
     Ctrl-C cancels the remaining jobs and stops the workers."""
-    from dfgrasp.bench.executor import jobs_executor, run_jobs
-
     return run_jobs(fn, jobs, jobs_executor(workers, len(jobs), cluster), bar)
 
 
@@ -206,7 +198,7 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     """Render and perceive every (type, seed, placement); write ``DIR/volume.npz`` and
     ``DIR/dataset.json`` (the spec, the seeds, the failures). Returns the data and failures.
 
-    With a :class:`~dfgrasp.bench.ray_executor.RayCluster` each instance is observed by a Ray
+    With a :class:`~dfgrasp.jobs.ray.RayCluster` each instance is observed by a Ray
     task (its per-instance cache then lives on that worker's disk); else by ``workers``
     processes here."""
     from tqdm import tqdm

@@ -93,7 +93,7 @@ class Truth:
 
 
 def scene_truth(scene) -> Truth:
-    from dfgrasp.sim.reference import surface_samples
+    from dfgrasp.env.reference import surface_samples
 
     points, normals = surface_samples(scene, 1, LABEL_SURFACE_SAMPLES)
     others = [surface_samples(scene, i, LABEL_SURFACE_SAMPLES // 2)[0]
@@ -166,7 +166,7 @@ def label_pinch(truth: Truth, centre_xy: np.ndarray, yaw: float, label_force_n: 
     """The cheap label of a pinch along ``yaw`` through ``centre_xy`` at the reference height."""
     from dfgrasp.geometry import pinch_at
     from dfgrasp.sim.gripper import GRIPPER, PAD_HALF_HEIGHT_M, PAD_HALF_WIDTH_M
-    from dfgrasp.sim.reference import grasp_height
+    from dfgrasp.env.reference import grasp_height
     from dfgrasp.types import ExecutionConfig, GraspPose
 
     clearance = ExecutionConfig.approach_clearance_m if clearance_m is None else clearance_m
@@ -193,7 +193,7 @@ def label_pinch(truth: Truth, centre_xy: np.ndarray, yaw: float, label_force_n: 
 def label_force(truth: Truth, scene) -> float:
     """``LABEL_MARGIN`` x the statics force of the canonical pinch (inf when it has none)."""
     from dfgrasp.errors import SimulationError
-    from dfgrasp.sim.reference import reference_pose
+    from dfgrasp.env.reference import reference_pose
 
     try:
         pose = reference_pose(scene)
@@ -208,7 +208,7 @@ def episode_force(mass_kg: float, friction: float) -> float:
     """The force a label's episode grasps at: the ``oracle`` method's (the Coulomb law with the
     suite default's safety factor over the true mass and friction)."""
     from dfgrasp.methods.base import MethodSettings
-    from dfgrasp.sim.reference import coulomb_force
+    from dfgrasp.env.reference import coulomb_force
 
     return MethodSettings.coulomb_safety * coulomb_force(mass_kg, friction)
 
@@ -446,7 +446,7 @@ class GraspDataset:
 
     def view(self, i: int):
         """Crop ``i``'s ``perception.grasp_learned.CropView``."""
-        from dfgrasp.perception.grasp_learned import CropView
+        from dfgrasp.learned.grasp_planner import CropView
 
         return CropView(int(self.origin[i, 0]), int(self.origin[i, 1]),
                         tuple(float(v) for v in self.intrinsics[i]), self.cam_to_world[i],

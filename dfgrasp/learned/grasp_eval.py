@@ -92,7 +92,7 @@ def _convert(job: tuple) -> list[dict[str, Any]]:
     (``grasp_learned.rect_pose`` over the perceived cloud) and the episode."""
     from dfgrasp.learned.grasp_data import Candidate
     from dfgrasp.perception import perceive
-    from dfgrasp.perception.grasp_learned import rect_pose
+    from dfgrasp.learned.grasp_planner import rect_pose
 
     produce, seed, scene_name, k, root, types, spec, depth, positives, poses = job
     scene, obs, origin, env, force = _replay(produce, seed, scene_name, k, root, types, spec, depth)

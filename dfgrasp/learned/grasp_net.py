@@ -100,7 +100,7 @@ def training_maps(positives: np.ndarray) -> np.ndarray:
 
 def dataset_tensors(ds: GraspDataset) -> tuple[np.ndarray, list[np.ndarray]]:
     """(K, 1, NET_PX, NET_PX) network inputs and each crop's (C, 5) positive rectangles."""
-    from dfgrasp.perception.grasp_learned import preprocess
+    from dfgrasp.learned.grasp_planner import preprocess
 
     x = np.stack([preprocess(d, ds.view(i))[None] for i, d in enumerate(ds.depth)])
     return x, [ds.rects[(ds.owner == i) & ds.labels] for i in range(len(ds))]
@@ -148,7 +148,7 @@ def map_loss(out, target, net_input):
     angle and width MSE on the positive pixels only (elsewhere they mean nothing)."""
     import torch
 
-    from dfgrasp.perception.grasp_learned import HEIGHT_SCALE_M
+    from dfgrasp.learned.grasp_planner import HEIGHT_SCALE_M
 
     positive = (target[:, 0] > 0).float()
     standing = (net_input[:, 0] > OBJECT_HEIGHT_M / HEIGHT_SCALE_M).float()
@@ -164,7 +164,7 @@ def fit(x: np.ndarray, positives: list[np.ndarray], cfg: GraspTrainConfig, epoch
     (each crop's (C, 5) positive rectangles); returns (model, losses)."""
     import torch
 
-    from dfgrasp.learned.train import deterministic
+    from dfgrasp.learned.volume_model import deterministic
 
     deterministic(cfg.threads)
     torch.manual_seed(cfg.seed)
@@ -217,7 +217,7 @@ def rect_correct(pred: np.ndarray, positives: np.ndarray) -> bool:
 def evaluate(model, ds: GraspDataset, x: np.ndarray, keep: np.ndarray) -> list[dict[str, Any]]:
     """Per observation in ``keep``: the best rectangle inside the target mask, and whether it
     meets the Cornell metric against the simulator's positives."""
-    from dfgrasp.perception.grasp_learned import best_rect, run_net
+    from dfgrasp.learned.grasp_planner import best_rect, run_net
 
     rows = []
     jaw_px = float(np.median(ds.rects[:, 3]))  # the gripper's jaw in the image, not a label
@@ -254,7 +254,7 @@ def refuse(path: Path, why: str) -> ConfigError:
 
 
 def input_spec() -> dict[str, Any]:
-    from dfgrasp.perception.grasp_learned import HEIGHT_SCALE_M
+    from dfgrasp.learned.grasp_planner import HEIGHT_SCALE_M
 
     return {"crop_px": CROP_PX, "net_px": NET_PX, "height_scale_m": HEIGHT_SCALE_M,
             "width_norm_px": WIDTH_NORM_PX}

@@ -14,23 +14,21 @@ batches.
 from __future__ import annotations
 
 import math
-import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dfgrasp.bench.perception_report import SummaryRow, VolumeRow, summarise
 from dfgrasp.errors import ConfigError
+from dfgrasp.jobs.executor import iter_jobs, jobs_executor
+from dfgrasp.learned.checkpoint import PACKAGED, save_checkpoint
 from dfgrasp.learned.dataset import VolumeDataset, dataset_meta, load_dataset
 from dfgrasp.learned.features import MODEL_POINTS, centred, model_view, shape_features
-from dfgrasp.learned.checkpoint import PACKAGED, save_checkpoint
-
-CM3 = 1e6  # targets are log volumes in cm^3
-
+from dfgrasp.learned.volume_model import Standard, build_model, deterministic, log_volume, predict
+from dfgrasp.scoring.volume import SummaryRow, VolumeRow, summarise
+from dfgrasp.tables import Table, pct
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -48,52 +46,6 @@ class TrainConfig:
     test_fraction: float = 0.25
     threads: int = 1  # more threads spin on a loaded 2-core machine (25x slower here)
     seed: int = 0
-
-
-def deterministic(threads: int) -> None:
-    import torch
-
-    torch.set_num_threads(threads)
-    torch.use_deterministic_algorithms(True)
-
-
-def build_model(kind: str, config: dict[str, Any]):
-    from dfgrasp.learned.features import HAND_FEATURES
-    from dfgrasp.learned.models import FeatureMLP, PointNet
-
-    if kind == "pointnet":
-        return PointNet(config["widths"], config["head"], config["normalise"],
-                        len(HAND_FEATURES) if config["head_features"] else 0)
-    if kind == "mlp":
-        return FeatureMLP(len(HAND_FEATURES), config["feature_hidden"])
-    raise ConfigError(f"unknown learned model kind {kind!r}; known: pointnet, mlp")
-
-
-@dataclass(frozen=True)
-class Standard:
-    mean: np.ndarray | float
-    std: np.ndarray | float
-
-    @staticmethod
-    def of(x: np.ndarray) -> Standard:
-        return Standard(x.mean(axis=0), x.std(axis=0) + 1e-6)
-
-    def apply(self, x: np.ndarray) -> np.ndarray:
-        return ((x - self.mean) / self.std).astype(np.float32)
-
-    def invert(self, z: np.ndarray) -> np.ndarray:
-        return z * self.std + self.mean
-
-    def state(self) -> dict[str, Any]:
-        return {"mean": np.asarray(self.mean).tolist(), "std": np.asarray(self.std).tolist()}
-
-    @staticmethod
-    def from_state(state: dict[str, Any]) -> Standard:
-        return Standard(np.asarray(state["mean"]), np.asarray(state["std"]))
-
-
-def log_volume(volume_m3: np.ndarray) -> np.ndarray:
-    return np.log(np.asarray(volume_m3) * CM3)
 
 
 def fit_pointnet(clouds: np.ndarray, features: np.ndarray, log_v: np.ndarray, cfg: TrainConfig,
@@ -161,22 +113,6 @@ def fit_features(features: np.ndarray, log_v: np.ndarray, cfg: TrainConfig,
         opt.step()
         losses.append(loss.item())
     return model.eval(), scale, target, losses
-
-
-def predict(model: Any, target: Standard, clouds: np.ndarray | None = None,
-            features: np.ndarray | None = None, scale: Standard | None = None) -> np.ndarray:
-    """Volumes (m^3) from a model and its scalers: a PointNet takes ``clouds`` (and, when its
-    head has them, their hand ``features``), the MLP the ``features`` alone; ``scale``
-    standardises the features."""
-    import torch
-
-    inputs = [] if clouds is None else [clouds]
-    if features is not None:
-        inputs.append(features if scale is None else scale.apply(features))
-    with torch.no_grad():
-        z = model(*(torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
-                    for x in inputs)).numpy()
-    return np.exp(target.invert(z)) / CM3
 
 
 @dataclass(frozen=True)
@@ -274,11 +210,10 @@ def score(ds: VolumeDataset, keep: np.ndarray, volumes: dict[str, np.ndarray],
 
 def summary_table(rows: list[dict[str, Any]], title: str) -> str:
     """``rows`` as ``_rows`` gives them (the checkpoint's metrics)."""
-    lines = [f"{title}", "", "| group | estimator | n | MAPE % | STD % | median APE % |",
-             "|---|---|---|---|---|---|"]
-    lines += [f"| {r['group']} | {r['estimator']} | {r['n']} | {r['mape_pct']:.1f} | "
-              f"{r['std_pct']:.1f} | {r['median_ape_pct']:.1f} |" for r in rows]
-    return "\n".join(lines)
+    table = Table(("group", "estimator", "n", "MAPE %", "STD %", "median APE %"), tuple(
+        (r["group"], r["estimator"], str(r["n"]), pct(r["mape_pct"]), pct(r["std_pct"]),
+         pct(r["median_ape_pct"])) for r in rows))
+    return f"{title}\n\n{table.markdown()}"
 
 
 def _rows(summary: list[SummaryRow]) -> list[dict[str, Any]]:
@@ -288,7 +223,7 @@ def _rows(summary: list[SummaryRow]) -> list[dict[str, Any]]:
 
 
 @dataclass(frozen=True)
-class Job:
+class TrainJob:
     """One training: on the held-out split (``left_out`` None) or without one category."""
 
     data_dir: Path
@@ -296,7 +231,7 @@ class Job:
     left_out: str | None = None
 
 
-def run_job(job: Job) -> dict[str, Any]:
+def run_job(job: TrainJob) -> dict[str, Any]:
     """Train and score one job; in a worker process, so it loads its own inputs."""
     deterministic(job.cfg.threads)
     t0 = time.perf_counter()
@@ -320,20 +255,14 @@ def run_job(job: Job) -> dict[str, Any]:
     return {"rows": rows, "produce_rows": produce, "train_s": time.perf_counter() - t0}
 
 
-def run_jobs(jobs: list[Job], workers: int, progress) -> list[dict[str, Any]]:
-    """Every job, in order; several at once in spawned processes (one thread each)."""
-    if workers <= 1 or len(jobs) == 1:
-        results = []
-        for job in jobs:
-            results.append(run_job(job))
-            progress(f"{job.left_out or 'held-out split'}: {results[-1]['train_s']:.0f} s")
-        return results
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = []
-        for job, result in zip(jobs, pool.map(run_job, jobs)):
-            progress(f"{job.left_out or 'held-out split'}: {result['train_s']:.0f} s")
-            results.append(result)
-    return results
+def train_jobs(jobs: list[TrainJob], workers: int, progress) -> list[dict[str, Any]]:
+    """Every job's result, in order, ``workers`` at a time on the project's executor (worker
+    processes of one thread each); ``progress`` hears of each as it ends."""
+    results = {}
+    for k, result in iter_jobs(run_job, jobs, jobs_executor(workers, len(jobs))):
+        progress(f"{jobs[k].left_out or 'held-out split'}: {result['train_s']:.0f} s")
+        results[k] = result
+    return [results[k] for k in range(len(jobs))]
 
 
 def train_command(data_dir: Path, out: Path | None = None, epochs: int | None = None,
@@ -347,8 +276,8 @@ def train_command(data_dir: Path, out: Path | None = None, epochs: int | None = 
     meta = dataset_meta(data_dir)
     cats = sorted(set(load_dataset(data_dir).category.tolist())) if loco else []
     t0 = time.perf_counter()
-    held, *left = run_jobs([Job(Path(data_dir), cfg)] + [Job(Path(data_dir), cfg, c) for c in cats],
-                           workers, progress)
+    held, *left = train_jobs([TrainJob(Path(data_dir), cfg)]
+                             + [TrainJob(Path(data_dir), cfg, c) for c in cats], workers, progress)
     wall_s = time.perf_counter() - t0
     trained: Trained = held["trained"]
     metrics: dict[str, Any] = {"held_out": held["rows"]}
@@ -389,13 +318,10 @@ def loco_table(rows: list[dict[str, Any]]) -> str:
     names = list(dict.fromkeys(r["estimator"] for r in rows))
     cats = list(dict.fromkeys(r["left_out"] for r in rows))
     by = {(r["left_out"], r["estimator"]): r for r in rows}
-    lines = ["Leave one category out (train on seven, test on the eighth; MAPE % +- STD, median "
-             "APE in brackets)",
-             "", "| left out | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    for cat in cats:
-        lines.append(f"| {cat} | " + " | ".join(
-            f"{by[cat, n]['mape_pct']:.1f} +- {by[cat, n]['std_pct']:.1f} "
-            f"({by[cat, n]['median_ape_pct']:.1f})" for n in names) + " |")
-    means = [np.mean([by[c, n]["mape_pct"] for c in cats]) for n in names]
-    lines.append(f"| mean of {len(cats)} | " + " | ".join(f"{m:.1f}" for m in means) + " |")
-    return "\n".join(lines)
+    cells = [(cat, *(f"{pct(by[cat, n]['mape_pct'])} +- {pct(by[cat, n]['std_pct'])} "
+                     f"({pct(by[cat, n]['median_ape_pct'])})" for n in names)) for cat in cats]
+    means = [float(np.mean([by[c, n]["mape_pct"] for c in cats])) for n in names]
+    cells.append((f"mean of {len(cats)}", *(pct(m) for m in means)))
+    table = Table(("left out", *names), tuple(cells))
+    return ("Leave one category out (train on seven, test on the eighth; MAPE % +- STD, median "
+            f"APE in brackets)\n\n{table.markdown()}")

@@ -133,13 +133,7 @@ def _geometric(g: GraspInput) -> GraspResult:
     return plan_grasp(g.points_m, g.table_z_m, g.gripper, g.frame, g.clearance_m)
 
 
-def _learned(g: GraspInput) -> GraspResult:
-    from dfgrasp.perception.grasp_learned import plan_learned
-
-    return plan_learned(g.points_m, g.table_z_m, g.gripper, g.frame, g.mask, g.clearance_m)
-
-
-GRASP_PLANNERS: Registry = Registry("grasp planner")
+# The learned planner (``dfgrasp.learned``) registers itself here as "learned".
+GRASP_PLANNERS: Registry = Registry("grasp planner", extensible=True)
 GRASP_PLANNERS.add("geometric", _geometric)
-GRASP_PLANNERS.add("learned", _learned)
 DEFAULT_PLANNER = "geometric"  # until the learned planner is better (docs/learned_grasp.md)

@@ -53,7 +53,7 @@ class TargetClouds:
 
 
 Estimator = Callable[[TargetClouds], VolumeEstimate]
-ESTIMATORS: Registry[Estimator] = Registry("volume estimator")
+ESTIMATORS: Registry[Estimator] = Registry("volume estimator", extensible=True)
 
 
 def oriented_box(points: np.ndarray) -> OrientedBox:
@@ -200,19 +200,3 @@ for _shape, _measure in _MEASURES.items():
 def _carved(clouds: TargetClouds) -> VolumeEstimate:
     box = gravity_box(clouds.fused_m, clouds.table_z_m)
     return VolumeEstimate("carved", carve(clouds.views, box), box)
-
-
-def _learned(name: str, fused: bool) -> Estimator:
-    """A PointNet from ``dfgrasp.learned`` over one cloud (torch is imported on first use)."""
-
-    def estimate(clouds: TargetClouds) -> VolumeEstimate:
-        from dfgrasp.learned.estimator import learned_volume
-
-        points = clouds.fused_m if fused else clouds.primary_m
-        return VolumeEstimate(name, learned_volume(name, points, clouds.table_z_m))
-
-    return estimate
-
-
-ESTIMATORS.add("learned", _learned("learned", fused=False))
-ESTIMATORS.add("learned-fused", _learned("learned-fused", fused=True))

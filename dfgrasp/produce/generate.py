@@ -13,12 +13,15 @@ import tempfile
 import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import trimesh
+from tqdm import tqdm
 
 from dfgrasp.errors import AssetError
+from dfgrasp.jobs.executor import iter_jobs, jobs_executor
+from dfgrasp.jobs.pack import InstancePack, pack_instance
 from dfgrasp.produce import store
 from dfgrasp.produce.build import GENERATOR_VERSION, Physical, write_instance
 from dfgrasp.produce.catalog import produce_type
@@ -27,9 +30,9 @@ from dfgrasp.produce.shapes import shape_spec
 from dfgrasp.produce.shapes.parts import Shape
 from dfgrasp.types import ProduceInstance, ProduceType
 
-if TYPE_CHECKING:
-    from dfgrasp.bench.executor import InstancePack
-
+# Generated instances from this seed on are training data (the learned stages' datasets); the
+# benchmark's suites run seeds below it, so no model is trained on an instance it is scored on.
+TRAINING_SEED_BASE = 1000
 OVERALL_SIGMA, OVERALL_LIMIT = 0.04, 0.10  # whole-item size: sigma and truncation, as fractions
 AXIS_SIGMA, AXIS_LIMIT = 0.025, 0.06  # per-axis proportions on top of it
 PROPERTY_SPREAD = 0.25  # density, friction, crush force: sigma as a fraction of the catalog range
@@ -165,8 +168,6 @@ def _current(directory: Path) -> bool:
 def _generate_pack(job: tuple[str, int]) -> InstancePack:
     """Generate (type, seed) in a temporary folder and return its files: the caller alone
     writes the store (the worker that generated it may be another machine's)."""
-    from dfgrasp.bench.executor import pack_instance
-
     type_name, seed = job
     with tempfile.TemporaryDirectory(prefix="dfgrasp-generate-") as tmp:
         return pack_instance(generate_instance(type_name, seed, Path(tmp)).directory)
@@ -186,12 +187,8 @@ def generate_jobs(
     cluster=None,
 ) -> list[ProduceInstance]:
     """The (type, seed) instances in ``jobs``, generating those missing or from another version,
-    on ``workers`` worker processes or the Ray ``cluster`` (``bench.executor``); this process
+    on ``workers`` worker processes or the Ray ``cluster`` (``dfgrasp.jobs``); this process
     writes each into the store as it comes, so a stopped generation keeps what was made."""
-    from tqdm import tqdm
-
-    from dfgrasp.bench.executor import iter_jobs, jobs_executor
-
     dirs = {job: store.instance_dir(instance_name(*job), job[0], root) for job in jobs}
     todo = [job for job in dict.fromkeys(jobs) if not _current(dirs[job])]
     bar = tqdm(

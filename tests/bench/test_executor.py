@@ -12,9 +12,9 @@ import time
 
 import pytest
 
-from dfgrasp.bench.executor import (InProcess, ProcessPool, job_results, jobs_executor,
-                                    pack_instance, run_jobs)
 from dfgrasp.errors import DfgraspError
+from dfgrasp.jobs.executor import InProcess, ProcessPool, jobs_executor, run_jobs
+from dfgrasp.jobs.pack import pack_instance
 from dfgrasp.paths import REPO_ROOT
 from dfgrasp.produce.generate import generate_instance
 from dfgrasp.produce.store import list_instances, load_instance
@@ -41,7 +41,7 @@ def test_jobs_come_back_in_order_and_a_jobs_exception_is_raised_as_it_was(worker
 def test_a_worker_that_dies_is_an_error_naming_the_job():
     with pytest.raises(DfgraspError, match=r"_die of 5 did not finish: worker process died "
                                            r"\(exit code 7\)"):
-        run_jobs(_die, [5], ProcessPool(1, body=job_results))
+        run_jobs(_die, [5], ProcessPool(1))
 
 
 def test_jobs_executor_runs_a_single_job_here():

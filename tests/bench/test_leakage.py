@@ -242,7 +242,7 @@ def test_the_learned_volume_network_gets_the_cloud_and_its_hand_features_only(na
 
     from dfgrasp.learned.estimator import loaded_models
     from dfgrasp.learned.features import model_view, shape_features
-    from dfgrasp.learned.train import Standard
+    from dfgrasp.learned.volume_model import Standard
     from dfgrasp.perception.volume import ESTIMATORS, TargetClouds
 
     rng = np.random.default_rng(7)

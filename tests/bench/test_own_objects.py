@@ -12,7 +12,7 @@ import trimesh
 from PIL import Image
 
 from dfgrasp.bench import runner
-from dfgrasp.bench.assets import named_refs
+from dfgrasp.env.instances import named_refs
 from dfgrasp.bench.results import read_rows
 from dfgrasp.bench.suite import Suite, load_suite
 from dfgrasp.cli import main

@@ -16,18 +16,19 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
 
 ray = pytest.importorskip("ray", reason="Ray is the optional extra: pip install -e '.[ray]'")
 
-from dfgrasp.bench import ray_executor  # noqa: E402
-from dfgrasp.bench.executor import (TaskFailed, iter_jobs, jobs_executor,  # noqa: E402
-                                    task_results)
-from dfgrasp.bench.ray_executor import ASSET_CACHE, RayCluster, RayExecutor  # noqa: E402
+from dfgrasp.jobs import ray as ray_executor  # noqa: E402
+from dfgrasp.jobs.executor import TaskFailed, iter_jobs, jobs_executor  # noqa: E402
+from dfgrasp.jobs.ray import ASSET_CACHE, RayCluster, RayExecutor  # noqa: E402
 from dfgrasp.bench.results import EPISODES_FILE, read_calls, read_rows  # noqa: E402
 from dfgrasp.bench.runner import run  # noqa: E402
 from dfgrasp.bench.suite import Suite, load_suite  # noqa: E402
@@ -111,19 +112,32 @@ def test_ray_gives_the_process_pools_rows_and_reference_forces(pool, tmp_path):
             "force_n"] > 0
 
 
-def _where_it_ran(task):
-    """A body that reports where the worker found its instance (as a task's failure reason)."""
-    files = sorted(p.name for p in task.instance_dir.iterdir())
-    yield TaskFailed(task, f"{task.instance_dir}|{','.join(files)}")
+@dataclass(frozen=True)
+class _WhereItRan:
+    """A task that reports where the worker found its folder (as its failure reason)."""
+
+    folder: Path
+
+    @property
+    def folders(self):
+        return (self.folder,)
+
+    def at(self, folders):
+        return _WhereItRan(folders[0])
+
+    def remaining(self, done):
+        return self
+
+    def run(self):
+        files = sorted(p.name for p in self.folder.iterdir())
+        yield TaskFailed(self, f"{self.folder}|{','.join(files)}")
 
 
 def test_instances_reach_the_workers_through_the_object_store(cluster, pool, tmp_path):
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     source = pool.root / "made" / "apple" / "apple-000"
-    from dfgrasp.bench.episodes import InstanceTask
-
-    executor = cluster.executor(_where_it_ran)
-    executor.submit(InstanceTask(source, "test", (), SMALL))
+    executor = cluster.executor()
+    executor.submit(_WhereItRan(source))
     (failed,) = list(executor.results())
     where, files = failed.reason.split("|")
     where = Path(where)
@@ -132,18 +146,33 @@ def test_instances_reach_the_workers_through_the_object_store(cluster, pool, tmp
     assert all((where / p.name).read_bytes() == p.read_bytes() for p in source.iterdir())
 
 
-def _dying(marks: Path, deaths: int):
-    """A body that kills its worker after each instance's first row, ``deaths`` times."""
-    def body(task):
-        name = task.specs[0].instance
-        for k, item in enumerate(task_results(task)):
+@dataclass(frozen=True)
+class _Dying:
+    """An instance task whose worker dies after its first row, ``deaths`` times."""
+
+    task: Any
+    marks: Path
+    deaths: int
+
+    @property
+    def folders(self):
+        return self.task.folders
+
+    def at(self, folders):
+        return replace(self, task=self.task.at(folders))
+
+    def remaining(self, done):
+        return replace(self, task=self.task.remaining(done))
+
+    def run(self):
+        name = self.task.specs[0].instance
+        for k, item in enumerate(self.task.run()):
             yield item
-            died = len(list(marks.glob(f"{name}-*")))
-            if k == 0 and died < deaths:
-                (marks / f"{name}-{died}").touch()
+            died = len(list(self.marks.glob(f"{name}-*")))
+            if k == 0 and died < self.deaths:
+                (self.marks / f"{name}-{died}").touch()
                 time.sleep(0.5)  # the row reaches the driver first
                 os._exit(9)
-    return body
 
 
 @pytest.mark.parametrize("deaths", [1, 2], ids=["dies-once", "dies-twice"])
@@ -152,8 +181,8 @@ def test_a_dead_worker_retries_its_instance_once_then_gives_error_rows(
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     marks = tmp_path / "marks"
     marks.mkdir()
-    monkeypatch.setattr(RayCluster, "executor",
-                        lambda self, setup=None: RayExecutor(self, _dying(marks, deaths), setup))
+    monkeypatch.setattr(RayCluster, "executor", lambda self, prepare: RayExecutor(
+        self, lambda task: _Dying(prepare(task), marks, deaths)))
     outcome = run(SMALL, tmp_path / "run", workers=2, progress=False,
                   asset_root=_assets(pool, tmp_path), executor="ray")
     rows = by_key(read_rows(tmp_path / "run"))
@@ -167,7 +196,7 @@ def test_a_dead_worker_retries_its_instance_once_then_gives_error_rows(
         good = [r for r in mine if r["outcome"] != "error"]
         assert [pool.rows[r["key"]] for r in good] == good and len(good) == 2  # one per attempt
         for r in (r for r in mine if r["outcome"] == "error"):
-            assert r["reason"].startswith("Ray worker died 2 times running this instance")
+            assert r["reason"].startswith("Ray worker died 2 times running this task")
 
 
 def test_ctrl_c_cancels_the_tasks_and_resume_completes(pool, tmp_path):

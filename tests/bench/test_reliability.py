@@ -19,7 +19,7 @@ from types import SimpleNamespace
 import pytest
 
 from dfgrasp.bench import results
-from dfgrasp.bench.assets import ensure_instances
+from dfgrasp.env.instances import ensure_instances
 from dfgrasp.bench.results import EPISODES_FILE, create_run_dir, open_run_dir, read_rows
 from dfgrasp.cli import main
 from dfgrasp.errors import ConfigError
@@ -443,7 +443,7 @@ def test_malformed_meta_json_names_the_file(assets, tmp_path, change, message):
 
 def test_a_task_that_fails_in_a_worker_becomes_its_rows_and_the_pool_goes_on(tmp_path):
     from dfgrasp.bench.episodes import InstanceTask
-    from dfgrasp.bench.executor import ProcessPool, TaskFailed
+    from dfgrasp.jobs.executor import ProcessPool, TaskFailed
 
     pool = ProcessPool(2)
     tasks = [InstanceTask(tmp_path / f"gone-{i}", "test", (), SimpleNamespace()) for i in range(3)]

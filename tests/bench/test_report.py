@@ -9,7 +9,7 @@ import pytest
 
 from dfgrasp.bench.report import write_report
 from dfgrasp.bench.run_metrics import load_run
-from dfgrasp.bench.tables import MISSING, Table
+from dfgrasp.tables import MISSING, Table
 
 from .conftest import suite_for, synthetic_rows, write_run
 

@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 
 from dfgrasp.produce.store import write_meta
-from dfgrasp.sim.reference import REFERENCE_VERSION, coulomb_force
+from dfgrasp.env.reference import REFERENCE_VERSION, coulomb_force
 from tests.bench.hermetic import copy_instances, offline_env
 
 

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from dfgrasp.errors import ConfigError
-from dfgrasp.learned.dataset import (SEED_BASE, build_dataset, build_profile, dataset_meta,
-                                     load_dataset, suite_seeds)
+from dfgrasp.bench.suite import load_suite, suite_names
+from dfgrasp.learned.dataset import build_dataset, build_profile, dataset_meta, load_dataset
+from dfgrasp.produce.generate import TRAINING_SEED_BASE
 from tests.learned.conftest import TINY
 
 
@@ -65,9 +66,10 @@ def test_the_same_spec_builds_the_same_arrays(tiny_data, tmp_path):
 
 
 def test_dataset_seeds_never_meet_the_suites_instance_seeds():
-    assert SEED_BASE > max(suite_seeds())
-    with pytest.raises(ConfigError, match="benchmark instance seeds"):
-        dataclasses.replace(TINY, seeds=(0, 1000)).validate()
+    assert all(load_suite(name).instances <= TRAINING_SEED_BASE for name in suite_names())
+    for seeds in [(0, 1000), (999,)]:  # any seed a suite could run (instances up to 1000)
+        with pytest.raises(ConfigError, match="benchmark instance seeds"):
+            dataclasses.replace(TINY, seeds=seeds).validate()
 
 
 def test_a_folder_without_a_dataset_names_the_command(tmp_path):

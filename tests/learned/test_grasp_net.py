@@ -9,7 +9,7 @@ import torch
 from dfgrasp.errors import ConfigError
 from dfgrasp.learned import grasp_net as gn
 from dfgrasp.learned.grasp_data import CROP_PX, cornell_corners
-from dfgrasp.perception.grasp_learned import (HEIGHT_SCALE_M, CropView, best_rect, inpaint,
+from dfgrasp.learned.grasp_planner import (HEIGHT_SCALE_M, CropView, best_rect, inpaint,
                                               preprocess, run_net)
 
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from dfgrasp.errors import ConfigError
-from dfgrasp.learned import train
+from dfgrasp.learned import train, volume_model
 from dfgrasp.learned.checkpoint import load_checkpoint
 from dfgrasp.learned.features import (HAND_FEATURES, LENGTH_POWER, centred, hand_features,
                                       model_view, shape_features)
@@ -40,7 +40,7 @@ def test_the_shape_features_are_the_hand_features_without_the_size():
 def test_a_few_epochs_lower_the_loss():
     clouds, volume = ellipsoid_clouds(48, np.random.default_rng(0))
     cfg = train.TrainConfig(batch_size=16, lr=1e-2)
-    train.deterministic(cfg.threads)
+    volume_model.deterministic(cfg.threads)
     *_, losses = train.fit_pointnet(centred(clouds, np.zeros(48)), features_of(clouds),
                                     train.log_volume(volume), cfg, epochs=10, seed=0)
     assert losses[-1] < 0.8 * losses[0], losses  # 0.775 to 0.547 when measured
@@ -52,7 +52,7 @@ def test_training_twice_gives_the_same_weights(jitter_dm):
     clouds, volume = ellipsoid_clouds(32, np.random.default_rng(1))
     x, f, y = centred(clouds, np.zeros(32)), features_of(clouds), train.log_volume(volume)
     cfg = train.TrainConfig(batch_size=16, jitter_dm=jitter_dm)
-    train.deterministic(cfg.threads)
+    volume_model.deterministic(cfg.threads)
     a = train.fit_pointnet(x, f, y, cfg, epochs=2, seed=3)[0].state_dict()
     b = train.fit_pointnet(x, f, y, cfg, epochs=2, seed=3)[0].state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
@@ -64,12 +64,12 @@ def test_the_head_sees_the_standardised_hand_features_beside_the_pooled_feature(
     clouds, volume = ellipsoid_clouds(24, np.random.default_rng(5))
     x, f, y = centred(clouds, np.zeros(24)), features_of(clouds), train.log_volume(volume)
     cfg = train.TrainConfig(batch_size=8)
-    train.deterministic(cfg.threads)
+    volume_model.deterministic(cfg.threads)
     model, target, scale, _ = train.fit_pointnet(x, f, y, cfg, epochs=1, seed=0)
     assert model.head_features == len(HAND_FEATURES) and scale is not None
     seen = []
     model.head.register_forward_hook(lambda _m, inp, _o: seen.append(inp[0]))
-    train.predict(model, target, x[:, :256], f, scale)
+    volume_model.predict(model, target, x[:, :256], f, scale)
     head_in = seen[0]
     assert head_in.shape == (24, cfg.widths[-1] + 1 + len(HAND_FEATURES))
     assert torch.allclose(head_in[:, -len(HAND_FEATURES):], torch.from_numpy(scale.apply(f)))
@@ -97,9 +97,9 @@ def test_checkpoint_round_trip_keeps_config_seeds_metrics_and_predictions(tiny_d
     inputs = train.model_inputs(data)
     keep = data.seed == 1001
     entry = p["models"]["learned"]
-    target = train.Standard.from_state(entry["target"])
-    volumes = train.predict(loaded.models["learned"], target, inputs.primary_eval[keep],
-                            inputs.primary_head[keep], train.Standard.from_state(entry["features"]))
+    target = volume_model.Standard.from_state(entry["target"])
+    volumes = volume_model.predict(loaded.models["learned"], target, inputs.primary_eval[keep],
+                            inputs.primary_head[keep], volume_model.Standard.from_state(entry["features"]))
     ape = 100 * np.abs(volumes / data.volume[keep] - 1)
     assert held["all", "learned"]["mape_pct"] == pytest.approx(ape.mean())
 

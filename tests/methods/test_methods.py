@@ -56,8 +56,9 @@ def clients(tmp_path_factory):
 
 
 def test_the_registered_methods_and_who_sees_truth():
-    assert METHODS.names() == ["fixed-force", "oracle", "learned", "paper", "reasoning-only",
-                               "deligrasp"]
+    # the methods package's own, then the learned plugin's (it registers from the layer above)
+    assert METHODS.names() == ["fixed-force", "oracle", "paper", "reasoning-only", "deligrasp",
+                               "learned"]
     assert set(ALL_METHODS) == set(METHODS.names())
     assert [n for n, m in METHODS.items() if m.needs_truth] == ["oracle"]
     assert sorted(n for n, m in METHODS.items() if m.uses_model) == sorted(AGENTS)

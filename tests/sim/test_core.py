@@ -14,7 +14,7 @@ from dfgrasp.paths import gripper_dir
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim.contacts import pad_contacts
 from dfgrasp.sim.placement import place
-from dfgrasp.sim.reference import G, coulomb_force, find_reference_force, reference_pose
+from dfgrasp.env.reference import G, coulomb_force, find_reference_force, reference_pose
 from dfgrasp.sim.scene import PATCH_RADIUS_M, SCENES, Placement, Scene, check_stable
 from dfgrasp.sim.statics import minimal_grip_force
 from dfgrasp.types import ExecutionConfig, Outcome

@@ -19,9 +19,9 @@ from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim import deformable
 from dfgrasp.sim.flex_measure import kabsch
-from dfgrasp.sim.flex_probes import probe_instance, squeeze
+from dfgrasp.env.flex_probes import probe_instance, squeeze
 from dfgrasp.env import hold
-from dfgrasp.sim.reference import find_reference_force, holds
+from dfgrasp.env.reference import find_reference_force, holds
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig, Outcome
 
@@ -81,17 +81,17 @@ def test_tetgen_fills_a_body_inside_a_benchmark_worker():
     """Regression: pool workers are daemonic, and TetGen's child was a multiprocessing one
     ("daemonic processes are not allowed to have children"), so no mushroom's flex could be
     built in a worker: `--workers 2` deformable runs lost their flex F_min and episodes."""
-    from dfgrasp.bench.executor import ProcessPool, job_results, run_jobs
+    from dfgrasp.jobs.executor import ProcessPool, run_jobs
 
     ring = trimesh.creation.torus(major_radius=0.02, minor_radius=0.008)
-    [(nodes, tets)] = run_jobs(deformable.tetrahedralise, [ring], ProcessPool(2, body=job_results))
+    [(nodes, tets)] = run_jobs(deformable.tetrahedralise, [ring], ProcessPool(2))
     corner = nodes[tets]
     six_vol = np.einsum("ti,ti->t", corner[:, 1] - corner[:, 0],
                         np.cross(corner[:, 2] - corner[:, 0], corner[:, 3] - corner[:, 0]))
     assert six_vol.sum() / 6 == pytest.approx(ring.volume, rel=1e-6)
     with pytest.raises(SimulationError, match="TetGen aborted"):
         run_jobs(deformable.tetrahedralise, [_rings_through_each_other()],
-                 ProcessPool(2, body=job_results))
+                 ProcessPool(2))
 
 
 def test_a_tetgen_child_that_fails_is_told_apart_from_an_abort(monkeypatch):
@@ -323,9 +323,9 @@ def test_flex_reference_force_is_within_its_tolerance_of_a_direct_check(strawber
 
 
 def test_flex_reference_is_read_from_its_own_versioned_meta_key(strawberry, root):
-    from dfgrasp.bench.assets import flex_reference
+    from dfgrasp.env.instances import flex_reference
     from dfgrasp.produce import store
-    from dfgrasp.sim.reference import FLEX_REFERENCE_VERSION
+    from dfgrasp.env.reference import FLEX_REFERENCE_VERSION
 
     inst = replace(strawberry, ref_force_n=0.16)
     store.write_meta(inst, extra={store.FLEX_REFERENCE_KEY: {"force_n": 0.15,
@@ -355,7 +355,7 @@ def test_every_generated_instance_builds_and_settles_as_a_flex(generated, produc
 
 def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
     """Bad input: the episode rows of an instance whose body cannot be tetrahedralised say so."""
-    from dfgrasp.bench.assets import measure_reference
+    from dfgrasp.env.instances import measure_reference
     from dfgrasp.bench.episodes import InstanceTask, iter_instance
     from dfgrasp.bench.runner import episode_specs
     from dfgrasp.bench.suite import load_suite
@@ -419,7 +419,7 @@ def test_a_flex_that_does_not_come_to_rest_ends_as_an_error_row(tmp_path, monkey
     its lumped mass, as before `deformable.balance_weight`); settling says so, and its episode
     rows and flex F_min carry the reason instead of a pinch that never finds the item."""
     monkeypatch.setattr(deformable, "WEIGHTLESS_NODE_SHARE", 0.0)
-    from dfgrasp.bench.assets import measure_reference
+    from dfgrasp.env.instances import measure_reference
     from dfgrasp.bench.episodes import InstanceTask, iter_instance
     from dfgrasp.bench.runner import episode_specs
     from dfgrasp.bench.suite import load_suite

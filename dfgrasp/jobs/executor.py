@@ -1,12 +1,15 @@
 """Where tasks execute: in this process, or in worker processes it owns.
 
 An executor takes tasks, streams back what each yields as soon as it is ready, and can be
-cancelled at any moment (Ctrl-C, a full disk). What a worker runs for a task is the executor's
-``body``: :func:`task_results` for a run's instance tasks (their episode rows), :func:`job_results`
-for the jobs of :func:`run_jobs` (instance generation, reference forces, dataset building).
+cancelled at any moment (Ctrl-C, a full disk). A task is anything with the small
+:class:`Task` protocol: ``run()`` yields its results, ``folders`` names the instance folders it
+reads and ``at`` points it at copies of them (an executor whose workers do not share this
+machine's disk sends the folders along). The layers above bring their own tasks: a run's
+instance tasks (``dfgrasp.bench``), and the :class:`Job` of :func:`run_jobs` (one call
+``fn(item)``: instance generation, reference forces, dataset building, training).
 ``InProcess`` runs tasks one after the other in the caller; ``ProcessPool`` runs them in
 ``spawn``-ed worker processes, one task at a time per worker, over one pipe each. Another
-executor (a Ray cluster, ``ray_executor.py``) implements the same three methods.
+executor (a Ray cluster, ``dfgrasp.jobs.ray``) implements the same three methods.
 
 Worker processes never outlive the run: the parent terminates them on cancel, each worker asks
 the kernel to kill it when its parent dies (Linux ``PR_SET_PDEATHSIG``), and a watchdog thread
@@ -17,28 +20,40 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
-import hashlib
 import multiprocessing as mp
 import os
-import shutil
 import signal
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, replace
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 from dfgrasp.errors import DfgraspError
-
-if TYPE_CHECKING:  # episodes imports the bench's assets, which run their jobs here
-    from dfgrasp.bench.episodes import InstanceTask
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 WATCHDOG_S = 1.0  # how often a worker checks that its parent is alive
 TERMINATE_GRACE_S = 2.0  # SIGTERM, then SIGKILL after this long
+
+
+class Task(Protocol):
+    """What an executor runs: a picklable value whose ``run()`` yields the task's results."""
+
+    @property
+    def folders(self) -> tuple[Path, ...]:
+        """The instance folders the task reads (they travel to a worker on another node)."""
+
+    def at(self, folders: tuple[Path, ...]) -> Task:
+        """The task reading ``folders`` (copies of :attr:`folders`) instead."""
+
+    def remaining(self, done: set[str]) -> Task:
+        """The task without the results whose ``key`` is in ``done`` (a retry after its
+        worker died)."""
+
+    def run(self) -> Iterator[Any]:
+        """The task's results, each as soon as it is ready."""
 
 
 @dataclass(frozen=True)
@@ -46,13 +61,13 @@ class TaskFailed:
     """A task ended without all its results: it could not start, or its worker died (a crash
     in native code, an OOM kill)."""
 
-    task: Any  # an InstanceTask or a Job
+    task: Any  # the Task
     reason: str
 
 
 class Executor(Protocol):
-    def submit(self, task: Any) -> None:
-        """Queue one task (an instance's episodes, or a job)."""
+    def submit(self, task: Task) -> None:
+        """Queue one task."""
 
     def results(self) -> Iterator[Any]:
         """What the submitted tasks yield, as it comes, until every task has ended."""
@@ -61,65 +76,13 @@ class Executor(Protocol):
         """Stop now: running tasks are abandoned, no worker is left behind. Idempotent."""
 
 
-def task_results(task: InstanceTask) -> Iterator[Any]:
-    """One instance task's rows; a task that cannot start (its instance does not load) fails
-    whole, as a :class:`TaskFailed`."""
-    from dfgrasp.bench.episodes import iter_instance
-
+def run_task(task: Task) -> Iterator[Any]:
+    """What a worker runs for a task: its results; a task that raises (it cannot start: its
+    instance does not load) fails whole, as a :class:`TaskFailed`."""
     try:
-        yield from iter_instance(task)
-    except Exception as exc:  # noqa: BLE001 - reported as the task's error rows
+        yield from task.run()
+    except Exception as exc:  # noqa: BLE001 - reported as the task's failure
         yield TaskFailed(task, f"{type(exc).__name__}: {exc}")
-
-
-# ---------------------------------------------------------------- instance folders as bytes
-
-
-@dataclass(frozen=True)
-class InstancePack:
-    """An instance folder's files by name, and the digest of their contents: how an instance
-    travels between this process and a worker that may not share its disk."""
-
-    produce: str
-    name: str
-    files: dict[str, bytes]
-    digest: str
-
-    def write(self, root: Path, replace: bool = True) -> Path:
-        """The pack as ``root/<produce>/<name>``, atomically (written aside, then renamed): a
-        reader never sees half an instance. A folder already there is replaced, or with
-        ``replace=False`` kept (another process of this node unpacked the same digest)."""
-        target = Path(root) / self.produce / self.name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{self.name}-", dir=target.parent))
-        try:
-            for name, data in self.files.items():
-                (staging / name).write_bytes(data)
-        except BaseException:  # a full disk, Ctrl-C: no half instance is left behind
-            shutil.rmtree(staging, ignore_errors=True)
-            raise
-        old = None
-        if replace and target.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{self.name}-old-", dir=target.parent))
-            target.rename(old / self.name)
-        try:
-            staging.rename(target)
-        except OSError:
-            shutil.rmtree(staging, ignore_errors=True)
-            if replace:
-                raise
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-        return target
-
-
-def pack_instance(directory: Path) -> InstancePack:
-    directory = Path(directory)
-    files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
-    h = hashlib.sha256()
-    for name, data in files.items():
-        h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
-    return InstancePack(directory.parent.name, directory.name, files, h.hexdigest()[:24])
 
 
 # ---------------------------------------------------------------- jobs: fn(item) on a worker
@@ -146,6 +109,18 @@ class Job:
         """The job reading ``folders`` (copies of :attr:`folders`) instead."""
         return replace(self, item=folders[0]) if self.folder else self
 
+    def remaining(self, done: set[str]) -> Job:
+        return self
+
+    def run(self) -> Iterator[JobDone]:
+        """The job's value, or the exception ``fn`` raised."""
+        try:
+            value = self.fn(self.item)
+        except Exception as exc:  # noqa: BLE001 - raised again where the results are read
+            yield JobDone(self.index, error=exc)
+        else:
+            yield JobDone(self.index, value)
+
 
 @dataclass(frozen=True)
 class JobDone:
@@ -154,24 +129,14 @@ class JobDone:
     error: BaseException | None = None  # what ``fn`` raised, raised again by the caller
 
 
-def job_results(job: Job) -> Iterator[JobDone]:
-    """The body of a job: its value, or the exception ``fn`` raised."""
-    try:
-        value = job.fn(job.item)
-    except Exception as exc:  # noqa: BLE001 - raised again where the results are read
-        yield JobDone(job.index, error=exc)
-    else:
-        yield JobDone(job.index, value)
-
-
 def jobs_executor(workers: int, jobs: int, cluster=None) -> Executor:
     """Where :func:`run_jobs` runs ``jobs`` jobs: the Ray ``cluster`` when one is given, else
     ``workers`` worker processes (this process when one would do)."""
     if cluster is not None:
-        return cluster.executor(job_results)
+        return cluster.executor()
     if workers > 1 and jobs > 1:
-        return ProcessPool(workers, body=job_results)
-    return InProcess(job_results)
+        return ProcessPool(workers)
+    return InProcess()
 
 
 def iter_jobs(fn: Callable[[Any], Any], items: Iterable[Any], executor: Executor, bar=None,
@@ -212,16 +177,15 @@ def run_jobs(fn: Callable[[Any], Any], items: Iterable[Any], executor: Executor,
 class InProcess:
     """Tasks run in the calling process, in submission order."""
 
-    def __init__(self, body: Callable[[Any], Iterable] = task_results) -> None:
-        self._body = body
-        self._tasks: list[Any] = []
+    def __init__(self) -> None:
+        self._tasks: list[Task] = []
 
     def submit(self, task: Any) -> None:
         self._tasks.append(task)
 
     def results(self) -> Iterator[Any]:
         while self._tasks:
-            yield from self._body(self._tasks.pop(0))
+            yield from run_task(self._tasks.pop(0))
 
     def cancel(self) -> None:
         self._tasks.clear()
@@ -246,8 +210,7 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watchdog, name="parent-watchdog", daemon=True).start()
 
 
-def _worker(conn: Connection, parent_pid: int, setup: Callable[[], object] | None,
-            body: Callable[[Any], Iterable]) -> None:
+def _worker(conn: Connection, parent_pid: int, setup: Callable[[], object] | None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when workers stop
     _die_with_parent(parent_pid)
     if setup is not None:
@@ -256,7 +219,7 @@ def _worker(conn: Connection, parent_pid: int, setup: Callable[[], object] | Non
         task = conn.recv()
         if task is None:
             return
-        for item in body(task):
+        for item in run_task(task):
             conn.send(item)
         conn.send(None)  # the task is done
 
@@ -273,15 +236,12 @@ class ProcessPool:
     (spawn, not fork, also because coacd's OpenMP threads deadlock a forked child).
 
     A worker that dies mid-task is reported as :class:`TaskFailed` and replaced, so the
-    remaining tasks still run. ``setup`` (picklable) runs in each worker before its first task;
-    ``body`` (picklable) is what a worker runs for a task.
+    remaining tasks still run. ``setup`` (picklable) runs in each worker before its first task.
     """
 
-    def __init__(self, workers: int, setup: Callable[[], object] | None = None,
-                 body: Callable[[Any], Iterable] = task_results) -> None:
+    def __init__(self, workers: int, setup: Callable[[], object] | None = None) -> None:
         self._size = workers
         self._setup = setup
-        self._body = body
         self._ctx = mp.get_context("spawn")
         self._pending: list[Any] = []
         self._workers: list[_Worker] = []
@@ -292,7 +252,7 @@ class ProcessPool:
     def _start(self) -> _Worker:
         parent, child = self._ctx.Pipe()
         proc = self._ctx.Process(target=_worker,
-                                 args=(child, os.getpid(), self._setup, self._body), daemon=True)
+                                 args=(child, os.getpid(), self._setup), daemon=True)
         # SIGINT blocked while starting: the child inherits the mask, so a Ctrl-C during its
         # start-up cannot print a traceback there; here it is delivered once unblocked.
         old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from dfgrasp.env import hold
+from dfgrasp.env.environment import hold
 from dfgrasp.produce import store
 from dfgrasp.produce.catalog import produce_type
 from dfgrasp.sim.observe import GRIPPER
-from dfgrasp.sim.reference import reference_pose
+from dfgrasp.env.reference import reference_pose
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import (ExecutionConfig, ExecutionTrace, MassProperties, ProduceInstance,
                            VisualPart)

@@ -25,7 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dfgrasp.learned.grasp_data import CROP_PX, crop_box
+from dfgrasp.geometry import pinch_at, wrap_half_turn
+from dfgrasp.learned.grasp_data import CROP_PX, crop_box, image_to_world_yaw, pixel_on_plane
+from dfgrasp.learned.volume_model import deterministic
+from dfgrasp.perception.grasp import GRASP_PLANNERS, GraspInput, GraspResult, grasp_height_z, grasp_rect
 from dfgrasp.types import CameraFrame, GraspPose, GripperSpec
 
 HEIGHT_SCALE_M = 0.2  # network input: height above the table in these units, clipped to [-1, 1]
@@ -147,8 +150,7 @@ def _loaded(path: str):
     """The network, loaded once per process; inference runs on one torch thread, as the
     learned volume estimators' does (a worker process is one core's job: torch's own default,
     a thread per core in each of two workers, oversubscribes a 2-core machine)."""
-    from dfgrasp.learned.grasp_net import load
-    from dfgrasp.learned.train import deterministic
+    from dfgrasp.learned.grasp_net import load  # deferred: imports torch
 
     deterministic(1)
     return load(path)[0]
@@ -170,8 +172,6 @@ def plan_learned(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
                  checkpoint: str | None = None):
     """A top-down pinch from the network, or the reason there is none (a ``GraspResult``).
     ``table_z_m`` also places the crop's pixels above the table (the network's input)."""
-    from dfgrasp.perception.grasp import GraspResult, grasp_rect
-
     depth, sub, (top, left) = crop_of(frame, mask)
     if not (depth[sub] > 0).any():
         return GraspResult(None, None, "the depth crop around the target has no valid depth")
@@ -198,10 +198,6 @@ def rect_pose(rect: np.ndarray, origin: tuple[int, int], points_m: np.ndarray, t
     labels' pinches opened: the network's opening (``w``) is not used. Regression: the first
     planner opened to the larger of the two, and on held-out berries the width map asked for
     54 to 62 mm where 27 to 34 mm held; opened that wide, the pads never both touched."""
-    from dfgrasp.geometry import pinch_at, wrap_half_turn
-    from dfgrasp.learned.grasp_data import image_to_world_yaw, pixel_on_plane
-    from dfgrasp.perception.grasp import grasp_height_z
-
     top, left = origin
     z = grasp_height_z(points_m, table_z_m, gripper)
     u, v = float(rect[0]) + left, float(rect[1]) + top
@@ -217,3 +213,8 @@ def rect_pose(rect: np.ndarray, origin: tuple[int, int], points_m: np.ndarray, t
                       f"{gripper.max_opening_m * 1000:.0f} mm")
     return GraspPose((float(centre[0]), float(centre[1]), float(z)), float(yaw), float(opening),
                      float(width)), ""
+
+
+@GRASP_PLANNERS.register("learned")
+def _learned(g: GraspInput) -> GraspResult:
+    return plan_learned(g.points_m, g.table_z_m, g.gripper, g.frame, g.mask, g.clearance_m)

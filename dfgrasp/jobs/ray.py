@@ -1,27 +1,21 @@
 """Tasks on Ray: a local Ray started for the run, or an existing cluster.
 
-:class:`RayExecutor` is the second implementation of :class:`dfgrasp.bench.executor.Executor`
-(submit tasks, stream their results back, cancel). A run's task is one instance, as with the
-process pool: its scene compiled once, its episodes in sequence, each row streamed back to the
-driver as its episode ends (a Ray streaming generator). Only the driver writes the run's files.
-The jobs of ``executor.run_jobs`` (instance generation, reference forces, dataset building)
-run the same way, one Ray task each.
+:class:`RayExecutor` is the second implementation of :class:`dfgrasp.jobs.executor.Executor`
+(submit tasks, stream their results back, cancel): each :class:`~dfgrasp.jobs.executor.Task`
+is one Ray task of one CPU, its results streamed back to the driver as they come (a Ray
+streaming generator). Only the driver writes files.
 
-What a worker needs travels through Ray's object store: each instance folder (``meta.json``
-and its meshes) is put there once per version and unpacked on a worker's node into a temporary
-folder named by its content digest, so a worker needs the package installed but none of the
-run's files. The suite travels inside the task; a generated instance comes back as bytes.
+What a worker needs travels through Ray's object store: each instance folder a task reads
+(its ``folders``) is put there once per version and unpacked on a worker's node into a
+temporary folder named by its content digest, so a worker needs the package installed but
+none of the run's files. Everything else travels inside the task.
 
-LLM calls: a model with a remote endpoint is served by one Ray actor on the driver's node
-that owns the model's only client, so its response cache, its concurrency limit and its
-retry backoff are shared by every worker, and the API key goes to that actor only (when the
-driver is not a cluster node, the actor runs on another node).
-Offline models (``table``, ``naive``) have no cache, limit or key to share and are answered
-inside the worker.
+``prepare`` (the caller's) is applied to each task on the driver just before it starts: the
+benchmark attaches there the Ray actors that serve its LLM models (``dfgrasp.bench.ray_models``).
 
-A worker that dies mid-instance (a crash in native code, an OOM kill, a lost node) has the
-instance's unfinished episodes run once more; if that attempt dies too, they become error
-rows with the reason.
+A worker that dies mid-task (a crash in native code, an OOM kill, a lost node) has the task run
+once more without the results that came back (``Task.remaining``); if that attempt dies too,
+the task fails with the reason.
 """
 
 from __future__ import annotations
@@ -34,16 +28,16 @@ import secrets
 import shutil
 import socket
 import tempfile
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from dfgrasp.bench.episodes import InstanceTask
-from dfgrasp.bench.executor import InstancePack, Job, TaskFailed, pack_instance, task_results
 from dfgrasp.errors import ConfigError
-from dfgrasp.types import EpisodeResult
+from dfgrasp.jobs.executor import Task, TaskFailed, run_task
+from dfgrasp.jobs.pack import InstancePack, pack_instance
+from dfgrasp.provenance import git_commit
 
 # Ray on a machine with only loopback: no usage statistics, and every listener on 127.0.0.1
 # (without the second variable Ray swaps 127.0.0.1 for the machine's network address).
@@ -51,7 +45,7 @@ LOCAL_ENV = {"RAY_USAGE_STATS_ENABLED": "0", "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 AUTH_VARS = ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")
 CONNECT_TIMEOUT_S = 5.0  # an unreachable --ray-address fails after this long
 WAIT_S = 0.2  # how often the driver's loop returns to Python (Ctrl-C is handled there)
-RETRIES = 1  # extra attempts of an instance whose worker died
+RETRIES = 1  # extra attempts of a task whose worker died
 ASSET_CACHE = "dfgrasp-ray-assets"  # under the worker node's temp folder
 
 
@@ -84,7 +78,6 @@ class _Versions:
         import numpy
 
         import dfgrasp
-        from dfgrasp.bench.results import git_commit
 
         commit = git_commit()
         return cls(dfgrasp.__version__, mujoco.__version__, numpy.__version__,
@@ -104,61 +97,11 @@ class _Versions:
                               "driver's versions on every node")
 
 
-class ServedClient:
-    """A worker's stand-in for an LLM client: every call goes to the model's one actor."""
-
-    def __init__(self, name: str, actor: Any) -> None:
-        self.name = name
-        self._actor = actor
-
-    def complete(self, messages, **kwargs):
-        import ray
-
-        return ray.get(self._actor.complete.remote(messages, **kwargs))
-
-    def close(self) -> None:
-        pass
-
-
-class ModelServer:
-    """Owns a model's client (cache, concurrency limit, backoff, circuit breaker); runs as a
-    Ray actor. ``setup`` joins the run's shared breakers where their folder is reachable."""
-
-    def __init__(self, model: str, settings: Any, setup: Callable[[], object] | None) -> None:
-        from dfgrasp.reasoning.models import shared_client
-
-        if setup is not None:
-            setup()
-        self._client = shared_client(model, settings)
-
-    def complete(self, messages, **kwargs):
-        return self._client.complete(messages, **kwargs)
-
-
-def _folders(task: InstanceTask | Job) -> tuple[Path, ...]:
-    """The instance folders a task reads (they travel to its worker)."""
-    if isinstance(task, Job):
-        return task.folders
-    return (task.instance_dir, *task.distractor_dirs)
-
-
-def _at(task: InstanceTask | Job, folders: tuple[Path, ...]) -> InstanceTask | Job:
-    """The task reading ``folders``, its folders' copies on the worker's node."""
-    if isinstance(task, Job):
-        return task.at(folders)
-    return replace(task, instance_dir=folders[0], distractor_dirs=folders[1:])
-
-
-def _run_on_worker(body: Callable[[Any], Iterable], versions: _Versions,
-                   servers: dict[str, tuple[str, Any]], task: InstanceTask | Job,
-                   *packs: InstancePack) -> Iterator:
+def _run_on_worker(versions: _Versions, task: Task, *packs: InstancePack) -> Iterator:
     """A task's results, from its folders unpacked on this node (a Ray streaming generator's
     body)."""
     versions.check()
-    from dfgrasp.reasoning.models import serve_clients
-
-    serve_clients({model: ServedClient(name, actor) for model, (name, actor) in servers.items()})
-    for item in body(_at(task, tuple(unpack_instance(p) for p in packs))):
+    for item in run_task(task.at(tuple(unpack_instance(p) for p in packs))):
         yield item.reason if isinstance(item, TaskFailed) else item
 
 
@@ -167,38 +110,33 @@ def _run_on_worker(body: Callable[[Any], Iterable], versions: _Versions,
 
 @dataclass
 class _Attempt:
-    task: InstanceTask | Job
+    task: Task
     attempt: int = 0
-    written: set[str] = field(default_factory=set)  # keys of the episode rows that came back
+    written: set[str] = field(default_factory=set)  # keys of the results that came back
 
 
 class RayExecutor:
     """Tasks as Ray tasks of one CPU each, on the Ray this process is connected to.
 
-    ``body`` is what a worker runs for a task: ``task_results`` (an instance task's rows, or
-    the reason it could not start) or ``job_results`` (a job of ``run_jobs``).
+    ``prepare``: applied to each task on the driver as it starts (``None``: as submitted).
     """
 
-    def __init__(self, cluster: RayCluster, body: Callable[[Any], Iterable] = task_results,
-                 setup: Callable[[], object] | None = None) -> None:
+    def __init__(self, cluster: RayCluster,
+                 prepare: Callable[[Task], Task] | None = None) -> None:
         self._cluster = cluster
-        self._body = body
-        self._setup = setup  # for the model actors: the run's shared circuit breakers
-        self._pending: list[InstanceTask | Job] = []
+        self._prepare = prepare
+        self._pending: list[Task] = []
         self._running: dict[Any, _Attempt] = {}  # streaming generator -> its attempt
 
-    def submit(self, task: InstanceTask | Job) -> None:
+    def submit(self, task: Task) -> None:
         self._pending.append(task)
 
     def _start(self, job: _Attempt) -> None:
-        task, servers = job.task, {}
-        if job.written:  # a retry runs only the episodes the dead worker did not finish
-            task = replace(task, specs=tuple(s for s in task.specs if s.key not in job.written))
-        if not isinstance(task, Job):
-            servers = self._cluster.model_servers(task.suite, self._setup)
-        refs = [self._cluster.put_instance(d) for d in _folders(task)]
-        gen = self._cluster.remote_run.remote(self._body, self._cluster.versions, servers,
-                                              task, *refs)
+        task = job.task.remaining(job.written)  # a retry runs only what did not come back
+        if self._prepare is not None:
+            task = self._prepare(task)
+        refs = [self._cluster.put_instance(d) for d in task.folders]
+        gen = self._cluster.remote_run.remote(self._cluster.versions, task, *refs)
         self._running[gen] = job
 
     def results(self) -> Iterator[Any]:
@@ -223,7 +161,7 @@ class RayExecutor:
                         self._start(job)
                     else:
                         yield TaskFailed(job.task, f"Ray worker died {job.attempt + 1} times "
-                                                   f"running this instance: {_cause(exc)}")
+                                                   f"running this task: {_cause(exc)}")
                     continue
                 except ray.exceptions.RayError as exc:  # raised by our code, or the task
                     del self._running[gen]  # could not start (an import failed): no retry
@@ -233,8 +171,9 @@ class RayExecutor:
                     del self._running[gen]
                     yield TaskFailed(job.task, item)
                     continue
-                if isinstance(item, EpisodeResult):
-                    job.written.add(item.key)
+                key = getattr(item, "key", None)
+                if key is not None:
+                    job.written.add(key)
                 yield item
 
     def cancel(self) -> None:
@@ -276,7 +215,6 @@ class RayCluster:
         self._token_dir: str | None = None
         self.ray: Any = None  # the ray module, once started
         self._packs: dict[tuple[Path, int], Any] = {}
-        self._servers: dict[str, tuple[str, Any]] = {}
         self.versions = _Versions.here()
         self.remote_run: Any = None  # the Ray remote function of a task, made once Ray runs
 
@@ -325,57 +263,20 @@ class RayCluster:
         os.environ[key] = value
 
     def put_instance(self, directory: Path) -> Any:
-        """The instance folder in the object store, put there once per version of its
-        ``meta.json`` (which the driver rewrites after measuring a reference force)."""
-        from dfgrasp.produce.store import META_FILE
-
-        key = (Path(directory), (Path(directory) / META_FILE).stat().st_mtime_ns)
+        """The instance folder in the object store, put there once per version of its files
+        (the driver rewrites ``meta.json`` after measuring a reference force)."""
+        directory = Path(directory)
+        key = (directory, max(p.stat().st_mtime_ns for p in directory.iterdir()))
         if key not in self._packs:
             self._packs[key] = self.ray.put(pack_instance(directory))
         return self._packs[key]
 
-    def model_servers(self, suite, setup: Callable[[], object] | None = None
-                      ) -> dict[str, tuple[str, Any]]:
-        """The actor of every remote model the suite asks, made on first need."""
-        from dfgrasp.methods import METHODS
-        from dfgrasp.reasoning.models.registry import resolve
-
-        if not any(METHODS.get(m).uses_model for m in suite.methods):
-            return {}
-        for model in suite.models:
-            endpoint = resolve(model)
-            if endpoint.spec.offline or model in self._servers:
-                continue
-            self._servers[model] = (endpoint.name,
-                                    self._model_actor(model, endpoint, suite.llm, setup))
-        return {m: self._servers[m] for m in suite.models if m in self._servers}
-
-    def _model_actor(self, model: str, endpoint, settings: Any,
-                     setup: Callable[[], object] | None) -> Any:
-        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
-
-        ray = self.ray
-        names = {v for v in os.environ if v.startswith("DFGRASP_")}
-        if endpoint.key_source:
-            names.add(endpoint.key_source)
-        env = {v: os.environ[v] for v in names}
-        here = ray.get_runtime_context().get_node_id()
-        actor = ray.remote(num_cpus=0, max_concurrency=32)(ModelServer)
-        return actor.options(
-            runtime_env={"env_vars": env},
-            scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=True),
-        ).remote(model, settings, setup)
-
-    def executor(self, body: Callable[[Any], Iterable] = task_results,
-                 setup: Callable[[], object] | None = None) -> RayExecutor:
-        return RayExecutor(self, body, setup)
+    def executor(self, prepare: Callable[[Task], Task] | None = None) -> RayExecutor:
+        return RayExecutor(self, prepare)
 
     def close(self) -> None:
         """Stop the Ray this object started (by its own handle, never ``ray stop``)."""
         self._packs.clear()
-        for _, actor in self._servers.values():  # on a cluster they would outlive the run
-            self.ray.kill(actor)
-        self._servers.clear()
         self.remote_run = None
         if self._started:
             self.ray.shutdown()

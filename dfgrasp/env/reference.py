@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from dfgrasp.env import EpisodeSetup, GraspEnvironment, HoldForce, run_policy
+from dfgrasp.env.environment import EpisodeSetup, GraspEnvironment, run_policy
+from dfgrasp.env.policies import HoldForce
 from dfgrasp.errors import SimulationError
 from dfgrasp.geometry import plan_pinch
 from dfgrasp.produce.catalog import label

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dfgrasp.perception import grasp_learned
+from dfgrasp.learned import grasp_planner as grasp_learned
 from dfgrasp.perception.grasp import GRASP_PLANNERS, GraspInput
 from dfgrasp.perception.pipeline import PerceptionConfig, perceive
 
