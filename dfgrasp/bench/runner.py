@@ -147,17 +147,29 @@ def _stop_on_signals() -> Iterator[_Stop]:
         yield stop
 
 
-def _prepare(refs: list[InstanceRef], targets: set[str], suite: Suite, root: Path | None,
-             workers: int, progress: bool, cluster) -> None:
-    """Make and measure the pending episodes' instances, and no others (``--limit``, resume).
+def instance_tasks(by_instance: dict[str, list[EpisodeSpec]], refs: list[InstanceRef],
+                   split_of: dict[str, str], suite: Suite,
+                   record_dir: Path | None) -> list[InstanceTask]:
+    """One task per instance with pending episodes. A scene with distractors places every
+    other instance of the run around the target; a scene without places none."""
+    dirs = {r.name: r.directory for r in refs}
+    around = SCENES.get(suite.scene).distractors > 0
+    return [InstanceTask(dirs[name], split_of[name], tuple(group), suite,
+                         distractor_dirs=tuple(d for n, d in dirs.items() if n != name and around),
+                         record_dir=record_dir)
+            for name, group in by_instance.items()]
 
-    A scene with distractors draws them from every instance of the run, so those are made
-    too (without a reference force, which only a target needs).
-    """
-    needed = refs if SCENES.get(suite.scene).distractors else [r for r in refs if r.name in targets]
+
+def _prepare(refs: list[InstanceRef], tasks: list[InstanceTask], suite: Suite,
+             root: Path | None, workers: int, progress: bool, cluster) -> None:
+    """Make exactly the instances the tasks load and measure the F_min of their targets (a
+    distractor needs none), and no others (``--limit``, resume, named instances)."""
+    loaded = {d for task in tasks for d in task.folders}
+    targets = {task.instance_dir for task in tasks}
+    needed = [r for r in refs if r.directory in loaded]
     if needed:
-        ensure(needed, root, workers, progress, measure=targets, cluster=cluster,
-               deformable=suite.deformable)
+        ensure(needed, root, workers, progress, cluster=cluster, deformable=suite.deformable,
+               measure={r.name for r in needed if r.directory in targets})
 
 
 def _signals_ignored():
@@ -232,12 +244,13 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
     by_instance: dict[str, list[EpisodeSpec]] = defaultdict(list)
     for spec in pending:
         by_instance[spec.instance].append(spec)
-    dirs = {r.name: r.directory for r in refs}
-    try:
-        _prepare(refs, set(by_instance), suite, asset_root, workers, progress, cluster)
-    except KeyboardInterrupt:  # the run folder exists: a resume makes what is still missing
-        return RunOutcome(run_dir, 0, skipped, signal.SIGINT)
     record_dir = run_dir / RECORDINGS_DIR if record else None
+    tasks = instance_tasks(by_instance, refs, split_of, suite, record_dir)
+    with _stop_on_signals() as stop:
+        try:
+            _prepare(refs, tasks, suite, asset_root, workers, progress, cluster)
+        except KeyboardInterrupt:  # the run folder exists: a resume makes what is missing
+            return RunOutcome(run_dir, 0, skipped, stop.signal)
     # The run's circuit breakers, shared by every process that talks to a model: once one
     # gives up on a dead server, the others stop sending to it.
     with breaker.run_scope() as breakers:
@@ -247,9 +260,8 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
             executor = cluster.executor(ray_models.attach) if cluster else executor_for(
                 workers, len(by_instance),
                 remote_models=any(not spec_for(m)[0].offline for m in models), setup=setup)
-            interrupted, written, write_error = _execute(
-                executor, by_instance, dirs, split_of, suite, record_dir, run_dir, len(pending),
-                progress)
+            interrupted, written, write_error = _execute(executor, tasks, run_dir, len(pending),
+                                                         progress)
         unreachable = breakers.opened()
     if write_error is not None:
         raise RunStoppedError(
@@ -259,16 +271,12 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
     return RunOutcome(run_dir, len(written), skipped, interrupted, unreachable)
 
 
-def _execute(executor: Executor, by_instance: dict[str, list[EpisodeSpec]],
-             dirs: dict[str, Path], split_of: dict[str, str], suite: Suite,
-             record_dir: Path | None, run_dir: Path, pending: int,
+def _execute(executor: Executor, tasks: list[InstanceTask], run_dir: Path, pending: int,
              progress: bool) -> tuple[int, set[str], OSError | None]:
-    """Submit one task per instance and write each row as it comes back; returns the signal
-    that stopped the run (0 if none), the keys written and the error a full disk raised."""
-    for name, group in by_instance.items():
-        executor.submit(InstanceTask(dirs[name], split_of[name], tuple(group), suite,
-                                     distractor_dirs=tuple(d for n, d in dirs.items() if n != name),
-                                     record_dir=record_dir))
+    """Submit the tasks and write each row as it comes back; returns the signal that stopped
+    the run (0 if none), the keys written and the error a full disk raised."""
+    for task in tasks:
+        executor.submit(task)
     writer = EpisodeWriter(run_dir)
     written: set[str] = set()
     bar = tqdm(total=pending, desc="episodes", unit="ep", disable=not progress)
