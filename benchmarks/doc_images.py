@@ -44,7 +44,8 @@ STAGES = (  # (title, what happens, colour)
     ("perception", "mask, cloud, plane,\nDBSCAN, outliers;\nvolume; grasp pose", "#e8f5e9"),
     ("reasoning", "LLM agents: friction,\nvolume factor, density;\nm = rho k V", "#fff8e1"),
     ("force law", "paper mu m g,\ncoulomb m g / (2 mu) x 1.5,\ndeligrasp m g / mu", "#fff8e1"),
-    ("execution", "approach, close, ramp,\nlift, hold, shake:\nforce-controlled gripper", "#fce4ec"),
+    ("execution", "approach, close, ramp,\nlift, hold, shake:\nforce-controlled gripper",
+     "#fce4ec"),
     ("scoring", "success, slip, crush,\nno grasp; MAPE, hit\nrate, safe window", "#fce4ec"),
 )
 
