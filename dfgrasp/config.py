@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import tomllib
 import types
 import typing
@@ -25,24 +24,6 @@ def load_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path} is not valid TOML (UTF-8 text): {exc}") from None
     except OSError as exc:
         raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from None
-
-
-def load_json(path: Path, what: str, error: type[Exception] = ConfigError) -> dict[str, Any]:
-    """A JSON object from ``path``; anything else (missing, unreadable, binary, not UTF-8, not
-    JSON, not an object) raises ``error`` naming the file as ``what``."""
-    try:
-        doc = json.loads(Path(path).read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise error(f"{what} {path} does not exist") from None
-    except OSError as exc:
-        raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise error(f"{what} {path} is not UTF-8 text") from None
-    except json.JSONDecodeError as exc:
-        raise error(f"{what} {path} is not valid JSON: {exc}") from None
-    if not isinstance(doc, dict):
-        raise error(f"{what} {path} must hold a JSON object, got {type(doc).__name__}")
-    return doc
 
 
 def build(cls: type[C], data: dict[str, Any], where: str = "config") -> C:

@@ -42,8 +42,8 @@ from pathlib import Path
 
 from dfgrasp.bench.run_metrics import Key, RunMetrics, load_run
 from dfgrasp.bench.tables import Table, delta, rate
-from dfgrasp.config import load_json
 from dfgrasp.errors import ConfigError
+from dfgrasp.readers import read_json
 
 BASELINE_SCHEMA = 1
 DEFAULT_TOLERANCE = 0.1
@@ -92,7 +92,7 @@ def read_baseline(path: Path) -> dict:
     if not Path(path).exists():
         raise ConfigError(f"baseline {path} does not exist; write one with "
                           f"`bench check RUN --baseline {path} --write`")
-    doc = load_json(path, "baseline")
+    doc = read_json(path, "baseline")
     if doc.get("schema_version") != BASELINE_SCHEMA:
         raise ConfigError(f"baseline {path} has schema_version {doc.get('schema_version')!r}; "
                           f"this dfgrasp reads {BASELINE_SCHEMA}")

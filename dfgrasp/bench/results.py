@@ -19,8 +19,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from dfgrasp.config import load_json
 from dfgrasp.errors import ConfigError
+from dfgrasp.readers import read_json, read_jsonl
 from dfgrasp.paths import REPO_ROOT
 from dfgrasp.redact import redact_data
 from dfgrasp.types import EpisodeResult
@@ -62,15 +62,8 @@ def read_calls(run_dir: Path, key: str | None = None) -> list[dict[str, Any]]:
     path = Path(run_dir) / CALLS_FILE
     if not path.exists():
         return []
-    out = []
-    for line in path.read_text().splitlines():
-        try:
-            call = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if key is None or call["episode"] == key:
-            out.append(call)
-    return out
+    calls = [c for _, c in read_jsonl(path, "LLM call log") if isinstance(c, dict)]
+    return [c for c in calls if key is None or c.get("episode") == key]
 
 
 @dataclass(frozen=True)
@@ -87,12 +80,7 @@ def scan_rows(run_dir: Path) -> RowScan:
     if not path.exists():
         return RowScan([], (), ())
     rows, unreadable, repeated, seen = [], [], [], set()
-    for number, line in enumerate(path.read_bytes().splitlines(), start=1):
-        try:
-            row = json.loads(line.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError):
-            unreadable.append(number)
-            continue
+    for number, row in read_jsonl(path, "episode file"):
         if not isinstance(row, dict):
             unreadable.append(number)
             continue
@@ -125,12 +113,12 @@ def drop_orphan_calls(run_dir: Path, keys: set[str]) -> int:
     """Drop logged calls of episodes that have no row (a kill after the calls were written,
     before the row was), so that a resumed episode's calls are logged once. Returns how many."""
 
-    def orphan(line: str) -> bool:
+    def orphan(line: bytes) -> bool:
         try:
             episode = json.loads(line)["episode"]
-        except (json.JSONDecodeError, KeyError):  # a torn last line
+        except (ValueError, KeyError, TypeError):  # a torn last line, not UTF-8 JSON
             episode = None
-        return not (episode in keys and line.endswith("\n"))
+        return not (episode in keys and line.endswith(b"\n"))
 
     return _drop_lines(Path(run_dir) / CALLS_FILE, orphan)
 
@@ -139,29 +127,30 @@ def drop_rows(run_dir: Path, unwanted) -> int:
     """Drop the rows for which ``unwanted(row)`` holds, so that a resume runs them again
     (episodes a dead LLM server never answered). Returns how many."""
 
-    def drop(line: str) -> bool:
+    def drop(line: bytes) -> bool:
         try:
-            return unwanted(json.loads(line))
-        except json.JSONDecodeError:  # a torn last line: _open_append deals with it
+            row = json.loads(line)
+        except ValueError:  # a torn or undecodable line: scan_rows reports it
             return False
+        return isinstance(row, dict) and unwanted(row)
 
     return _drop_lines(Path(run_dir) / EPISODES_FILE, drop)
 
 
 def _drop_lines(path: Path, drop) -> int:
-    """Rewrite ``path`` without the lines for which ``drop(line)`` holds, in one rename (a
-    kill leaves the old file or the new). Returns how many were dropped."""
+    """Rewrite ``path`` without the lines (bytes, kept as they are) for which ``drop(line)``
+    holds, in one rename (a kill leaves the old file or the new). Returns how many were dropped."""
     if not path.exists():
         return 0
     kept, dropped = [], 0
-    for line in path.read_text().splitlines(keepends=True):
+    for line in path.read_bytes().splitlines(keepends=True):
         if drop(line):
             dropped += 1
         else:
             kept.append(line)
     if dropped:
         tmp = path.with_suffix(".tmp")
-        tmp.write_text("".join(kept))
+        tmp.write_bytes(b"".join(kept))
         tmp.replace(path)
     return dropped
 
@@ -256,6 +245,7 @@ def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None,
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
     if path.exists():
         meta = read_run_json(run_dir)
+        scan_rows(run_dir)  # an unreadable episodes.jsonl is refused before the resume is recorded
         meta.setdefault("resumed", []).append({"at": now, "versions": versions(),
                                                "git_commit": git_commit()})
         if endpoints is not None:
@@ -284,7 +274,7 @@ def read_run_json(run_dir: Path) -> dict[str, Any]:
     path = Path(run_dir) / RUN_FILE
     if not path.exists():
         raise ConfigError(f"{run_dir} is not a run folder: {RUN_FILE} is missing")
-    meta = load_json(path, "run file")
+    meta = read_json(path, "run file")
     for key, kind in _RUN_KEYS.items():
         if key in meta and (not isinstance(meta[key], kind) or isinstance(meta[key], bool)):
             raise ConfigError(f"run file {path}: {key} must be a JSON {kind.__name__}, got "

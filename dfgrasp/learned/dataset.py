@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.errors import ConfigError, DfgraspError
+from dfgrasp.readers import read_json, read_npz, read_pickle
 
 DATASET_VERSION = 2  # 2: one scene and one set of cameras per instance
 SEED_BASE = 1000  # instance seeds of the dataset start here; suites use 0 .. instances - 1
@@ -79,7 +80,7 @@ def _observe_instance(job: tuple[str, int, DatasetSpec, Path]) -> Observed:
     type_name, seed, spec, root = job
     part = _part_path(root, spec, type_name, seed)
     if part.exists():
-        return pickle.loads(part.read_bytes())
+        return read_pickle(part, "dataset part", DfgraspError, Observed)
     result = _observe(type_name, seed, spec, root)
     part.parent.mkdir(parents=True, exist_ok=True)
     tmp = part.with_suffix(".tmp")
@@ -258,7 +259,7 @@ def dataset_meta(data_dir: Path) -> dict:
     if not path.exists():
         raise ConfigError(f"{data_dir} holds no volume dataset ({META_FILE} is missing); "
                           f"build one with `bench dataset volume --out {data_dir}`")
-    meta = json.loads(path.read_text())
+    meta = read_json(path, "volume dataset file")
     if meta.get("version") != DATASET_VERSION:
         raise ConfigError(f"{data_dir} is a version {meta.get('version')} dataset, this code reads "
                           f"version {DATASET_VERSION}; rebuild it with "
@@ -268,5 +269,7 @@ def dataset_meta(data_dir: Path) -> dict:
 
 def load_dataset(data_dir: Path) -> VolumeDataset:
     dataset_meta(data_dir)
-    with np.load(Path(data_dir) / DATA_FILE) as data:
-        return VolumeDataset(**{k: data[k] for k in VolumeDataset.__dataclass_fields__})
+    arrays = read_npz(Path(data_dir) / DATA_FILE, "volume dataset", ConfigError,
+                      {k: (None, None, 3) if k in ("primary", "fused") else (None,)
+                       for k in VolumeDataset.__dataclass_fields__})
+    return VolumeDataset(**{k: arrays[k] for k in VolumeDataset.__dataclass_fields__})

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.errors import ConfigError, DfgraspError
+from dfgrasp.readers import read_json, read_npz
 from dfgrasp.learned.dataset import DatasetSpec, map_jobs
 
 GRASP_DATASET_VERSION = 3  # 2: labels from full episodes; 3: each crop's view (camera, origin, table)
@@ -312,12 +313,12 @@ def upgrade_grasp_dataset(data_dir: Path, workers: int = 1, progress: bool = Tru
     meta_path = data_dir / META_FILE
     if not meta_path.exists():
         raise ConfigError(f"{data_dir} holds no grasp dataset ({META_FILE} is missing)")
-    meta = json.loads(meta_path.read_text())
+    meta = read_json(meta_path, "grasp dataset file", keys=("spec",))
     if meta.get("version") != 2:
         raise ConfigError(f"{data_dir} is a version {meta.get('version')} grasp dataset; only "
                           f"version 2 is upgraded (to {GRASP_DATASET_VERSION})")
-    with np.load(data_dir / DATA_FILE) as data:
-        arrays = {k: data[k] for k in data.files}
+    arrays = read_npz(data_dir / DATA_FILE, "grasp dataset", ConfigError,
+                      {k: v for k, v in _ARRAYS.items() if k not in VIEW_FIELDS})
     spec = meta["spec"]
     jobs = [(str(arrays["produce"][i]), int(arrays["seed"][i]), str(arrays["scene"][i]),
              int(arrays["placement"][i]), data_dir / "instances", tuple(spec["types"]), spec,
@@ -453,14 +454,21 @@ class GraspDataset:
                         float(self.table_z[i]))
 
 
+# each GraspDataset array's shape (None: any size), as read_npz checks it
+_ARRAYS = {**{k: (None,) for k in GraspDataset.__dataclass_fields__},
+           "depth": (None, CROP_PX, CROP_PX), "mask": (None, CROP_PX, CROP_PX), "rects": (None, 5),
+           "poses": (None, 6), "origin": (None, 2), "intrinsics": (None, 4),
+           "cam_to_world": (None, 4, 4)}
+
+
 def _held_seeds(out_dir: Path, spec: GraspDatasetSpec) -> tuple[int, ...]:
     """The seeds of the dataset already in ``out_dir`` that ``spec`` extends (the same spec
     but for more seeds); () when there is none. Another spec there is refused."""
     path = out_dir / META_FILE
     if not path.exists():
         return ()
-    meta = json.loads(path.read_text())
-    held = dict(meta.get("spec", {}))
+    meta = read_json(path, "grasp dataset file", keys=("spec",))
+    held = dict(meta["spec"])
     same = {**asdict(spec), "seeds": held.get("seeds")}
     if meta.get("version") != GRASP_DATASET_VERSION or json.loads(json.dumps(same)) != held \
             or not set(held["seeds"]) <= set(spec.seeds):
@@ -497,9 +505,9 @@ def build_grasp_dataset(out_dir: Path, spec: GraspDatasetSpec, workers: int = 1,
     old: dict[str, np.ndarray] = {}
     old_meta: dict = {"outcomes": {}, "failures": []}
     if held:
-        with np.load(out_dir / DATA_FILE) as data:
-            old = {k: data[k] for k in data.files}
-        old_meta = json.loads((out_dir / META_FILE).read_text())
+        old = read_npz(out_dir / DATA_FILE, "grasp dataset", ConfigError, _ARRAYS)
+        old_meta = read_json(out_dir / META_FILE, "grasp dataset file",
+                             keys=("outcomes", "failures"))
     first = len(old["depth"]) if old else 0
     if not rows and not first:
         raise DfgraspError(f"no observation could be labelled: {failures[:3]}")
@@ -536,7 +544,7 @@ def load_grasp_dataset(data_dir: Path) -> GraspDataset:
     rebuild = f"build one with `bench dataset grasp --out {data_dir}`"
     if not path.exists():
         raise ConfigError(f"{data_dir} holds no grasp dataset ({META_FILE} is missing); {rebuild}")
-    meta = json.loads(path.read_text())
+    meta = read_json(path, "grasp dataset file")
     if meta.get("version") == 2:
         raise ConfigError(f"{data_dir} is a version 2 grasp dataset without its crops' views; "
                           f"add them with `bench dataset grasp --out {data_dir} --upgrade` "
@@ -544,5 +552,5 @@ def load_grasp_dataset(data_dir: Path) -> GraspDataset:
     if meta.get("version") != GRASP_DATASET_VERSION:
         raise ConfigError(f"{data_dir} is a version {meta.get('version')} grasp dataset, this code "
                           f"reads version {GRASP_DATASET_VERSION}; {rebuild}")
-    with np.load(Path(data_dir) / DATA_FILE) as data:
-        return GraspDataset(**{k: data[k] for k in GraspDataset.__dataclass_fields__})
+    arrays = read_npz(Path(data_dir) / DATA_FILE, "grasp dataset", ConfigError, _ARRAYS)
+    return GraspDataset(**{k: arrays[k] for k in GraspDataset.__dataclass_fields__})

@@ -13,7 +13,6 @@ alone and among the other types.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 from collections import defaultdict
 from pathlib import Path
@@ -26,6 +25,7 @@ from dfgrasp.learned.grasp_net import angle_gap
 from dfgrasp.learned.grasp_data import (META_FILE, episode_force, episode_label, label_environment,
                                         load_grasp_dataset, replay_view)
 from dfgrasp.perception.pipeline import PerceptionConfig
+from dfgrasp.readers import read_json
 
 PLANNERS = ("geometric", "learned")
 OUTCOMES = ("no_grasp", "slip", "crush", "success")
@@ -127,7 +127,7 @@ def _held_out_jobs(data_dir: Path, seeds: list[int] | None, tail,
 
     data_dir = Path(data_dir)
     ds = load_grasp_dataset(data_dir)
-    spec = json.loads((data_dir / META_FILE).read_text())["spec"]
+    spec = read_json(data_dir / META_FILE, "grasp dataset file", keys=("spec",))["spec"]
     if seeds is None:
         seeds = load()[1]["data"]["test_seeds"]
     keep = np.flatnonzero(np.isin(ds.seed, seeds) & ((ds.category == category) | (category is None)))

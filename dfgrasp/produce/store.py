@@ -11,9 +11,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from dfgrasp.config import load_json
 from dfgrasp.errors import AssetError, UnknownNameError
 from dfgrasp.paths import produce_dir
+from dfgrasp.readers import read_json
 from dfgrasp.types import MassProperties, ProduceInstance, VisualPart
 
 META_SCHEMA_VERSION = 1
@@ -86,7 +86,7 @@ def read_meta(directory: Path) -> dict[str, Any]:
     path = Path(directory) / META_FILE
     if not path.exists():
         raise AssetError(f"{path} does not exist; generate assets with `bench assets generate`")
-    return load_json(path, "instance file", AssetError)
+    return read_json(path, "instance file", AssetError)
 
 
 NUMBER = (int, float)
