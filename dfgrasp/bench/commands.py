@@ -259,6 +259,7 @@ def _print_import(inst) -> None:
 
 def _import_manifest(args: argparse.Namespace) -> int:
     from dfgrasp.bench import assets, listing
+    from dfgrasp.produce import manifest
 
     given = [f"--{k.replace('_', '-')}" for k in ("type_name", "mass_g", "name")
              if getattr(args, k) is not None]
@@ -271,13 +272,16 @@ def _import_manifest(args: argparse.Namespace) -> int:
     def report(outcome) -> None:
         row = outcome.row
         if outcome.instance is None:
-            print(f"refused: {row.file.name} (line {row.line}): {outcome.message}")
+            print(f"refused: {row.file.name} (line {row.line}): {outcome.refusal}")
         else:
             print(f"imported: {row.file.name} (line {row.line}) as {outcome.instance.name}")
             _print_import(outcome.instance)
 
-    outcomes = assets.import_manifest(args.manifest, args.mesh, units=args.units,
-                                      force=args.force, on_row=report)
+    def import_row(row: manifest.ManifestRow):
+        return assets.import_scan(row.file, row.type_name, row.mass_g, row.name,
+                                  units=args.units, force=args.force)
+
+    outcomes = manifest.import_manifest(args.manifest, args.mesh, import_row, on_row=report)
     done = [o.instance for o in outcomes if o.instance is not None]
     if done:
         print(listing.instance_table(done))

@@ -64,7 +64,34 @@ def _load(path: Path) -> trimesh.Trimesh:
         loaded = loaded.to_mesh() if loaded.geometry else None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise MeshImportError(f"{path} holds no triangles (empty or not a surface mesh)")
+    bad = int((~np.isfinite(loaded.vertices).all(axis=1)).sum())
+    if bad:
+        raise MeshImportError(f"{path} has {bad} vertices with a coordinate that is not a finite "
+                              "number (NaN or infinite); every coordinate must be finite")
     return loaded
+
+
+def _check_bulk(mesh: trimesh.Trimesh, ptype: ProduceType) -> None:
+    """Refuse a flat or thin mesh (its smallest principal extent more than SIZE_TOLERANCE
+    times below the type's smallest nominal dimension) or one enclosing a sliver of the type's
+    nominal volume (the ellipsoid of its dimensions, SIZE_TOLERANCE cubed times off at most)."""
+    points = mesh.vertices - mesh.vertices.mean(axis=0)
+    axes = np.linalg.eigh(points.T @ points)[1]  # principal axes: any orientation of a slab
+    thinnest, least = float(np.ptp(points @ axes, axis=0).min()), min(ptype.dims_m)
+    if thinnest < least / SIZE_TOLERANCE:
+        raise MeshImportError(
+            f"the mesh is flat or thin: its smallest extent is {thinnest * 1e3:.3g} mm, "
+            f"{thinnest / least:.2g}x the {ptype.name}'s smallest nominal dimension "
+            f"({least * 1e3:.0f} mm); at least 1/{SIZE_TOLERANCE:g} of it "
+            f"({least / SIZE_TOLERANCE * 1e3:.1f} mm) is accepted"
+        )
+    nominal = np.pi / 6 * float(np.prod(ptype.dims_m))
+    if mesh.is_volume and mesh.volume < nominal / SIZE_TOLERANCE**3:
+        raise MeshImportError(
+            f"the mesh encloses {mesh.volume * 1e6:.3g} cm^3, {mesh.volume / nominal:.2g}x the "
+            f"nominal {ptype.name}'s {nominal * 1e6:.3g} cm^3; at least "
+            f"1/{SIZE_TOLERANCE ** 3:g} of it is accepted"
+        )
 
 
 def _units(mesh: trimesh.Trimesh, ptype: ProduceType,
@@ -240,6 +267,36 @@ def default_name(path: Path, type_name: str) -> str:
     return f"{type_name}-import-{slug}"[:64].rstrip("-")
 
 
+def _replaced(name: str, root: Path | None, force: bool) -> Path | None:
+    """The earlier import that ``name`` replaces (``force`` only), or None when there is none."""
+    previous = {d.name: d for d in store.list_instances(root)}.get(name)
+    if previous is not None:
+        if not force:
+            raise MeshImportError(
+                f"an instance named {name!r} already exists ({previous}); pass another name, "
+                "or --force to replace it"
+            )
+        if store.read_meta(previous).get("source") != "imported":
+            raise MeshImportError(f"{name!r} is a generated instance ({previous}); --force "
+                                  "replaces imports only, pass another name")
+    return previous
+
+
+def _density(ptype: ProduceType, mass_g: float | None, volume: float,
+             unit: str) -> tuple[float, str]:
+    """The density (from a weighed ``mass_g``, else the catalog's) and a note saying which."""
+    if mass_g is None:
+        return ptype.density_kg_m3.nominal, "catalog nominal density (no mass given)"
+    density = mass_g / 1e3 / volume
+    low, high = ptype.density_kg_m3.low, ptype.density_kg_m3.high
+    if not low / DENSITY_TOLERANCE <= density <= high * DENSITY_TOLERANCE:
+        raise MeshImportError(
+            f"{mass_g:g} g over {volume * 1e6:.4g} cm^3 is {density:.4g} kg/m^3, implausible for "
+            f"{ptype.name} (catalog {low:g}-{high:g}); check the mass and the mesh's units (read as {unit})"
+        )
+    return density, f"from the given mass {mass_g:g} g over the mesh volume"
+
+
 def import_mesh(
     path: Path | str,
     type_name: str,
@@ -258,38 +315,18 @@ def import_mesh(
     ptype = produce_type(type_name)
     spec = shape_spec(ptype.name)
     name = check_name(default_name(path, ptype.name) if name is None else name)
-    existing = {d.name: d for d in store.list_instances(root)}
-    previous = existing.get(name)
-    if previous is not None:
-        if not force:
-            raise MeshImportError(
-                f"an instance named {name!r} already exists ({previous}); pass another name, "
-                "or --force to replace it"
-            )
-        if store.read_meta(previous).get("source") != "imported":
-            raise MeshImportError(f"{name!r} is a generated instance ({previous}); --force "
-                                  "replaces imports only, pass another name")
+    previous = _replaced(name, root, force)
     loaded = _load(path)
     unit, scale, unit_line, warnings = _units(loaded, ptype, units)
     scan_colours, colour_note = _scan_colours(loaded, scale)
     writable(root or produce_dir(), ASSETS_VAR)
     mesh = trimesh.Trimesh(loaded.vertices * scale, loaded.faces, process=False)
+    _check_bulk(mesh, ptype)  # before repair: a flat mesh is no hole to close
     mesh, repairs = _repair(mesh)
+    _check_bulk(mesh, ptype)
     mesh, decimated = _decimate(mesh)
     volume = float(mesh.volume)
-    if mass_g is None:
-        density, density_note = ptype.density_kg_m3.nominal, "catalog nominal density (no mass given)"
-    else:
-        density, density_note = (
-            mass_g / 1e3 / volume,
-            f"from the given mass {mass_g:g} g over the mesh volume",
-        )
-        low, high = ptype.density_kg_m3.low, ptype.density_kg_m3.high
-        if not low / DENSITY_TOLERANCE <= density <= high * DENSITY_TOLERANCE:
-            raise MeshImportError(
-                f"{mass_g:g} g over {volume * 1e6:.4g} cm^3 is {density:.4g} kg/m^3, implausible for "
-                f"{ptype.name} (catalog {low:g}-{high:g}); check the mass and the mesh's units (read as {unit})"
-            )
+    density, density_note = _density(ptype, mass_g, volume, unit)
     colours = None if scan_colours is None else _surface_colours(scan_colours, mesh)
     rgba = spec.rgba if colours is None else tuple(round(float(c), 4) for c in colours.rgba.mean(axis=0))
     hull_ratio = float(mesh.convex_hull.volume / volume)

@@ -56,20 +56,21 @@ def _textured_capsule() -> trimesh.Trimesh:
 
 @pytest.fixture
 def scans(tmp_path):
-    """A folder of scans in four formats and a manifest with three bad rows among them."""
+    """A folder of scans in four formats and a manifest with two scans that are refused (a
+    flat one and one too large for its type) among them."""
     folder = tmp_path / "scans"
     folder.mkdir()
     _coloured_sphere(3.8).export(folder / "apple one.ply")  # centimetres, vertex colours
     _textured_capsule().export(folder / "banana.glb")  # metres, texture
     trimesh.creation.icosphere(subdivisions=4, radius=40.0).export(folder / "orange.stl")  # mm
     _coloured_sphere(0.013).export(folder / "grape.obj")  # metres, vertex colours in the OBJ
+    trimesh.creation.box((0.08, 0.07, 0.0001)).export(folder / "flat.stl")  # 0.1 mm thick
     (folder / "scans.csv").write_text(
         "file,type,mass_g,name\n"
         "apple one.ply,apple,180,my-apple\n"
         "banana.glb,banana,,\n"
-        "missing.obj,apple,,\n"
+        "flat.stl,apple,,\n"
         "orange.stl,orange,,\n"
-        "orange.stl,oragne,,typo\n"
         "grape.obj,grape,,\n"
         "orange.stl,grape,,huge-grape\n"
     )
@@ -83,21 +84,54 @@ def test_batch_import_reports_every_row_and_goes_on_past_failures(capsys, scans,
     lines = out.splitlines()
     assert "imported: apple one.ply (line 2) as my-apple" in lines
     assert "imported: banana.glb (line 3) as banana-import-banana" in lines
-    assert any(line.startswith("refused: missing.obj (line 4): ") and "does not exist" in line
-               for line in lines)
+    assert any(line.startswith("refused: flat.stl (line 4): the mesh is flat or thin: its "
+                               "smallest extent is 0.1 mm") for line in lines)
     assert "imported: orange.stl (line 5) as orange-import-orange" in lines
-    assert any(line.startswith("refused: orange.stl (line 6): unknown produce type 'oragne'")
+    assert "imported: grape.obj (line 6) as grape-import-grape" in lines
+    assert any(line.startswith("refused: orange.stl (line 7): size implausible for grape")
                for line in lines)
-    assert "imported: grape.obj (line 7) as grape-import-grape" in lines
-    assert any(line.startswith("refused: orange.stl (line 8): size implausible for grape")
-               for line in lines)
-    assert "4 imported, 3 refused, of 7 rows" in out
+    assert "4 imported, 2 refused, of 6 rows" in out
     assert "my-apple: units: cm (assumed" in out and "units: mm (assumed" in out
     names = {d.name for d in list_instances(tmp_path / "default-assets")}
     assert names == {"my-apple", "banana-import-banana", "orange-import-orange",
                      "grape-import-grape"}
     apple = load_instance(tmp_path / "default-assets" / "apple" / "my-apple")
     assert apple.mass_kg == pytest.approx(0.180, rel=1e-5) and apple.ref_force_n > 0
+
+
+def test_a_hostile_manifest_lists_every_bad_row_and_imports_nothing(capsys, scans, tmp_path):
+    outside = tmp_path / "outside.stl"
+    trimesh.creation.icosphere(radius=0.04).export(outside)
+    (scans / "bad.csv").write_text(
+        "file,type,mass_g,name\n"
+        "apple one.ply,apple,180,my-apple\n"  # good, but not imported: the manifest is bad
+        "../outside.stl,apple,,\n"
+        f"{outside},apple,,abs\n"
+        ",apple,,\n"
+        "missing.obj,apple,,\n"
+        "orange.stl,oragne,,typo\n"
+        "grape.obj,grape,heavy,\n"
+        "banana.glb,banana,,my-apple\n"
+    )
+    code, out, err = _bench(capsys, "assets", "import", "scans", "--manifest", "scans/bad.csv")
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith("bench: error: manifest scans/bad.csv has 7 bad row(s), so nothing "
+                          "was imported: line 3: file '../outside.stl' lies outside the folder "
+                          "scans; ")
+    for part in ("line 4: file '/", "outside.stl' lies outside the folder scans; name the scans",
+                 "line 5: the file cell is empty", "line 6: file 'missing.obj' does not exist in scans",
+                 "line 7: unknown produce type 'oragne'",
+                 "line 8: mass_g 'heavy' is not a positive number of grams",
+                 "line 9: the name 'my-apple' is line 2's too"):
+        assert part in err, (part, err)
+    assert not list_instances(tmp_path / "default-assets")
+
+
+def test_a_manifest_saved_with_a_byte_order_mark_reads_its_columns(capsys, scans, tmp_path):
+    (scans / "bom.csv").write_text("file,type\ngrape.obj,grape\n", encoding="utf-8-sig")
+    code, out, err = _bench(capsys, "assets", "import", "scans", "--manifest", "scans/bom.csv")
+    assert code == 0, err
+    assert "imported: grape.obj (line 2) as grape-import-grape" in out
 
 
 def test_scan_colours_reach_the_instance_the_camera_and_the_recording(capsys, scans, tmp_path):

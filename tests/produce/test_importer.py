@@ -58,12 +58,36 @@ def test_repairs_and_imports_a_messy_scan(apple, tmp_path):
     assert other.density_kg_m3 == pytest.approx(865.0)  # catalog nominal without a mass
 
 
-def test_refuses_an_open_plane(tmp_path):
-    box = trimesh.creation.box((0.08, 0.08, 0.001))
-    plane = trimesh.Trimesh(box.vertices, box.faces[box.face_normals[:, 2] > 0.5])
-    plane.export(tmp_path / "plane.stl")
+def test_refuses_an_open_bowl(tmp_path):
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.04)
+    bowl = trimesh.Trimesh(ball.vertices, ball.faces[ball.triangles_center[:, 2] < 0.01])
+    bowl.export(tmp_path / "bowl.stl")
     with pytest.raises(MeshImportError, match="hopelessly open"):
-        import_mesh(tmp_path / "plane.stl", "apple", root=tmp_path)
+        import_mesh(tmp_path / "bowl.stl", "apple", root=tmp_path)
+
+
+def _nan_ball() -> trimesh.Trimesh:
+    ball = trimesh.creation.icosphere(radius=0.04)
+    vertices = ball.vertices.copy()
+    vertices[0] = np.nan
+    return trimesh.Trimesh(vertices, ball.faces, process=False)
+
+
+@pytest.mark.parametrize(("scan", "message"), [
+    (lambda: trimesh.creation.box((0.08, 0.07, 0.0001)),
+     "flat or thin: its smallest extent is 0.1 mm, 0.0014x the apple's smallest nominal "
+     "dimension (72 mm); at least 1/3 of it (24.0 mm) is accepted"),
+    (lambda: trimesh.creation.box((0.08, 0.07, 0.002)).apply_transform(
+        trimesh.transformations.rotation_matrix(0.7, [1, 1, 0])), "smallest extent is 2 mm"),
+    (lambda: trimesh.Trimesh([[0, 0, 0], [.08, 0, 0], [.08, .08, 0], [0, .08, 0]],
+                             [[0, 1, 2], [0, 2, 3]]), "smallest extent is 0 mm"),
+    (_nan_ball, "has 1 vertices with a coordinate that is not a finite number"),
+])
+def test_refuses_flat_thin_and_non_finite_meshes(tmp_path, scan, message):
+    scan().export(tmp_path / "scan.obj")
+    with pytest.raises(MeshImportError, match=re.escape(message)):
+        import_mesh(tmp_path / "scan.obj", "apple", root=tmp_path / "root")
+    assert not (tmp_path / "root").exists() or not store.list_instances(tmp_path / "root")
 
 
 def test_refuses_a_point_cloud(apple, tmp_path):
