@@ -23,9 +23,9 @@ import numpy as np
 import torch
 
 from dfgrasp.errors import DfgraspError
-from dfgrasp.learned.grasp_data import CROP_PX, load_grasp_dataset
+from dfgrasp.learned.grasp_data import load_grasp_dataset
 from dfgrasp.learned.grasp_net import build_ggcnn, load
-from dfgrasp.learned.grasp_planner import CropView, best_rect, preprocess, run_net
+from dfgrasp.learned.grasp_crop import CROP_PX, CropView, best_rect, preprocess, run_net
 
 TARGET_MS = 20.0
 

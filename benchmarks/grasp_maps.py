@@ -21,8 +21,8 @@ import numpy as np
 
 from dfgrasp.errors import DfgraspError
 from dfgrasp.learned.grasp_data import cornell_corners, load_grasp_dataset
-from dfgrasp.learned.grasp_net import NET_PX, SCALE, load, rect_correct
-from dfgrasp.learned.grasp_planner import best_rect, preprocess, run_net
+from dfgrasp.learned.grasp_net import load, rect_correct
+from dfgrasp.learned.grasp_crop import NET_PX, SCALE, best_rect, preprocess, run_net
 
 PANEL = 2 * NET_PX  # pixels per panel on the sheet
 

@@ -42,9 +42,9 @@ import numpy as np
 from dfgrasp.errors import ConfigError, DfgraspError
 from dfgrasp.readers import read_json, read_npz
 from dfgrasp.learned.dataset import DatasetSpec, map_jobs
+from dfgrasp.learned.grasp_crop import CROP_PX, CropView, crop_box
 
 GRASP_DATASET_VERSION = 3  # 2: labels from full episodes; 3: each crop's view (camera, origin, table)
-CROP_PX = 300
 DATA_FILE = "grasp.npz"
 META_FILE = "grasp_dataset.json"
 LABEL_MARGIN = 1.25  # the cheap label's force over the canonical pinch's statics force
@@ -70,15 +70,6 @@ class GraspDatasetSpec(DatasetSpec):
         if self.candidates < 1:
             raise ConfigError(f"candidates per observation must be at least 1, got {self.candidates}")
         return self
-
-
-def crop_box(mask: np.ndarray, size: int = CROP_PX) -> tuple[int, int]:
-    """Top-left (row, col) of the ``size`` square centred on ``mask``'s pixels, kept inside."""
-    rows, cols = np.nonzero(mask)
-    h, w = mask.shape
-    top = int(np.clip(round(rows.mean()) - size // 2, 0, max(h - size, 0)))
-    left = int(np.clip(round(cols.mean()) - size // 2, 0, max(w - size, 0)))
-    return top, left
 
 
 @dataclass(frozen=True)
@@ -447,7 +438,6 @@ class GraspDataset:
 
     def view(self, i: int):
         """Crop ``i``'s ``perception.grasp_learned.CropView``."""
-        from dfgrasp.learned.grasp_planner import CropView
 
         return CropView(int(self.origin[i, 0]), int(self.origin[i, 1]),
                         tuple(float(v) for v in self.intrinsics[i]), self.cam_to_world[i],

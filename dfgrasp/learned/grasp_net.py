@@ -3,7 +3,7 @@
 ``GGCNN`` is Morrison et al.'s generative grasping CNN (three strided convolutions, three
 transposed ones, four 1 x 1 heads: per-pixel quality, cos 2 theta, sin 2 theta and opening) on a
 ``NET_PX`` square: the ``CROP_PX`` depth crop inpainted and resized by
-``perception.grasp_learned.preprocess``. Its widths are GG-CNN's (32, 16, 8) but for the last
+``grasp_crop.preprocess``. Its widths are GG-CNN's (32, 16, 8) but for the last
 transposed convolution, which widens to ``head_width`` (8) instead of 32 channels: at the full
 output resolution that layer was 9 of the 13 ms the forward pass took on one core
 (``benchmarks/grasp_inference.py``). Training maps follow
@@ -23,11 +23,10 @@ from typing import Any
 import numpy as np
 
 from dfgrasp.errors import ConfigError
-from dfgrasp.learned.grasp_data import CROP_PX, GraspDataset, load_grasp_dataset
+from dfgrasp.learned.grasp_crop import (CROP_PX, HEIGHT_SCALE_M, NET_PX, SCALE, WIDTH_NORM_PX,
+                                        best_rect, preprocess, run_net)
+from dfgrasp.learned.grasp_data import GraspDataset, cornell_corners, load_grasp_dataset
 
-NET_PX = 150
-SCALE = NET_PX / CROP_PX
-WIDTH_NORM_PX = 150.0  # opening in crop pixels / this = the width map (GG-CNN's 150)
 CHECKPOINT_FORMAT = 3  # 2: the last transposed convolution's width is the config's head_width;
 # 3: the input is the height above the table (was depth below the crop's median)
 PACKAGED = Path(__file__).parent / "data" / "grasp.pt"
@@ -80,7 +79,6 @@ def training_maps(positives: np.ndarray) -> np.ndarray:
     """(4, NET_PX, NET_PX) float32 targets from (C, 5) crop-pixel positive rectangles."""
     import cv2
 
-    from dfgrasp.learned.grasp_data import cornell_corners
 
     maps = np.zeros((4, NET_PX, NET_PX), np.float32)
     maps[1] = 1.0  # cos 2 theta of an empty pixel: theta 0
@@ -100,7 +98,6 @@ def training_maps(positives: np.ndarray) -> np.ndarray:
 
 def dataset_tensors(ds: GraspDataset) -> tuple[np.ndarray, list[np.ndarray]]:
     """(K, 1, NET_PX, NET_PX) network inputs and each crop's (C, 5) positive rectangles."""
-    from dfgrasp.learned.grasp_planner import preprocess
 
     x = np.stack([preprocess(d, ds.view(i))[None] for i, d in enumerate(ds.depth)])
     return x, [ds.rects[(ds.owner == i) & ds.labels] for i in range(len(ds))]
@@ -148,7 +145,6 @@ def map_loss(out, target, net_input):
     angle and width MSE on the positive pixels only (elsewhere they mean nothing)."""
     import torch
 
-    from dfgrasp.learned.grasp_planner import HEIGHT_SCALE_M
 
     positive = (target[:, 0] > 0).float()
     standing = (net_input[:, 0] > OBJECT_HEIGHT_M / HEIGHT_SCALE_M).float()
@@ -217,7 +213,6 @@ def rect_correct(pred: np.ndarray, positives: np.ndarray) -> bool:
 def evaluate(model, ds: GraspDataset, x: np.ndarray, keep: np.ndarray) -> list[dict[str, Any]]:
     """Per observation in ``keep``: the best rectangle inside the target mask, and whether it
     meets the Cornell metric against the simulator's positives."""
-    from dfgrasp.learned.grasp_planner import best_rect, run_net
 
     rows = []
     jaw_px = float(np.median(ds.rects[:, 3]))  # the gripper's jaw in the image, not a label
@@ -254,7 +249,6 @@ def refuse(path: Path, why: str) -> ConfigError:
 
 
 def input_spec() -> dict[str, Any]:
-    from dfgrasp.learned.grasp_planner import HEIGHT_SCALE_M
 
     return {"crop_px": CROP_PX, "net_px": NET_PX, "height_scale_m": HEIGHT_SCALE_M,
             "width_norm_px": WIDTH_NORM_PX}

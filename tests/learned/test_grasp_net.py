@@ -8,9 +8,10 @@ import torch
 
 from dfgrasp.errors import ConfigError
 from dfgrasp.learned import grasp_net as gn
-from dfgrasp.learned.grasp_data import CROP_PX, cornell_corners
-from dfgrasp.learned.grasp_planner import (HEIGHT_SCALE_M, CropView, best_rect, inpaint,
-                                              preprocess, run_net)
+from dfgrasp.learned import grasp_crop
+from dfgrasp.learned.grasp_crop import (CROP_PX, HEIGHT_SCALE_M, CropView, best_rect, inpaint,
+                                        preprocess, run_net)
+from dfgrasp.learned.grasp_data import cornell_corners
 
 
 def test_cornell_corners_put_the_opening_on_the_first_edge():
@@ -33,10 +34,10 @@ def test_rectangle_metric():
 
 def test_training_maps_paint_positives():
     maps = gn.training_maps(np.array([[150.0, 150.0, 0.5, 20.0, 90.0]]))
-    c = int(150 * gn.SCALE)
-    assert maps[0, c, c] == 1.0 and maps[0, int(60 * gn.SCALE), int(60 * gn.SCALE)] == 0.0
+    c = int(150 * grasp_crop.SCALE)
+    assert maps[0, c, c] == 1.0 and maps[0, int(60 * grasp_crop.SCALE), int(60 * grasp_crop.SCALE)] == 0.0
     assert maps[1, c, c] == pytest.approx(np.cos(1.0)) and maps[2, c, c] == pytest.approx(np.sin(1.0))
-    assert maps[3, c, c] == pytest.approx(90 / gn.WIDTH_NORM_PX)
+    assert maps[3, c, c] == pytest.approx(90 / grasp_crop.WIDTH_NORM_PX)
     # the middle third along the opening: 30 px of 90 at crop scale, about 15 at the net's
     assert 10 < (maps[0] > 0).sum(axis=None) ** 0.5 * 2 < 60
 
@@ -138,8 +139,8 @@ def test_ggcnn_size_and_shape():
 
     model = gn.build_ggcnn(gn.GraspTrainConfig())
     assert parameter_count(model) == 30_812  # GG-CNN's 62,036 less 3/4 of its last layer
-    out = model(torch.zeros(2, 1, gn.NET_PX, gn.NET_PX))
-    assert out.shape == (2, 4, gn.NET_PX, gn.NET_PX)
+    out = model(torch.zeros(2, 1, grasp_crop.NET_PX, grasp_crop.NET_PX))
+    assert out.shape == (2, 4, grasp_crop.NET_PX, grasp_crop.NET_PX)
 
 
 def test_checkpoint_round_trip(tmp_path):
@@ -148,7 +149,7 @@ def test_checkpoint_round_trip(tmp_path):
     model = gn.build_ggcnn(cfg).eval()
     path = gn.save(tmp_path / "grasp.pt", model, cfg, {"command": "test"})
     loaded, payload = gn.load(path)
-    x = torch.randn(1, 1, gn.NET_PX, gn.NET_PX)
+    x = torch.randn(1, 1, grasp_crop.NET_PX, grasp_crop.NET_PX)
     with torch.no_grad():
         assert torch.equal(model(x), loaded(x))
     assert payload["command"] == "test" and payload["input"] == gn.input_spec()
@@ -163,21 +164,21 @@ def test_missing_or_foreign_checkpoint_names_the_rebuild_command(tmp_path):
 
 
 def test_best_rect_stays_inside_the_target_mask():
-    maps = np.zeros((4, gn.NET_PX, gn.NET_PX), np.float32)
+    maps = np.zeros((4, grasp_crop.NET_PX, grasp_crop.NET_PX), np.float32)
     maps[0, 10, 10] = 5.0  # the best pixel overall, outside the mask
     maps[0, 100, 80] = 1.0
     maps[2] = 90.0
     mask = np.zeros((CROP_PX, CROP_PX), bool)
     mask[180:220, 140:180] = True
     rect, q = best_rect(maps, mask, 20.0)
-    assert q == 1.0 and rect[:2] == pytest.approx([(80 + 0.5) / gn.SCALE, (100 + 0.5) / gn.SCALE])
+    assert q == 1.0 and rect[:2] == pytest.approx([(80 + 0.5) / grasp_crop.SCALE, (100 + 0.5) / grasp_crop.SCALE])
     assert rect[3] == 20.0 and rect[4] == 90.0
 
 
 def test_run_net_returns_smoothed_maps():
     model = gn.build_ggcnn(gn.GraspTrainConfig()).eval()
-    maps = run_net(model, np.zeros((gn.NET_PX, gn.NET_PX), np.float32))
-    assert maps.shape == (4, gn.NET_PX, gn.NET_PX)
+    maps = run_net(model, np.zeros((grasp_crop.NET_PX, grasp_crop.NET_PX), np.float32))
+    assert maps.shape == (4, grasp_crop.NET_PX, grasp_crop.NET_PX)
     assert np.abs(maps[1]).max() <= np.pi / 2 + 1e-6
 
 
