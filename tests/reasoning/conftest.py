@@ -56,7 +56,8 @@ class FakeServer:
         self.max_in_flight = 0
         self._in_flight = 0
         self._lock = threading.Lock()
-        self._local = threading.local()  # .headers: those of the request this thread serves
+        # .headers, .path: those of the request this thread serves
+        self._local = threading.local()
         self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), self._handler())
         self._httpd.daemon_threads = True
         self._httpd.block_on_close = False  # a hung handler must not block teardown
@@ -134,6 +135,7 @@ class FakeServer:
                     server._in_flight += 1
                     server.max_in_flight = max(server.max_in_flight, server._in_flight)
                 server._local.headers = dict(self.headers)
+                server._local.path = self.path
                 held = True
                 try:
                     status, headers, payload, delay = server.respond(body)

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from dfgrasp.reasoning.models.provider import PostJson, ProviderReply, ProviderRequest, reply_field
+from dfgrasp.reasoning.models.provider import (
+    PostJson,
+    ProviderReply,
+    ProviderRequest,
+    endpoint_url,
+    reply_field,
+)
 
 API_VERSION = "2023-06-01"
 
@@ -11,7 +17,7 @@ class AnthropicMessages:
     cacheable = True
 
     def __init__(self, base_url: str, api_key: str | None) -> None:
-        self._url = base_url.rstrip("/") + "/messages"
+        self._url = endpoint_url(base_url, "messages")
         self._headers = {"anthropic-version": API_VERSION}
         if api_key:
             self._headers["x-api-key"] = api_key

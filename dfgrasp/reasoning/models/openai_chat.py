@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
-from dfgrasp.reasoning.models.provider import PostJson, ProviderReply, ProviderRequest, reply_field
+from dfgrasp.reasoning.models.provider import (
+    PostJson,
+    ProviderReply,
+    ProviderRequest,
+    endpoint_url,
+    reply_field,
+)
 
 
 class OpenAIChat:
     cacheable = True
 
     def __init__(self, base_url: str, api_key: str | None) -> None:
-        self._url = base_url.rstrip("/") + "/chat/completions"
+        self._url = endpoint_url(base_url, "chat/completions")
         # Local servers run without a key; sending none keeps them from rejecting a fake one.
         self._headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
 

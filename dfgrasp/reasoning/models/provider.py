@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
+from urllib.parse import urlsplit, urlunsplit
 
 from dfgrasp.errors import ModelError
 from dfgrasp.types import Message
@@ -57,6 +58,13 @@ class Provider(Protocol):
     cacheable: bool
 
     def complete(self, request: ProviderRequest, post: PostJson) -> ProviderReply: ...
+
+
+def endpoint_url(base_url: str, path: str) -> str:
+    """``path`` appended to the path of ``base_url``, its query and fragment kept where they
+    were (``http://h/v1?key=K`` + ``chat/completions`` -> ``http://h/v1/chat/completions?key=K``)."""
+    parts = urlsplit(base_url)
+    return urlunsplit(parts._replace(path=f"{parts.path.rstrip('/')}/{path.lstrip('/')}"))
 
 
 def reply_field(payload: Any, *path: str | int) -> Any:

@@ -292,3 +292,17 @@ def test_credentials_in_the_base_url_stay_out_of_errors(monkeypatch, make_client
         complete(make_client("qwen14b", max_retries=0))
     assert f"http://[redacted]@127.0.0.1:{port}/v1" in str(err.value)
     assert SECRET not in str(err.value)
+
+
+@pytest.mark.parametrize(("env", "name", "path"), [
+    ("gpt4o_env", "gpt4o", "/v1/chat/completions"),
+    ("claude_env", "claude-3.5-sonnet", "/v1/messages"),
+])
+def test_a_query_in_the_base_url_stays_after_the_joined_path(env, name, path, request,
+                                                             monkeypatch, make_client):
+    server = request.getfixturevalue(env)
+    var = "DFGRASP_GPT4O_BASE_URL" if name == "gpt4o" else "DFGRASP_CLAUDE_3_5_SONNET_BASE_URL"
+    monkeypatch.setenv(var, f"{server.url}/?api-version=2024-06&api_key={SECRET}")
+    complete(make_client(name))
+    (sent,) = server.requests
+    assert sent["path"] == f"{path}?api-version=2024-06&api_key={SECRET}"

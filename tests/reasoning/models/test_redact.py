@@ -32,6 +32,14 @@ def test_a_registered_key_never_survives(text):
     ('{"authorization": "Basic YTpi"}', f'{{"authorization": "Basic {REDACTED}"}}'),
     ("'x-api-key': 'abc'", f"'x-api-key': '{REDACTED}'"),
     ("bearer tok", f"Bearer {REDACTED}"),
+    ("http://h:8/v1?api_key=abc", f"http://h:8/v1?api_key={REDACTED}"),
+    ("GET http://h/v1/chat?model=m&Key=abc&x=1 failed",
+     f"GET http://h/v1/chat?model=m&Key={REDACTED}&x=1 failed"),
+    ('"https://h/v1?TOKEN=t1#access_token=t2"',
+     f'"https://h/v1?TOKEN={REDACTED}#access_token={REDACTED}"'),
+    ("https://b.s3/x?X-Amz-Signature=ab12&sig=cd&client_secret=e&password=f",
+     f"https://b.s3/x?X-Amz-Signature={REDACTED}&sig={REDACTED}&client_secret={REDACTED}"
+     f"&password={REDACTED}"),
 ])
 def test_credentials_are_caught_by_their_form_even_when_unregistered(text, expected):
     assert redact(text) == expected
@@ -39,6 +47,7 @@ def test_credentials_are_caught_by_their_form_even_when_unregistered(text, expec
 
 @pytest.mark.parametrize("text", [
     "http://127.0.0.1:8000/v1/chat/completions",
+    "http://127.0.0.1:8000/v1?model=qwen&stream=false#top",
     "mail me at someone@example.org, see http://host/path@version",
     "[user] How heavy is an apple?",
     "",
@@ -52,6 +61,12 @@ def test_url_credentials_are_registered_raw_decoded_and_as_basic_auth():
     basic = base64.b64encode(b"bob:p@ss-word-42").decode()
     for leaked in ("p%40ss-word-42", "p@ss-word-42", basic):
         assert leaked not in redact(f"the server echoed {leaked} back")
+
+
+def test_url_query_keys_are_registered_wherever_they_are_echoed():
+    register_url("http://host/v1?model=m&api_key=q-key%2B0123456789")
+    for leaked in ("q-key%2B0123456789", "q-key+0123456789"):
+        assert redact(f'{{"echo": "{leaked}"}}') == f'{{"echo": "{REDACTED}"}}'
 
 
 def test_short_strings_are_not_registered_so_prose_survives():
