@@ -81,8 +81,8 @@ def _parser() -> argparse.ArgumentParser:
     llm.add_argument("--llm-attempts", type=int, metavar="N",
                      help="HTTP attempts per request, the first included (default 5)")
     llm.add_argument("--llm-breaker", type=int, metavar="N", dest="llm_breaker_threshold",
-                     help="consecutive transport failures after which a model is given up "
-                          "for the run (default 5)")
+                     help="consecutive failures (no answer, HTTP 5xx, a request given up on "
+                          "429) after which a model is given up for the run (default 5)")
     llm.add_argument("--no-reachability-check", action="store_false", default=None,
                      dest="llm_check_reachable",
                      help="do not connect to remote models' servers before the run")

@@ -51,8 +51,9 @@ class ModelError(DfgraspError):
 
 
 class ModelUnreachableError(ModelError):
-    """An LLM server gave no HTTP answer (refused, timed out, dropped the connection, a
-    gateway's 502/503/504), or its circuit breaker is open; the message says which and why."""
+    """An LLM server gave no usable answer (refused, timed out, dropped the connection, kept
+    answering 5xx, or rate-limited the request past its time budget), or its circuit breaker
+    is open; the message says which and why."""
 
 
 class CredentialsError(ModelError, ConfigError):

@@ -136,6 +136,45 @@ def test_a_server_that_never_answers_trips_the_breaker_of_every_worker(
     assert elapsed < 120  # loose: an unbroken retry loop is what it guards against
 
 
+class ErrorServer(FakeServer):
+    """Answers every request with HTTP ``status`` and ``headers``, as a broken or
+    rate-limiting server does."""
+
+    def __init__(self, status: int, headers: dict[str, str]) -> None:
+        super().__init__("openai")
+        self.status, self.headers = status, headers
+
+    def respond(self, body: dict):
+        return self.status, self.headers, b'{"error": "no"}', 0.0
+
+
+@pytest.mark.parametrize(("status", "headers", "why"), [
+    (500, {}, "answered HTTP 500"),
+    (429, {"Retry-After": "86400"}, "Retry-After of 86400 s is past the"),
+], ids=["500", "429-retry-after-a-day"])
+def test_a_server_that_answers_only_errors_trips_the_breaker(workspace, monkeypatch, capsys,
+                                                             status, headers, why):
+    root, suite = workspace
+    server = ErrorServer(status, headers)
+    monkeypatch.setenv("DFGRASP_QWEN14B_BASE_URL", server.url)
+    try:
+        code = _run("--suite", str(suite), "--out", str(root / "runs"), "--workers", "1")
+    finally:
+        server.close()
+    (run_dir,) = (root / "runs").iterdir()
+    rows = read_rows(run_dir)
+    assert code == 3
+    assert len(rows) == EPISODES and all(is_unreachable_row(r) for r in rows), rows
+    assert all("qwen14b unreachable" in r["reason"] and why in r["reason"] for r in rows)
+    # a 5xx counts per attempt, a 429 per request that gave up on it at once: either way
+    # THRESHOLD answers open the breaker, not ATTEMPTS for every question of every episode
+    assert THRESHOLD <= len(server.requests) <= THRESHOLD + 4
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if x.startswith("bench: error:")]
+    assert f"qwen14b unreachable: {THRESHOLD} consecutive failures" in line and why in line
+    if status == 429:
+        assert "rate limited: " in line
+
+
 def test_a_server_that_drops_connections_then_a_resume_against_a_live_one(
         workspace, monkeypatch, capsys):
     root, suite = workspace

@@ -17,6 +17,8 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
+from dfgrasp.reasoning.models import breaker
+from dfgrasp.reasoning.models.breaker import Breakers
 from dfgrasp.reasoning.models.offline import TableModel
 from dfgrasp.reasoning.models.provider import ProviderRequest
 from dfgrasp.reasoning.models.registry import models
@@ -33,6 +35,14 @@ def hermetic_env(monkeypatch, tmp_path):
         if spec.key_env:
             monkeypatch.delenv(spec.key_env, raising=False)
     monkeypatch.setenv("DFGRASP_CACHE_DIR", str(tmp_path / "default-cache"))
+
+
+@pytest.fixture(autouse=True)
+def fresh_breakers():
+    """Each test counts its own failures: one test's 5xx answers open no breaker of another."""
+    previous = breaker.activate(Breakers())
+    yield breaker.active()
+    breaker.activate(previous)
 
 
 @dataclass

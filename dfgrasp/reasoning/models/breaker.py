@@ -1,10 +1,11 @@
-"""Circuit breakers: after N consecutive transport failures of one model, stop sending to it.
+"""Circuit breakers: after N consecutive failures of one model, stop sending to it.
 
-A transport failure is an attempt that got no HTTP answer (a timeout, a refused or dropped
-connection) or a gateway's 502, 503 or 504; any other answer resets the count. Once a model's
-breaker is open, every further request of it fails at once with :class:`ModelUnreachableError`
-and the reason, so the remaining episodes of a dead server end in moments instead of each
-waiting through its own timeouts and retries.
+A failure is an attempt that got no HTTP answer (a timeout, a refused or dropped connection)
+or a 5xx, or a request that gave up on a 429 (the client decides, ``client.py``); an answer a
+request can end with (a reply, a 4xx other than the retried 408, 409 and 429) resets the
+count. Once a model's breaker is open, every further request of it fails at once with
+:class:`ModelUnreachableError` and the reason, so the remaining episodes of a dead server end
+in moments instead of each waiting through its own timeouts and retries.
 
 Failures are counted per process. An open breaker is shared by every process of a run through
 a folder (one small file per model), so that worker processes stop sending to a model as soon
@@ -40,14 +41,13 @@ class Breakers:
             raise ModelUnreachableError(f"{reason}; no request was sent")
 
     def failure(self, model: str, why: str, threshold: int) -> str | None:
-        """Count a transport failure; the reason when it opened the breaker, else None."""
+        """Count a failure; the reason when it opened the breaker, else None."""
         with self._lock:
             count = self._failures.get(model, 0) + 1
             self._failures[model] = count
         if count < threshold:
             return None
-        reason = (f"{model} unreachable: {count} consecutive transport failures, the last: "
-                  f"{why}")
+        reason = f"{model} unreachable: {count} consecutive failures, the last: {why}"
         self._trip(model, reason)
         return reason
 

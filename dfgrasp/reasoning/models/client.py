@@ -1,10 +1,17 @@
 """The one client every model goes through, online or offline, and all of its policy.
 
 ``LLMClient.complete`` looks the request up in the response cache, then calls the provider
-inside a concurrency limit, retrying timeouts, dropped connections, 429 and 5xx with
-exponential backoff (a server's ``Retry-After`` wins), and accounts tokens and cost.
-It is safe to call from many threads. Consecutive transport failures of a model open its
-circuit breaker (``breaker.py``), after which its requests fail at once.
+inside a concurrency limit, retrying timeouts, dropped connections, 408, 409, 429 and 5xx
+with exponential backoff (a server's ``Retry-After`` wins), and accounts tokens and cost.
+It is safe to call from many threads.
+
+A request's time budget is its attempts x the per-attempt timeout; a ``Retry-After`` that
+reaches past what is left of it ends the request at once (a quota reset hours away fails the
+episode instead of parking a runner thread). Consecutive failures of a model open its circuit
+breaker (``breaker.py``), after which its requests fail at once: every attempt that got no
+answer or a 5xx counts, and so does every request that gave up on a 429 (its Retry-After too
+far, or its attempts used up); a 429 the client waits out does not count, so a short burst of
+rate limiting does not end a run.
 
 Nothing secret leaves the client: its error messages, replies and cache entries go through
 ``dfgrasp.redact.redact``.
@@ -36,9 +43,7 @@ from dfgrasp.types import Message
 # 408 request timeout, 409 conflict (OpenAI asks to retry), 429 rate limit; any 5xx
 # (Anthropic's 529 "overloaded" included) is retried too.
 _RETRY_STATUSES = frozenset({408, 409, 429})
-# A gateway answering for a server behind it that is down or not answering: counts towards
-# the circuit breaker like a timeout or a refused connection.
-_GATEWAY_STATUSES = frozenset({502, 503, 504})
+RATE_LIMITED = 429
 REACHABILITY_TIMEOUT_S = 5.0
 
 
@@ -46,9 +51,9 @@ REACHABILITY_TIMEOUT_S = 5.0
 class ClientSettings:
     """How long and how often to try a model: the suite's ``[llm]`` table, ``bench run --llm-*``."""
 
-    timeout_s: float = 60.0  # per HTTP attempt
+    timeout_s: float = 60.0  # per HTTP attempt; a request's time budget is attempts x this
     attempts: int = 5  # HTTP attempts per request, the first included
-    breaker_threshold: int = 5  # consecutive transport failures that stop all requests to a model
+    breaker_threshold: int = 5  # consecutive failures that stop all requests to a model
     check_reachable: bool = True  # connect to every remote model's base URL before a run
 
     def validate(self) -> ClientSettings:
@@ -177,6 +182,7 @@ class LLMClient:
 
     def _call_with_retries(self, request: ProviderRequest) -> tuple[CacheEntry, int]:
         breakers = breaker.active()
+        deadline = self._clock() + (self._max_retries + 1) * self._timeout_s
         attempt = 0
         while True:
             attempt += 1
@@ -187,18 +193,7 @@ class LLMClient:
                     reply = self._provider.complete(request, self._post)
                     latency = self._clock() - start
             except RetryableError as exc:
-                if exc.transport:
-                    opened = breakers.failure(self.name, str(exc), self._breaker_threshold)
-                    if opened is not None:
-                        raise ModelUnreachableError(opened) from None
-                if attempt > self._max_retries:
-                    if exc.transport:
-                        raise ModelUnreachableError(
-                            f"{self.name} unreachable: gave up after {attempt} attempts: {exc}"
-                        ) from None
-                    raise ModelError(
-                        f"{self.name}: gave up after {attempt} attempts: {exc}"
-                    ) from None
+                self._failed(exc, attempt, deadline)
                 # Sleep outside the semaphore so a backing-off thread does not hold a slot.
                 self._sleep(self._delay(attempt, exc.retry_after_s))
                 continue
@@ -208,14 +203,35 @@ class LLMClient:
             )
             return entry, attempt
 
+    def _failed(self, exc: RetryableError, attempt: int, deadline: float) -> None:
+        """Count a failed attempt towards the breaker, and raise if the request ends here."""
+        left = deadline - self._clock()
+        gave_up = None
+        if exc.retry_after_s is not None and exc.retry_after_s > left:
+            gave_up = (f"{exc}; its Retry-After of {exc.retry_after_s:g} s is past the "
+                       f"{max(0.0, left):.0f} s left of the request's time budget "
+                       f"({self._max_retries + 1} attempts x {self._timeout_s:g} s)")
+        elif attempt > self._max_retries:
+            gave_up = f"gave up after {attempt} attempts: {exc}"
+        rate_limited = gave_up is not None and exc.status == RATE_LIMITED
+        if exc.unreachable or rate_limited:
+            opened = breaker.active().failure(self.name, gave_up or str(exc),
+                                              self._breaker_threshold)
+            if opened is not None:
+                raise ModelUnreachableError(opened) from None
+        if gave_up is None:
+            return
+        if exc.unreachable or rate_limited:
+            raise ModelUnreachableError(f"{self.name} unreachable: {gave_up}") from None
+        raise ModelError(f"{self.name}: {gave_up}") from None
+
     def _delay(self, attempt: int, retry_after_s: float | None) -> float:
         # No jitter: the concurrency limit already keeps bursts small, and fixed delays keep
-        # runs and tests reproducible. A server's Retry-After wins over the exponential
-        # delay, up to the same cap: a quota reset hours away should fail the episode, not
-        # park a runner thread.
-        base, cap = self._backoff
+        # runs and tests reproducible. A server's Retry-After (within the request's time
+        # budget, see _failed) wins over the exponential delay, which is capped.
         if retry_after_s is not None:
-            return min(cap, retry_after_s)
+            return retry_after_s
+        base, cap = self._backoff
         return min(cap, base * 2 ** (attempt - 1))
 
     def _completion(self, entry: CacheEntry, *, cached: bool, attempts: int) -> Completion:
@@ -249,23 +265,23 @@ class LLMClient:
             response = self._client().post(url, headers=headers, json=body)
         except httpx.TimeoutException:
             raise RetryableError(
-                f"no response from {shown} within {self._timeout_s:g} s", transport=True
+                f"no response from {shown} within {self._timeout_s:g} s", status=None
             ) from None
         except httpx.TransportError as exc:
             raise RetryableError(
-                f"connection to {shown} failed: {redact(str(exc))}", transport=True
+                f"connection to {shown} failed: {redact(str(exc))}", status=None
             ) from None
         status = response.status_code
         # Bodies are redacted before they are cut, so a cut never splits a key out of reach.
         text = redact(response.text)
-        if status not in _GATEWAY_STATUSES:
-            breaker.active().success(self.name)
         if status in _RETRY_STATUSES or status >= 500:
+            what = "rate limited: " if status == RATE_LIMITED else ""
             raise RetryableError(
-                f"{shown} answered HTTP {status}: {text[:200]}",
+                f"{what}{shown} answered HTTP {status}: {text[:200]}",
+                status=status,
                 retry_after_s=parse_retry_after(response.headers.get("retry-after")),
-                transport=status in _GATEWAY_STATUSES,
             )
+        breaker.active().success(self.name)  # an answer the request can end with
         if status >= 400:
             hint = ""
             if status in (401, 403):

@@ -38,18 +38,23 @@ class ProviderReply:
 
 
 class RetryableError(ModelError):
-    """A failure worth retrying (429, 5xx, timeout, dropped connection).
+    """A failure worth retrying (408, 409, 429, 5xx, a timeout, a dropped connection).
 
-    ``transport``: no HTTP answer came (or a gateway's 502/503/504 came instead); these count
-    towards the model's circuit breaker.
+    ``status``: the HTTP status, None when no answer came. No answer and a 5xx are the
+    server failing (:attr:`unreachable`): each such attempt counts towards the model's
+    circuit breaker.
     """
 
     def __init__(
-        self, message: str, retry_after_s: float | None = None, transport: bool = False
+        self, message: str, *, status: int | None, retry_after_s: float | None = None
     ) -> None:
         super().__init__(message)
+        self.status = status
         self.retry_after_s = retry_after_s
-        self.transport = transport
+
+    @property
+    def unreachable(self) -> bool:
+        return self.status is None or self.status >= 500
 
 
 class Provider(Protocol):

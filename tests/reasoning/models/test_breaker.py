@@ -1,4 +1,4 @@
-"""Circuit breakers of the client: what counts as a transport failure, sharing, reachability."""
+"""Circuit breakers of the client: what counts as a failure, sharing, reachability."""
 
 from __future__ import annotations
 
@@ -12,13 +12,6 @@ from dfgrasp.reasoning.models.breaker import Breakers
 from dfgrasp.reasoning.prompts import PromptInputs, load_prompt
 
 MESSAGES = load_prompt("friction.v1").render(PromptInputs("apple", "silicone"))
-
-
-@pytest.fixture(autouse=True)
-def fresh_breakers():
-    previous = breaker.activate(Breakers())
-    yield breaker.active()
-    breaker.activate(previous)
 
 
 @pytest.fixture
@@ -47,12 +40,13 @@ def free_port() -> int:
         return probe.getsockname()[1]
 
 
-@pytest.mark.parametrize("status", [502, 503, 504])
-def test_gateway_errors_open_the_breaker_and_later_requests_send_nothing(
+@pytest.mark.parametrize("status", [500, 502, 503, 504, 529])
+def test_5xx_answers_open_the_breaker_and_later_requests_send_nothing(
         gpt4o_env, client, status, fresh_breakers):
     gpt4o_env.then(times=10, status=status)
     c = client(max_retries=4)
-    with pytest.raises(ModelUnreachableError, match="2 consecutive transport failures"):
+    with pytest.raises(ModelUnreachableError,
+                       match=f"2 consecutive failures, the last: .* HTTP {status}"):
         complete(c)
     assert len(gpt4o_env.requests) == 2  # not the 5 attempts its retries allow
     with pytest.raises(ModelUnreachableError, match="no request was sent"):
@@ -61,7 +55,7 @@ def test_gateway_errors_open_the_breaker_and_later_requests_send_nothing(
     assert list(fresh_breakers.opened()) == ["gpt4o"]
 
 
-def test_timeouts_count_as_transport_failures(gpt4o_env, client):
+def test_timeouts_count_as_failures(gpt4o_env, client):
     gpt4o_env.then(times=3, delay_s=1.0)
     with pytest.raises(ModelUnreachableError, match=r"no response from .* within 0\.2 s"):
         complete(client(timeout_s=0.2, max_retries=4))
@@ -77,13 +71,33 @@ def test_refused_connections_count_and_give_up_as_unreachable(monkeypatch, tmp_p
     assert breaker.active().opened() == {}  # 2 failures of 5: still closed
 
 
-@pytest.mark.parametrize("status", [500, 429, 529])
-def test_answers_that_are_errors_do_not_count(gpt4o_env, client, status, fresh_breakers):
+@pytest.mark.parametrize("status", [408, 409])
+def test_retried_client_statuses_do_not_count(gpt4o_env, client, status, fresh_breakers):
     gpt4o_env.then(times=5, status=status)
     with pytest.raises(ModelError, match=f"gave up after 5 attempts.*HTTP {status}") as err:
         complete(client(max_retries=4))
     assert not isinstance(err.value, ModelUnreachableError)
     assert len(gpt4o_env.requests) == 5 and fresh_breakers.opened() == {}
+
+
+def test_429s_the_client_waits_out_do_not_count(gpt4o_env, client, fresh_breakers):
+    gpt4o_env.then(times=3, status=429, headers={"Retry-After": "1"}).then()
+    assert complete(client(max_retries=4)).attempts == 4
+    assert fresh_breakers.opened() == {}
+
+
+def test_requests_that_give_up_on_429_open_the_breaker_as_rate_limited(gpt4o_env, client,
+                                                                       fresh_breakers):
+    gpt4o_env.then(times=10, status=429, headers={"Retry-After": "86400"})
+    c = client(max_retries=4)
+    with pytest.raises(ModelUnreachableError, match="rate limited: .* answered HTTP 429"):
+        complete(c)
+    with pytest.raises(ModelUnreachableError,
+                       match="gpt4o unreachable: 2 consecutive failures, the last: rate limited"):
+        complete(c, sample=1)
+    with pytest.raises(ModelUnreachableError, match="Retry-After of 86400 s.*no request was sent"):
+        complete(c, sample=2)
+    assert len(gpt4o_env.requests) == 2  # one attempt each: the Retry-After was too far
 
 
 def test_an_answer_resets_the_count(gpt4o_env, client, fresh_breakers):

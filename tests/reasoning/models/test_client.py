@@ -90,10 +90,24 @@ def test_429_honours_retry_after(env, request, make_client, sleeps):
     assert sleeps == [0.05]  # the server's value, not the exponential 0.01
 
 
-def test_retry_after_is_capped(gpt4o_env, make_client, sleeps):
-    gpt4o_env.then(status=429, headers={"Retry-After": "3600"}).then()
+def test_a_retry_after_within_the_time_budget_is_waited_in_full(gpt4o_env, make_client,
+                                                                 sleeps):
+    gpt4o_env.then(status=429, headers={"Retry-After": "120"}).then()
+    # budget 5 attempts x 60 s: 120 s fits; the exponential cap is not the server's to obey
     complete(make_client(backoff_max_s=2.0))
-    assert sleeps == [2.0]
+    assert sleeps == [120.0]
+
+
+def test_a_retry_after_past_the_time_budget_ends_the_request_at_once(gpt4o_env, make_client,
+                                                                     sleeps):
+    gpt4o_env.then(times=5, status=429, headers={"Retry-After": "86400"})
+    with pytest.raises(ModelError) as err:
+        complete(make_client(timeout_s=10, max_retries=4))
+    message = str(err.value)
+    assert "rate limited: " in message and "answered HTTP 429" in message
+    assert ("Retry-After of 86400 s is past the 50 s left of the request's time budget "
+            "(5 attempts x 10 s)") in message
+    assert len(gpt4o_env.requests) == 1 and sleeps == []
 
 
 def test_5xx_backs_off_exponentially(gpt4o_env, make_client, sleeps):
