@@ -2,15 +2,42 @@
 
 from __future__ import annotations
 
+from pydantic import BaseModel, model_validator
+from pydantic_core import PydanticCustomError
+
 from dfgrasp.reasoning.models.provider import (
     PostJson,
     ProviderReply,
     ProviderRequest,
+    TokenCount,
     endpoint_url,
-    reply_field,
+    read_reply,
 )
 
 API_VERSION = "2023-06-01"
+
+
+class _Block(BaseModel):
+    type: str
+    text: str | None = None
+
+    @model_validator(mode="after")
+    def _text_of_text_blocks(self) -> _Block:
+        if self.type == "text" and self.text is None:
+            raise PydanticCustomError("text_block", "a text block needs a string text")
+        return self
+
+
+class _Usage(BaseModel):
+    input_tokens: TokenCount | None = None
+    output_tokens: TokenCount | None = None
+
+
+class _Reply(BaseModel):
+    # Text blocks are the answer; others (thinking, tool use) are skipped.
+    content: list[_Block]
+    stop_reason: str | None = None
+    usage: _Usage | None = None
 
 
 class AnthropicMessages:
@@ -36,12 +63,11 @@ class AnthropicMessages:
         }
         if system:
             body["system"] = system
-        payload = post(self._url, self._headers, body)
-        blocks = reply_field(payload, "content")
-        usage = payload.get("usage") or {}
+        reply = read_reply(_Reply, post(self._url, self._headers, body), self._url)
+        usage = reply.usage or _Usage()
         return ProviderReply(
-            text="".join(b.get("text", "") for b in blocks if b.get("type") == "text"),
-            input_tokens=int(usage.get("input_tokens") or 0),
-            output_tokens=int(usage.get("output_tokens") or 0),
-            truncated=payload.get("stop_reason") == "max_tokens",
+            text="".join(b.text or "" for b in reply.content if b.type == "text"),
+            input_tokens=usage.input_tokens or 0,
+            output_tokens=usage.output_tokens or 0,
+            truncated=reply.stop_reason == "max_tokens",
         )

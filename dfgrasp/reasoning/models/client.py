@@ -32,7 +32,7 @@ from typing import Any
 import httpx
 import numpy as np
 
-from dfgrasp.errors import ConfigError, ModelError, ModelUnreachableError
+from dfgrasp.errors import ConfigError, ModelError, ModelUnreachableError, ReplyParseError
 from dfgrasp.reasoning.models import breaker
 from dfgrasp.reasoning.models.cache import CacheEntry, ResponseCache, cache_key
 from dfgrasp.reasoning.models.provider import Provider, ProviderRequest, RetryableError
@@ -129,6 +129,9 @@ class LLMClient:
         except ModelError as exc:
             # The boundary where text leaves the client: no key, no credentials of a URL.
             exc.args = (redact(str(exc)),)
+            if isinstance(exc, ReplyParseError):  # a reply the provider could not read
+                exc.raw_reply = redact(exc.raw_reply)
+                exc.messages = exc.messages or messages
             raise
 
     def _complete(

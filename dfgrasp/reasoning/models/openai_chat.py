@@ -2,13 +2,57 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+from pydantic import BaseModel, Field, field_validator
+from pydantic_core import PydanticCustomError
+
 from dfgrasp.reasoning.models.provider import (
     PostJson,
     ProviderReply,
     ProviderRequest,
+    TokenCount,
     endpoint_url,
-    reply_field,
+    read_reply,
 )
+
+
+class _Message(BaseModel):
+    # deepseek-reasoner keeps its chain of thought in reasoning_content, not here.
+    content: str = ""
+
+    @field_validator("content", mode="before")
+    @classmethod
+    def _text(cls, value: Any) -> Any:
+        """A string, null (no text), or the content-parts form: its text parts joined."""
+        if value is None:
+            return ""
+        if not isinstance(value, list):
+            return value  # a string, or the str check's own error
+        texts = []
+        for part in value:
+            kind = part.get("type") if isinstance(part, dict) else None
+            if kind != "text" or not isinstance(part.get("text"), str):
+                raise PydanticCustomError(
+                    "content_part", "only text parts can be read, got a part of type {kind}",
+                    {"kind": repr(kind) if kind is not None else type(part).__name__})
+            texts.append(part["text"])
+        return "".join(texts)
+
+
+class _Choice(BaseModel):
+    message: _Message
+    finish_reason: str | None = None
+
+
+class _Usage(BaseModel):
+    prompt_tokens: TokenCount | None = None
+    completion_tokens: TokenCount | None = None
+
+
+class _Reply(BaseModel):
+    choices: list[_Choice] = Field(min_length=1)
+    usage: _Usage | None = None
 
 
 class OpenAIChat:
@@ -27,13 +71,11 @@ class OpenAIChat:
             "seed": request.seed,
             "max_tokens": request.max_tokens,
         }
-        payload = post(self._url, self._headers, body)
-        choice = reply_field(payload, "choices", 0)
-        usage = payload.get("usage") or {}
+        reply = read_reply(_Reply, post(self._url, self._headers, body), self._url)
+        choice, usage = reply.choices[0], reply.usage or _Usage()
         return ProviderReply(
-            # deepseek-reasoner keeps its chain of thought in reasoning_content, not here.
-            text=reply_field(choice, "message", "content") or "",
-            input_tokens=int(usage.get("prompt_tokens") or 0),
-            output_tokens=int(usage.get("completion_tokens") or 0),
-            truncated=choice.get("finish_reason") == "length",
+            text=choice.message.content,
+            input_tokens=usage.prompt_tokens or 0,
+            output_tokens=usage.completion_tokens or 0,
+            truncated=choice.finish_reason == "length",
         )

@@ -3,17 +3,22 @@
 A provider turns a :class:`ProviderRequest` into its wire format and the response back into
 a :class:`ProviderReply`, through the ``post`` function the client hands it. Timeouts,
 retries, backoff, the concurrency limit, the cache and cost accounting are the client's
-(``client.py``); a provider only knows its wire format.
+(``client.py``); a provider only knows its wire format. Each provider declares the shape of
+its replies as a pydantic schema and reads every reply through :func:`read_reply`, so a
+reply that does not fit says which field is wrong instead of failing somewhere inside.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Annotated, Any, Protocol, TypeVar
 from urllib.parse import urlsplit, urlunsplit
 
-from dfgrasp.errors import ModelError
+from pydantic import BaseModel, Field, ValidationError
+
+from dfgrasp.errors import ModelError, ReplyParseError
 from dfgrasp.types import Message
 
 # post(url, headers, json_body) -> decoded JSON response; raises RetryableError or ModelError.
@@ -66,19 +71,42 @@ class Provider(Protocol):
 
 
 def endpoint_url(base_url: str, path: str) -> str:
-    """``path`` appended to the path of ``base_url``, its query and fragment kept where they
-    were (``http://h/v1?key=K`` + ``chat/completions`` -> ``http://h/v1/chat/completions?key=K``)."""
+    """``path`` appended to the path of ``base_url``, its query and fragment kept after it
+    (``http://h/v1?key=K``, ``chat/completions``: ``http://h/v1/chat/completions?key=K``)."""
     parts = urlsplit(base_url)
     return urlunsplit(parts._replace(path=f"{parts.path.rstrip('/')}/{path.lstrip('/')}"))
 
 
-def reply_field(payload: Any, *path: str | int) -> Any:
-    """``payload[path[0]][path[1]]...``, or a ModelError naming the missing part."""
-    node = payload
-    for step in path:
-        try:
-            node = node[step]
-        except (KeyError, IndexError, TypeError):
-            shown = "".join(f"[{s!r}]" for s in path)
-            raise ModelError(f"malformed response: no {shown} in {str(payload)[:300]}") from None
-    return node
+# A token count as a reply reports it: a JSON whole number, not a string or a float.
+TokenCount = Annotated[int, Field(ge=0, strict=True)]
+Schema = TypeVar("Schema", bound=BaseModel)
+
+
+def read_reply(schema: type[Schema], payload: Any, url: str) -> Schema:
+    """``payload`` (a decoded response of ``url``) as ``schema``, the one check of a
+    provider's reply shape; a ReplyParseError naming each field that is wrong, and how."""
+    try:
+        return schema.model_validate(payload)
+    except ValidationError as exc:
+        problems = [_problem(e) for e in exc.errors(include_url=False)]
+        shown = "; ".join(problems[:3]) + (f" (and {len(problems) - 3} more)"
+                                          if len(problems) > 3 else "")
+        raw = json.dumps(payload, ensure_ascii=False, default=str)
+        raise ReplyParseError(f"malformed reply from {url}: {shown}",
+                              raw_reply=raw[:2000]) from None
+
+
+def _problem(error: Any) -> str:
+    where = "".join(f"[{step}]" if isinstance(step, int) else f".{step}"
+                    for step in error["loc"]).lstrip(".") or "the reply"
+    message = error["msg"][:1].lower() + error["msg"][1:]
+    if error["type"] == "model_type":  # not "... or instance of _Reply", a class of ours
+        message = "input should be a JSON object"
+    if error["type"] != "missing" and "got" not in message:
+        message += f", got {_clip(error['input'])}"
+    return f"{where}: {message}"
+
+
+def _clip(value: Any) -> str:
+    text = json.dumps(value, ensure_ascii=False, default=str)
+    return text if len(text) <= 60 else text[:57] + "..."

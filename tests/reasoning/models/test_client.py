@@ -320,3 +320,64 @@ def test_a_query_in_the_base_url_stays_after_the_joined_path(env, name, path, re
     complete(make_client(name))
     (sent,) = server.requests
     assert sent["path"] == f"{path}?api-version=2024-06&api_key={SECRET}"
+
+
+def answer_with(server, payload) -> None:
+    """Make ``server`` answer every request with status 200 and ``payload`` as its JSON."""
+    server.respond = lambda body: (200, {}, json.dumps(payload).encode(), 0.0)
+
+
+def openai_reply(content="{}", usage=None, **choice):
+    usage = {"prompt_tokens": 7, "completion_tokens": 3} if usage is None else usage
+    return {"choices": [{"message": {"role": "assistant", "content": content}, **choice}],
+            "usage": usage}
+
+
+def test_openai_content_parts_are_joined(gpt4o_env, make_client):
+    parts = [{"type": "text", "text": '{"friction": '}, {"type": "text", "text": "0.5}"}]
+    answer_with(gpt4o_env, openai_reply(parts))
+    reply = complete(make_client())
+    assert (reply.text, reply.input_tokens, reply.output_tokens) == ('{"friction": 0.5}', 7, 3)
+
+
+@pytest.mark.parametrize(("env", "name", "payload", "problem"), [
+    ("gpt4o_env", "gpt4o", openai_reply(usage={"prompt_tokens": "lots"}),
+     'usage.prompt_tokens: input should be a valid integer, got "lots"'),
+    ("gpt4o_env", "gpt4o", openai_reply(usage={"completion_tokens": 2.5}),
+     "usage.completion_tokens: input should be a valid integer, got 2.5"),
+    ("gpt4o_env", "gpt4o", openai_reply([{"type": "image_url", "image_url": {"url": "x"}}]),
+     "choices[0].message.content: only text parts can be read, got a part of type 'image_url'"),
+    ("gpt4o_env", "gpt4o", openai_reply(5), "choices[0].message.content: input should be a "
+                                            "valid string, got 5"),
+    ("gpt4o_env", "gpt4o", {"choices": []},
+     "choices: list should have at least 1 item after validation, not 0, got []"),
+    ("gpt4o_env", "gpt4o", {"error": "overloaded"}, "choices: field required"),
+    ("gpt4o_env", "gpt4o", ["not", "an", "object"],
+     'the reply: input should be a JSON object, got ["not", "an", "object"]'),
+    ("claude_env", "claude-3.5-sonnet", {"content": "hi", "usage": {"input_tokens": "12"}},
+     'content: input should be a valid list, got "hi"; usage.input_tokens: input should be a '
+     'valid integer, got "12"'),
+    ("claude_env", "claude-3.5-sonnet", {"content": [{"type": "text"}]},
+     'content[0]: a text block needs a string text, got {"type": "text"}'),
+    ("claude_env", "claude-3.5-sonnet", {"content": [{"text": "hi"}]},
+     "content[0].type: field required"),
+])
+def test_a_malformed_reply_names_the_field_and_what_was_expected(env, name, payload, problem,
+                                                                 request, make_client, sleeps):
+    server = request.getfixturevalue(env)
+    answer_with(server, payload)
+    with pytest.raises(ReplyParseError) as err:
+        complete(make_client(name))
+    endpoint = server.url.removesuffix("/v1") + server.requests[0]["path"]
+    assert str(err.value) == f"malformed reply from {endpoint}: {problem}"
+    assert err.value.raw_reply == json.dumps(payload) and err.value.messages == MESSAGES
+    assert len(server.requests) == 1 and sleeps == []  # a server's bad shape is not retried
+
+
+def test_a_malformed_reply_keeps_no_key_in_its_raw_text(gpt4o_env, monkeypatch, make_client):
+    monkeypatch.setenv("DFGRASP_GPT4O_API_KEY", SECRET)
+    answer_with(gpt4o_env, openai_reply(usage={"prompt_tokens": f"echo {SECRET}"}))
+    with pytest.raises(ReplyParseError) as err:
+        complete(make_client())
+    assert SECRET not in str(err.value) and SECRET not in err.value.raw_reply
+    assert "[redacted]" in err.value.raw_reply
