@@ -196,7 +196,7 @@ class LLMClient:
                     reply = self._provider.complete(request, self._post)
                     latency = self._clock() - start
             except RetryableError as exc:
-                self._failed(exc, attempt, deadline)
+                self._failed(exc, attempt, deadline, breakers)
                 # Sleep outside the semaphore so a backing-off thread does not hold a slot.
                 self._sleep(self._delay(attempt, exc.retry_after_s))
                 continue
@@ -206,7 +206,8 @@ class LLMClient:
             )
             return entry, attempt
 
-    def _failed(self, exc: RetryableError, attempt: int, deadline: float) -> None:
+    def _failed(self, exc: RetryableError, attempt: int, deadline: float,
+                breakers: breaker.Breakers) -> None:
         """Count a failed attempt towards the breaker, and raise if the request ends here."""
         left = deadline - self._clock()
         gave_up = None
@@ -218,8 +219,7 @@ class LLMClient:
             gave_up = f"gave up after {attempt} attempts: {exc}"
         rate_limited = gave_up is not None and exc.status == RATE_LIMITED
         if exc.unreachable or rate_limited:
-            opened = breaker.active().failure(self.name, gave_up or str(exc),
-                                              self._breaker_threshold)
+            opened = breakers.failure(self.name, gave_up or str(exc), self._breaker_threshold)
             if opened is not None:
                 raise ModelUnreachableError(opened) from None
         if gave_up is None:
