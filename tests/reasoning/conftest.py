@@ -17,6 +17,8 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
+from dfgrasp.reasoning.models import breaker
+from dfgrasp.reasoning.models.breaker import Breakers
 from dfgrasp.reasoning.models.offline import TableModel
 from dfgrasp.reasoning.models.provider import ProviderRequest
 from dfgrasp.reasoning.models.registry import models
@@ -33,6 +35,14 @@ def hermetic_env(monkeypatch, tmp_path):
         if spec.key_env:
             monkeypatch.delenv(spec.key_env, raising=False)
     monkeypatch.setenv("DFGRASP_CACHE_DIR", str(tmp_path / "default-cache"))
+
+
+@pytest.fixture(autouse=True)
+def fresh_breakers():
+    """Each test counts its own failures: one test's 5xx answers open no breaker of another."""
+    previous = breaker.activate(Breakers())
+    yield breaker.active()
+    breaker.activate(previous)
 
 
 @dataclass
@@ -56,7 +66,8 @@ class FakeServer:
         self.max_in_flight = 0
         self._in_flight = 0
         self._lock = threading.Lock()
-        self._local = threading.local()  # .headers: those of the request this thread serves
+        # .headers, .path: those of the request this thread serves
+        self._local = threading.local()
         self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), self._handler())
         self._httpd.daemon_threads = True
         self._httpd.block_on_close = False  # a hung handler must not block teardown
@@ -134,6 +145,7 @@ class FakeServer:
                     server._in_flight += 1
                     server.max_in_flight = max(server.max_in_flight, server._in_flight)
                 server._local.headers = dict(self.headers)
+                server._local.path = self.path
                 held = True
                 try:
                     status, headers, payload, delay = server.respond(body)
