@@ -160,11 +160,12 @@ def test_perception_renders_with_the_d435_noise_unless_told_not_to(capsys, monke
                                                                    flag, noise):
     """The issue's protocol (and every episode) is noise on; `--no-depth-noise` measures the
     estimators on exact depth."""
-    from dfgrasp.bench import assets, perception_report
+    from dfgrasp.bench import perception_report
+    from dfgrasp.env import instances
     from dfgrasp.sim.depth_noise import D435
 
     seen = {}
-    monkeypatch.setattr(assets, "ensure", lambda refs: [])
+    monkeypatch.setattr(instances, "ensure", lambda refs: [])
     monkeypatch.setattr(perception_report, "perception_report",
                         lambda insts, out, depth_noise=None: seen.setdefault("noise", depth_noise))
     code, _, err = _bench(capsys, "perception", "--produce", "apple", "--out", str(tmp_path), *flag)
