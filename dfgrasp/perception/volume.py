@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import open3d as o3d
 from scipy import ndimage
@@ -76,25 +77,21 @@ def _hull_2d(xy: np.ndarray) -> np.ndarray | None:
 def gravity_box(points: np.ndarray, table_z_m: float) -> OrientedBox:
     """Vertical box from the table to the top, footprint the minimum-area rectangle.
 
-    The minimum-area rectangle has a side on the footprint's convex hull (rotating calipers),
-    so only the hull's edge directions are tried.
+    OpenCV's ``minAreaRect`` (rotating calipers) picks the footprint's direction; it works in
+    float32, so it gets the footprint about its mean (float32 then resolves ~1e-7 of its size)
+    and only its angle is kept: the extents and centre are the points' float64 span along it,
+    so the box encloses every point exactly.
     """
     xy = points[:, :2]
-    poly = _hull_2d(xy)
-    edges = np.diff(np.vstack([poly, poly[:1]]), axis=0) if poly is not None else np.eye(2)
-    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
-    u = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (K, 2)
-    v = np.stack([-u[:, 1], u[:, 0]], axis=1)
-    a, b = np.einsum("nj,kj->nk", xy, u), np.einsum("nj,kj->nk", xy, v)  # (N, K)
-    areas = np.ptp(a, axis=0) * np.ptp(b, axis=0)
-    k = int(np.argmin(areas))
-    mid_a = (a[:, k].max() + a[:, k].min()) / 2
-    mid_b = (b[:, k].max() + b[:, k].min()) / 2
-    centre_xy = mid_a * u[k] + mid_b * v[k]
+    angle = np.deg2rad(cv2.minAreaRect((xy - xy.mean(axis=0)).astype(np.float32))[2])
+    axes = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])  # u, v
+    along = xy @ axes  # (N, 2)
+    lo, hi = along.min(axis=0), along.max(axis=0)
+    centre_xy = axes @ ((lo + hi) / 2)
     top = float(points[:, 2].max())
     rotation = np.eye(3)
-    rotation[:2, 0], rotation[:2, 1] = u[k], v[k]
-    extents = (float(np.ptp(a[:, k])), float(np.ptp(b[:, k])), top - table_z_m)
+    rotation[:2, :2] = axes
+    extents = (float(hi[0] - lo[0]), float(hi[1] - lo[1]), top - table_z_m)
     return OrientedBox((float(centre_xy[0]), float(centre_xy[1]), (top + table_z_m) / 2),
                        extents, rotation)
 
