@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
-from scipy.spatial import ConvexHull, cKDTree
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
 
 DOWN = np.array([0.0, 0.0, -1.0])
 N_DIRECTIONS = 4000  # about 3.2 deg apart
@@ -58,33 +59,27 @@ def _resting_face(hull: trimesh.Trimesh, com: np.ndarray, near: np.ndarray) -> i
 
 
 def _rotation_to_down(n: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector ``n`` onto -z (Rodrigues)."""
+    """The smallest rotation taking unit vector ``n`` onto -z (a half turn about x if n is +z)."""
     axis = np.cross(n, DOWN)
     s, c = np.linalg.norm(axis), float(np.dot(n, DOWN))
-    if s < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    k = axis / s
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + s * kx + (1 - c) * kx @ kx
+    unit = axis / s if s >= 1e-12 else np.array([1.0, 0.0, 0.0])
+    return Rotation.from_rotvec(unit * np.arctan2(s, c)).as_matrix()
 
 
 def _footprint_yaw(xy: np.ndarray) -> float:
     """Yaw that turns the footprint's long axis onto x, the smaller of the two turns that do.
 
-    The long axis is the principal axis of the footprint's area (the hull polygon's second
-    moments), not of the vertices, so the vertex layout does not bias it; if the turned
-    footprint's box is still wider in y (a near-round footprint), a quarter turn is added.
+    The long axis is the principal axis of the footprint's area, not of the vertices, so the
+    vertex layout does not bias it: the hull polygon's second moments of area are those of a
+    unit-height prism over it, whose in-plane inertia is least about that axis (trimesh's
+    mass properties, in float64; OpenCV's moments work in float32, which turns the yaw by up
+    to 1.4e-6 rad and moves vertices across the 1 um grid the meshes are written on). If the
+    turned footprint's box is still wider in y (a near-round footprint), a quarter turn is
+    added.
     """
-    x, y = xy[ConvexHull(xy).vertices].T
-    x, y = x - x.mean(), y - y.mean()
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    sxx = np.sum((x * x + x * xn + xn * xn) * cross) / 12
-    syy = np.sum((y * y + y * yn + yn * yn) * cross) / 12
-    sxy = np.sum((x * yn + 2 * x * y + 2 * xn * yn + xn * y) * cross) / 24
-    area, cx, cy = cross.sum() / 2, np.sum((x + xn) * cross) / 6, np.sum((y + yn) * cross) / 6
-    cov = np.array([[sxx, sxy], [sxy, syy]]) - np.outer([cx, cy], [cx, cy]) / area
-    major = np.linalg.eigh(cov)[1][:, -1]
+    lifted = np.column_stack([np.vstack([xy, xy]), np.repeat([0.0, 1.0], len(xy))])
+    inertia = trimesh.convex.convex_hull(lifted).moment_inertia[:2, :2]
+    major = np.linalg.eigh(inertia)[1][:, 0]
     yaw = -np.arctan2(major[1], major[0])
     c, s = np.cos(yaw), np.sin(yaw)
     turned = xy @ np.array([[c, s], [-s, c]])
