@@ -12,6 +12,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from dfgrasp.errors import SimulationError
 from dfgrasp.paths import scenes_dir
@@ -66,7 +67,8 @@ SCENES.add("clutter", SceneSpec("clutter", "clutter.xml", 3))
 
 
 def _quat_z(yaw: float) -> list[float]:
-    return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
+    """MuJoCo's (w, x, y, z) quaternion of a turn by ``yaw`` about z."""
+    return Rotation.from_euler("z", yaw).as_quat(scalar_first=True).tolist()
 
 
 def produce_contact(friction: float) -> dict:
