@@ -105,6 +105,64 @@ def _file_for(mesh: trimesh.Trimesh, name: str, files: dict[str, trimesh.Trimesh
     return name
 
 
+def _collision(shape: Shape, decompose: bool, coacd_seed: int, label: str
+               ) -> tuple[dict[str, trimesh.Trimesh], dict[str, Any]]:
+    """Collision meshes by file name, and how they were made: the shape's own convex parts if it
+    has them, else coacd parts of the body if ``decompose``, else the body itself (MuJoCo
+    collides with its hull)."""
+    if shape.convex_parts:
+        # re-hulled after rounding, so each written part is exactly convex
+        collision = {f"collision_{i:02d}.obj": _hull(m.vertices) for i, m in enumerate(shape.convex_parts)}
+        method: dict[str, Any] = {"method": "convex hulls of the shape's own parts"}
+    elif decompose:
+        parts = convex_parts(shape.body, coacd_seed)
+        collision = {f"collision_{i:02d}.obj": m for i, m in enumerate(parts)}
+        method = {"method": "coacd", "seed": coacd_seed, **COACD_PARAMS}
+    else:
+        collision = {"body.obj": shape.body}
+        method = {"method": "convex hull of the body mesh"}
+    if shape.collision_note:
+        method["note"] = shape.collision_note
+    for name, mesh in collision.items():
+        check_solid(mesh, f"{label}: collision part {name}")
+    return collision, method
+
+
+def _build_record(shape: Shape, files: dict[str, trimesh.Trimesh], pose: dict[str, Any],
+                  collision: dict[str, Any]) -> dict[str, Any]:
+    """meta.json's account of how the files were made: version, format, pose, mass, collision."""
+    volume = float(shape.body.volume)
+    return {
+        "generator_version": GENERATOR_VERSION,
+        "mesh_format": "OBJ, metres, 6 decimals; mass properties computed from the written vertices",
+        "vertex_counts": {name: len(m.vertices) for name, m in files.items()},
+        "pose": pose,
+        "mass_model": {
+            "volume_from": shape.volume_from,
+            "inertia_from": "uniform over the body mesh"
+            if shape.cavity is None
+            else f"wall between body.obj and cavity.obj (wall volume {volume - shape.cavity.volume:.4g} m^3)",
+        },
+        "collision": collision,
+    }
+
+
+def _write_meshes(partial: Path, files: dict[str, trimesh.Trimesh], shape: Shape,
+                  visual_files: dict[str, str], header: str) -> dict[str, str]:
+    """Write ``files`` and the textured visuals into a fresh ``partial`` folder; the textured
+    visuals' file names go into ``visual_files``, their textures' are returned."""
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    for name, mesh in files.items():
+        write_obj(partial / name, mesh, f"{header}: {name[:-4]}, metres")
+    textures: dict[str, str] = {}
+    for p in shape.visuals:
+        if p.colours is not None:
+            visual_files[p.name], textures[p.name] = _write_textured(
+                partial, p, f"{header}: {p.name}, metres, textured")
+    return textures
+
+
 def write_instance(
     directory: Path,
     *,
@@ -119,50 +177,22 @@ def write_instance(
     notes: tuple[str, ...] = (),
     extra: dict[str, Any] | None = None,
 ) -> ProduceInstance:
-    """Write ``directory`` (replacing an older one) and return the instance as loaded from it.
-
-    Collision geometry: the shape's own convex parts if it has them, else coacd parts of the body
-    if ``decompose``, else the body itself (MuJoCo collides with its hull).
-    """
+    """Write ``directory`` (replacing an older one) and return the instance as loaded from it."""
     shape, pose = settle(shape, keep_design_pose)
     check_solid(shape.body, f"{directory.name}: body mesh")
     if shape.cavity is not None:
         check_solid(shape.cavity, f"{directory.name}: cavity mesh")
     volume = float(shape.body.volume)
     mass = mass_properties(shape.body, physical.density_kg_m3 * volume, shape.cavity)
-    hull_ratio = float(shape.body.convex_hull.volume / volume)
     files = {"body.obj": shape.body}
     plain = [p for p in shape.visuals if p.colours is None]
     visual_files = {p.name: _file_for(p.mesh, f"{p.name}.obj", files) for p in plain}
     if shape.cavity is not None:  # kept so the wall inertia in meta.json can be recomputed from files
         files["cavity.obj"] = shape.cavity
-    if shape.convex_parts:
-        # re-hulled after rounding, so each written part is exactly convex
-        collision = {f"collision_{i:02d}.obj": _hull(m.vertices) for i, m in enumerate(shape.convex_parts)}
-        method = {"method": "convex hulls of the shape's own parts"}
-    elif decompose:
-        parts = convex_parts(shape.body, coacd_seed)
-        collision = {f"collision_{i:02d}.obj": m for i, m in enumerate(parts)}
-        method = {"method": "coacd", "seed": coacd_seed, **COACD_PARAMS}
-    else:
-        collision = {"body.obj": shape.body}
-        method = {"method": "convex hull of the body mesh"}
-    if shape.collision_note:
-        method["note"] = shape.collision_note
-    for name, mesh in collision.items():
-        check_solid(mesh, f"{directory.name}: collision part {name}")
+    collision, method = _collision(shape, decompose, coacd_seed, directory.name)
     files.update(collision)
-
     partial = directory.with_name(f".{directory.name}.partial")
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir(parents=True)
-    for name, mesh in files.items():
-        write_obj(partial / name, mesh, f"dfgrasp {ptype.name} {directory.name}: {name[:-4]}, metres")
-    textures: dict[str, str] = {}
-    for p in shape.visuals:
-        if p.colours is not None:
-            visual_files[p.name], textures[p.name] = _write_textured(
-                partial, p, f"dfgrasp {ptype.name} {directory.name}: {p.name}, metres, textured")
+    textures = _write_meshes(partial, files, shape, visual_files, f"dfgrasp {ptype.name} {directory.name}")
     inst = ProduceInstance(
         name=directory.name,
         produce=ptype.name,
@@ -186,23 +216,8 @@ def write_instance(
         ref_force_n=None,
         notes=notes,
     )
-    store.write_meta(
-        inst,
-        extra={
-            "generator_version": GENERATOR_VERSION,
-            "mesh_format": "OBJ, metres, 6 decimals; mass properties computed from the written vertices",
-            "vertex_counts": {name: len(m.vertices) for name, m in files.items()},
-            "pose": pose,
-            "mass_model": {
-                "volume_from": shape.volume_from,
-                "inertia_from": "uniform over the body mesh"
-                if shape.cavity is None
-                else f"wall between body.obj and cavity.obj (wall volume {volume - shape.cavity.volume:.4g} m^3)",
-            },
-            "collision": {**method, "hull_volume_ratio": hull_ratio},
-            **(extra or {}),
-        },
-    )
+    method["hull_volume_ratio"] = float(shape.body.convex_hull.volume / volume)
+    store.write_meta(inst, extra={**_build_record(shape, files, pose, method), **(extra or {})})
     shutil.rmtree(directory, ignore_errors=True)
     partial.rename(directory)
     return store.load_instance(directory)
