@@ -42,10 +42,10 @@ from dfgrasp.errors import ConfigError, SimulationError
 from dfgrasp.produce.catalog import catalog, label
 from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
-from dfgrasp.sim.episode import (CONTROL_TIMESTEP_S, MAX_PALM_SPEED_M_S, PHASES, GraspEpisode,
-                                 substeps_for)
+from dfgrasp.sim.episode import CONTROL_TIMESTEP_S, MAX_PALM_SPEED_M_S, PHASES, GraspEpisode
 from dfgrasp.sim.gripper import GRIPPER
 from dfgrasp.sim.scene import Scene
+from dfgrasp.sim.stepping import substeps_for
 from dfgrasp.types import (EpisodeScore, ExecutionConfig, ExecutionTrace, GraspPose, Outcome,
                            Perception, ProduceInstance)
 
@@ -183,9 +183,9 @@ class GraspTask(base.Task):
         reward = 0.0
         inst = self.setup.truth
         if self.reward_mode == "shaped":
-            reward -= (ep.slip - self._slip) / self.cfg.slip_tolerance_m
+            reward -= (ep.slip_track.slip_m - self._slip) / self.cfg.slip_tolerance_m
             reward -= (ep.peak - self._peak) / inst.crush_force_n
-            self._slip, self._peak = ep.slip, ep.peak
+            self._slip, self._peak = ep.slip_track.slip_m, ep.peak
         if ep.done:
             limits = limits_for(inst) if self.setup.scene.flex is not None else None
             self.score = score_episode(ep.trace(), inst, None, self.cfg.slip_tolerance_m, limits)
@@ -197,12 +197,12 @@ class GraspTask(base.Task):
         d = ep.d
         obs = OrderedDict(
             pad_force=ep.pads.copy(),
-            finger_gap=np.array([ep.finger_gap_m()]),
-            finger_velocity=d.qvel[ep.finger_v].copy(),
+            finger_gap=np.array([ep.stepper.finger_gap_m()]),
+            finger_velocity=d.qvel[ep.stepper.finger_v].copy(),
             palm_height=np.array([d.site_xpos[ep.ids.grasp_site, 2]]),
             phase=self._phase[ep.last_phase],
             time=np.array([ep.elapsed_s]),
-            slip_speed=np.array([ep.slip_speed]),
+            slip_speed=np.array([ep.slip_track.speed_m_s]),
             label=self._label,
         )
         if self.perceived:
@@ -286,7 +286,7 @@ class GraspEnvironment(control.Environment):
         out = {
             "true_mass_kg": inst.mass_kg, "true_friction": inst.friction,
             "true_volume_m3": inst.volume_m3, "ref_force_n": inst.ref_force_n,
-            "crush_force_n": inst.crush_force_n, "slip_m": ep.slip,
+            "crush_force_n": inst.crush_force_n, "slip_m": ep.slip_track.slip_m,
             "peak_force_n": ep.peak, "lift_height_m": ep.lift_height,
         }
         if ep.tracker is not None:

@@ -1,0 +1,129 @@
+"""Physics steps of a grasp episode: one at a time in Python, or many in one `mujoco.rollout`.
+
+The guarded phases of `dfgrasp.sim.episode` (a finger servo and a strike check, a contact
+check) step in Python; the open-loop phases run their steps in `mujoco.rollout`, which
+returns the state and the sensor data (`names.EPISODE_SENSORS`) of every substep. `Stepper`
+holds the actuator, joint and sensor slices the episode drives and reads, and reads the
+target's pose from either source.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from dfgrasp.errors import SimulationError
+from dfgrasp.sim.gripper import PAD_FACE_OPEN_M
+from dfgrasp.sim.scene import Scene
+
+
+def _contiguous(indices: np.ndarray, what: str) -> slice:
+    """A slice over consecutive indices (gripper.xml declares the actuators in order)."""
+    first = int(indices[0])
+    if not np.array_equal(indices, np.arange(first, first + len(indices))):
+        raise SimulationError(f"the {what} must be consecutive in the model, got {indices}")
+    return slice(first, first + len(indices))
+
+
+def substeps_for(control_timestep_s: float, physics_timestep_s: float) -> int:
+    """Physics steps per control step; the control step must be a whole multiple of them."""
+    n = control_timestep_s / physics_timestep_s
+    if not np.isfinite(n) or n < 1 or abs(n - round(n)) > 1e-6:
+        raise SimulationError(
+            f"control timestep {control_timestep_s} s must be a whole multiple (1, 2, ...) of "
+            f"the physics timestep {physics_timestep_s} s")
+    return int(round(n))
+
+
+class Stepper:
+    """The scene's model and data as the episode steps them."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.s, self.m, self.d = scene, scene.model, scene.data
+        ids = scene.ids
+        self.palm_xyz = _contiguous(ids.palm_ctrl[:3], "palm x, y, z actuators")
+        self.fingers = _contiguous(ids.finger_ctrl, "finger actuators")
+        self.left_adr, self.right_adr = (int(a) for a in ids.pad_sensor_adr)
+        self.finger_q = _contiguous(ids.finger_qpos, "finger joints")
+        self.finger_v = _contiguous(ids.finger_dof, "finger dofs")
+        self.pad_sensors = _contiguous(ids.pad_sensor_adr, "pad touch sensors")
+        self.sensors = scene.episode_sensors
+        self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self._state = np.empty((1, mujoco.mj_stateSize(self.m, self._state_spec)))
+        self._warm = np.empty((1, self.m.nv))
+        # rollout's outputs, one pair per segment length (at most ``substeps`` of them)
+        self._out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._roller = rollout.Rollout(nthread=0)
+        self.qpos = slice(1, 1 + self.m.nq)  # FULLPHYSICS state: time, qpos, qvel, ...
+        self.finger_state = 1 + ids.finger_qpos
+
+    def place_palm(self, xyz: np.ndarray, yaw: float, finger_travel_m: float) -> None:
+        """The palm at rest at ``xyz``, turned by ``yaw``, the fingers at this travel: set
+        directly, since in free space the transfer from the parked pose would only cost steps."""
+        ids, d = self.s.ids, self.d
+        d.qpos[ids.palm_qpos] = [*xyz, yaw]
+        d.qvel[ids.palm_dof] = 0
+        d.qpos[ids.finger_qpos] = finger_travel_m
+        d.qvel[ids.finger_dof] = 0
+        d.ctrl[ids.palm_ctrl] = [*xyz, yaw]
+        mujoco.mj_forward(self.m, d)
+
+    def step(self, finger_ctrl) -> tuple[float, float]:
+        """One physics step in Python; returns the left and right pad forces after it."""
+        d = self.d
+        d.ctrl[self.fingers] = finger_ctrl
+        mujoco.mj_step(self.m, d)
+        return float(d.sensordata[self.left_adr]), float(d.sensordata[self.right_adr])
+
+    def rollout(self, ctrl: np.ndarray, restart: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``len(ctrl)`` physics steps in `mujoco.rollout` from the data's state (``restart``:
+        from the state the previous call started at); returns their states and sensors."""
+        m, d, n = self.m, self.d, len(ctrl)
+        if not restart:
+            mujoco.mj_getState(m, d, self._state[0], self._state_spec)
+            self._warm[0] = d.qacc_warmstart
+        out = self._out.get(n)
+        if out is None:
+            out = self._out[n] = (np.empty((1, n, self._state.shape[1])),
+                                  np.empty((1, n, m.nsensordata)))
+        self._roller.rollout([m], [d], self._state, ctrl[None], skip_checks=True, nstep=n,
+                             initial_warmstart=self._warm, state=out[0], sensordata=out[1])
+        return out[0][0], out[1][0]
+
+    def controls(self, n: int, fingers: np.ndarray | float, palm: np.ndarray | None = None
+                 ) -> np.ndarray:
+        """(n, nu) controls: the data's, with these finger and palm (x, y, z) commands."""
+        ctrl = np.repeat(self.d.ctrl[None], n, axis=0)
+        ctrl[:, self.fingers] = np.asarray(fingers).reshape(-1, 1) if np.ndim(fingers) else fingers
+        if palm is not None:
+            ctrl[:, self.palm_xyz] = palm
+        return ctrl
+
+    def item_com(self, qpos: np.ndarray, sensors: np.ndarray) -> np.ndarray:
+        """(k, 3) target centre of mass at k rollout steps, from their qpos and sensors."""
+        flex = self.s.flex
+        if flex is None:
+            return sensors[:, self.sensors["ep_item_com"]]
+        return flex.com_of(flex.nodes_of(qpos))
+
+    def item_pose(self, qpos: np.ndarray, sensors: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """(k, 3) positions and (k, 4) quaternions of the target's frame (a flex: its best
+        rigid fit) at k rollout steps."""
+        flex = self.s.flex
+        if flex is None:
+            return sensors[:, self.sensors["ep_item_pos"]], sensors[:, self.sensors[
+                "ep_item_quat"]]
+        poses = [flex.pose_of(nodes) for nodes in flex.nodes_of(qpos)]
+        return np.array([p for p, _ in poses]), np.array([q for _, q in poses])
+
+    def rel_pos(self) -> np.ndarray:
+        """Target's centre of mass in the grasp-centre frame (follows the palm)."""
+        site = self.s.ids.grasp_site
+        rot = self.d.site_xmat[site].reshape(3, 3)
+        return rot.T @ (self.s.target_com() - self.d.site_xpos[site])
+
+    def finger_gap_m(self) -> float:
+        q = self.d.qpos[self.finger_q]
+        return float(2 * PAD_FACE_OPEN_M - q[0] - q[1])
