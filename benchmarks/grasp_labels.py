@@ -5,7 +5,7 @@ statics label not?
    refusals, labelled without an episode, among them), replays each observation's scene afresh
    (``grasp_data.observation_scene``) and runs the benchmark's episode and scoring with its
    default execution (the release included; the labels ran without it) at
-   ``grasp_data.episode_force``;
+   ``grasp_labels.episode_force``;
    prints each pinch and the agreement of stored label and replayed outcome.
 2. The cheap label (geometry and statics, stored beside every episode label) against the
    episode labels over the whole dataset, per category and by the episode's outcome.
@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.errors import DfgraspError
-from dfgrasp.learned.grasp_data import episode_force, load_grasp_dataset, observation_scene
+from dfgrasp.learned.grasp_data import load_grasp_dataset, observation_scene
+from dfgrasp.learned.grasp_labels import episode_force
 from dfgrasp.types import ExecutionConfig, GraspPose
 
 

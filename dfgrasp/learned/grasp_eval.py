@@ -5,7 +5,7 @@ placement, settling and D435 noise, checked against the stored depth crop) and p
 full (the segmentation detector, the three views fused) once per planner. The planner's
 rectangle is scored with the Cornell metric against that observation's simulator positives,
 and its pinch runs the labels' episode at the ``oracle`` method's force
-(``grasp_data.episode_force``: the force is right, so what fails is the grasp); a planner that
+(``grasp_labels.episode_force``: the force is right, so what fails is the grasp); a planner that
 finds no pinch is a ``no_grasp``. Tabletop and clutter observations are the same instances
 alone and among the other types.
 """
@@ -23,8 +23,8 @@ import numpy as np
 
 from dfgrasp.errors import DfgraspError, NoGraspError
 from dfgrasp.learned.grasp_net import angle_gap
-from dfgrasp.learned.grasp_data import (META_FILE, episode_force, episode_label, label_environment,
-                                        load_grasp_dataset, replay_view)
+from dfgrasp.learned.grasp_data import META_FILE, load_grasp_dataset, replay_view
+from dfgrasp.learned.grasp_labels import episode_force, episode_label, label_environment
 from dfgrasp.perception.pipeline import PerceptionConfig
 
 PLANNERS = ("geometric", "learned")
@@ -57,7 +57,7 @@ def _checkpoint(path: str | None):
 
 
 def _evaluate(job: tuple) -> list[dict[str, Any]]:
-    from dfgrasp.learned.grasp_data import Candidate
+    from dfgrasp.learned.grasp_labels import Candidate
     from dfgrasp.learned.grasp_net import rect_correct
     from dfgrasp.perception import perceive
     from dfgrasp.perception.pipeline import PerceptionConfig
@@ -90,7 +90,7 @@ def _evaluate(job: tuple) -> list[dict[str, Any]]:
 def _convert(job: tuple) -> list[dict[str, Any]]:
     """Each simulator positive's rectangle through the learned planner's pose conversion
     (``grasp_learned.rect_pose`` over the perceived cloud) and the episode."""
-    from dfgrasp.learned.grasp_data import Candidate
+    from dfgrasp.learned.grasp_labels import Candidate
     from dfgrasp.perception import perceive
     from dfgrasp.perception.grasp_learned import rect_pose
 

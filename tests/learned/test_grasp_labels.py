@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from dfgrasp.env import EpisodeSetup, GraspEnvironment, HoldForce, run_policy
-from dfgrasp.learned.grasp_data import (GEOMETRIC_REFUSALS, episode_force, episode_label,
-                                        label_environment, label_force, label_pinch, scene_truth)
+from dfgrasp.learned.grasp_labels import (GEOMETRIC_REFUSALS, episode_force, episode_label,
+                                          label_environment, label_force, label_pinch, scene_truth)
 from dfgrasp.sim.reference import reference_pose
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig
