@@ -70,6 +70,20 @@ def _outward_normals(verts: np.ndarray, shell: np.ndarray, elems: np.ndarray) ->
     return normals / np.linalg.norm(normals, axis=1, keepdims=True).clip(1e-12)
 
 
+def _node_slides(model: mujoco.MjModel, node_bodies: np.ndarray, index: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The grid nodes that move (MuJoCo pins some) and their joints (N', 3), three slides each."""
+    moving = np.flatnonzero(model.body_jntnum[node_bodies] > 0)
+    if not np.all(model.body_jntnum[node_bodies[moving]] == 3):
+        raise SimulationError(f"{deformable.flex_name(index)}: a grid node has other "
+                              "than three slide joints")
+    joints = model.body_jntadr[node_bodies[moving]][:, None] + np.arange(3)
+    if not np.all(model.jnt_type[joints] == mujoco.mjtJoint.mjJNT_SLIDE):
+        raise SimulationError(f"{deformable.flex_name(index)}: a grid node's joint is "
+                              "no slide")
+    return moving, joints
+
+
 def _trilinear(grid_xyz: np.ndarray, count: np.ndarray, cell_m: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Corner nodes (P, 8), weights (P, 8) and weight gradients (P, 8, 3) in 1/m of points.
@@ -160,14 +174,7 @@ class FlexItem:
         rest_m = verts[surface].copy()
 
         body = names.lookup(model, mujoco.mjtObj.mjOBJ_BODY, names.item_body(index))
-        moving = np.flatnonzero(model.body_jntnum[node_bodies] > 0)  # MuJoCo pins some nodes
-        if not np.all(model.body_jntnum[node_bodies[moving]] == 3):
-            raise SimulationError(f"{deformable.flex_name(index)}: a grid node has other "
-                                  "than three slide joints")
-        joints = model.body_jntadr[node_bodies[moving]][:, None] + np.arange(3)  # (N', 3)
-        if not np.all(model.jnt_type[joints] == mujoco.mjtJoint.mjJNT_SLIDE):
-            raise SimulationError(f"{deformable.flex_name(index)}: a grid node's joint is "
-                                  "no slide")
+        moving, joints = _node_slides(model, node_bodies, index)
         node_qpos = model.jnt_qposadr[joints]
         node_rot = data.xmat[node_bodies[moving]].reshape(-1, 3, 3)
         return cls(
