@@ -24,8 +24,17 @@ import numpy as np
 
 from dfgrasp.errors import ConfigError, DfgraspError
 from dfgrasp.jobs.executor import jobs_executor, run_jobs
-from dfgrasp.produce.generate import TRAINING_SEED_BASE
+from dfgrasp.perception import perceive
+from dfgrasp.perception.pipeline import Stopwatch
+from dfgrasp.perception.volume import PAPER_ESTIMATOR
+from dfgrasp.produce.catalog import catalog, label
+from dfgrasp.produce.generate import TRAINING_SEED_BASE, generate_set
 from dfgrasp.readers import read_json, read_npz, read_pickle
+from dfgrasp.sim.camera import Cameras
+from dfgrasp.sim.depth_noise import D435
+from dfgrasp.sim.observe import observe
+from dfgrasp.sim.placement import place
+from dfgrasp.sim.scene import Scene, _start_pose
 
 DATASET_VERSION = 2  # 2: one scene and one set of cameras per instance
 POINTS = 1024  # points stored per cloud
@@ -44,8 +53,6 @@ class DatasetSpec:
     points: int = POINTS
 
     def validate(self) -> DatasetSpec:
-        from dfgrasp.produce.catalog import catalog
-
         for t in self.types:
             catalog().canonical(t)
         if not self.seeds or self.placements < 1:
@@ -98,7 +105,6 @@ def _replace_target(scene, placement) -> None:
     state a scene built for that placement has, without compiling the model again."""
     import mujoco
 
-    from dfgrasp.sim.scene import _start_pose
 
     mujoco.mj_resetData(scene.model, scene.data)
     scene.park_gripper()
@@ -111,16 +117,6 @@ def _replace_target(scene, placement) -> None:
 def _observe(type_name: str, seed: int, spec: DatasetSpec, root: Path) -> Observed:
     """Generate the instance once, compile its scene and open its cameras once, then for
     every placement: drop the item at the placement's pose, settle, render, perceive."""
-    from dfgrasp.perception import perceive
-    from dfgrasp.perception.pipeline import Stopwatch
-    from dfgrasp.perception.volume import PAPER_ESTIMATOR
-    from dfgrasp.produce.catalog import catalog, label
-    from dfgrasp.produce.generate import generate_set
-    from dfgrasp.sim.camera import Cameras
-    from dfgrasp.sim.depth_noise import D435
-    from dfgrasp.sim.observe import observe
-    from dfgrasp.sim.placement import place
-    from dfgrasp.sim.scene import Scene
 
     watch = Stopwatch()
     with watch("generate"):

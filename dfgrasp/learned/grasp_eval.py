@@ -5,7 +5,7 @@ placement, settling and D435 noise, checked against the stored depth crop) and p
 full (the segmentation detector, the three views fused) once per planner. The planner's
 rectangle is scored with the Cornell metric against that observation's simulator positives,
 and its pinch runs the labels' episode at the ``oracle`` method's force
-(``grasp_data.episode_force``: the force is right, so what fails is the grasp); a planner that
+(``grasp_labels.episode_force``: the force is right, so what fails is the grasp); a planner that
 finds no pinch is a ``no_grasp``. Tabletop and clutter observations are the same instances
 alone and among the other types.
 """
@@ -21,9 +21,12 @@ from typing import Any
 import numpy as np
 
 from dfgrasp.errors import DfgraspError, NoGraspError
-from dfgrasp.learned.grasp_net import angle_gap
-from dfgrasp.learned.grasp_data import (META_FILE, episode_force, episode_label, label_environment,
-                                        load_grasp_dataset, replay_view)
+from dfgrasp.learned.dataset import map_jobs
+from dfgrasp.learned.grasp_data import META_FILE, load_grasp_dataset, replay_view
+from dfgrasp.learned.grasp_labels import Candidate, episode_force, episode_label, label_environment
+from dfgrasp.learned.grasp_net import ENV, angle_gap, load, rect_correct
+from dfgrasp.learned.grasp_planner import rect_pose
+from dfgrasp.perception import perceive
 from dfgrasp.perception.pipeline import PerceptionConfig
 from dfgrasp.readers import read_json
 
@@ -42,8 +45,6 @@ def _replay(produce, seed, scene_name, k, root, types, spec, depth):
 @contextlib.contextmanager
 def _checkpoint(path: str | None):
     """The learned planner reads ``path``'s checkpoint inside (None: the usual one)."""
-    from dfgrasp.learned.grasp_net import ENV
-
     before = os.environ.get(ENV)
     if path is not None:
         os.environ[ENV] = path
@@ -57,11 +58,6 @@ def _checkpoint(path: str | None):
 
 
 def _evaluate(job: tuple) -> list[dict[str, Any]]:
-    from dfgrasp.learned.grasp_data import Candidate
-    from dfgrasp.learned.grasp_net import rect_correct
-    from dfgrasp.perception import perceive
-    from dfgrasp.perception.pipeline import PerceptionConfig
-
     produce, seed, scene_name, k, root, types, spec, depth, positives, (planners, ckpt) = job
     scene, obs, (top, left), env, force = _replay(produce, seed, scene_name, k, root, types, spec,
                                                   depth)
@@ -90,9 +86,6 @@ def _evaluate(job: tuple) -> list[dict[str, Any]]:
 def _convert(job: tuple) -> list[dict[str, Any]]:
     """Each simulator positive's rectangle through the learned planner's pose conversion
     (``grasp_learned.rect_pose`` over the perceived cloud) and the episode."""
-    from dfgrasp.learned.grasp_data import Candidate
-    from dfgrasp.perception import perceive
-    from dfgrasp.learned.grasp_planner import rect_pose
 
     produce, seed, scene_name, k, root, types, spec, depth, positives, poses = job
     scene, obs, origin, env, force = _replay(produce, seed, scene_name, k, root, types, spec, depth)
@@ -123,7 +116,6 @@ def _held_out_jobs(data_dir: Path, seeds: list[int] | None, tail,
     """One job per held-out observation (of ``category`` only, when given): its replay's
     arguments, its depth crop, its simulator positives' rectangles and ``tail(dataset, the
     positives' mask)``."""
-    from dfgrasp.learned.grasp_net import load
 
     data_dir = Path(data_dir)
     ds = load_grasp_dataset(data_dir)
@@ -146,7 +138,6 @@ def _held_out_jobs(data_dir: Path, seeds: list[int] | None, tail,
 def _map(fn, jobs: list[tuple], workers: int, desc: str, progress: bool) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
-    from dfgrasp.learned.dataset import map_jobs
 
     bar = tqdm(total=len(jobs), desc=desc, unit="obs", disable=not progress)
     return [row for rows in map_jobs(fn, jobs, workers, bar) for row in rows]
@@ -167,7 +158,6 @@ def evaluate_loco(data_dir: Path, splits: Path, seeds: list[int] | None = None, 
     (``bench train grasp --loco``: ``CATEGORY.pt``, trained on the other categories), the
     learned planner with it over that category's observations of ``seeds`` (default: all of
     the dataset's: the split saw none of them). One row per observation."""
-    from dfgrasp.learned.grasp_net import load
 
     paths = sorted(Path(splits).glob("*.pt"))
     if not paths:

@@ -23,9 +23,21 @@ from typing import Any
 import numpy as np
 
 from dfgrasp.errors import ConfigError
-from dfgrasp.learned.grasp_crop import (CROP_PX, HEIGHT_SCALE_M, NET_PX, SCALE, WIDTH_NORM_PX,
-                                        best_rect, preprocess, run_net)
+from dfgrasp.geometry import wrap_half_turn
+from dfgrasp.learned.checkpoint import read_checked
+from dfgrasp.learned.grasp_crop import (
+    CROP_PX,
+    HEIGHT_SCALE_M,
+    NET_PX,
+    SCALE,
+    WIDTH_NORM_PX,
+    best_rect,
+    preprocess,
+    run_net,
+)
 from dfgrasp.learned.grasp_data import GraspDataset, cornell_corners, load_grasp_dataset
+from dfgrasp.learned.train import held_out_seeds
+from dfgrasp.learned.volume_model import deterministic
 
 CHECKPOINT_FORMAT = 3  # 2: the last transposed convolution's width is the config's head_width;
 # 3: the input is the height above the table (was depth below the crop's median)
@@ -98,7 +110,6 @@ def training_maps(positives: np.ndarray) -> np.ndarray:
 
 def dataset_tensors(ds: GraspDataset) -> tuple[np.ndarray, list[np.ndarray]]:
     """(K, 1, NET_PX, NET_PX) network inputs and each crop's (C, 5) positive rectangles."""
-
     x = np.stack([preprocess(d, ds.view(i))[None] for i, d in enumerate(ds.depth)])
     return x, [ds.rects[(ds.owner == i) & ds.labels] for i in range(len(ds))]
 
@@ -110,7 +121,6 @@ def augment(x: np.ndarray, positives: np.ndarray, cfg: GraspTrainConfig,
     its positive rectangles together; returns the input and the rectangles' training maps."""
     import cv2
 
-    from dfgrasp.geometry import wrap_half_turn
 
     a = rng.uniform(-np.pi, np.pi)
     lin = rng.uniform(1 - cfg.zoom, 1 + cfg.zoom) * np.array([[np.cos(a), -np.sin(a)],
@@ -160,7 +170,6 @@ def fit(x: np.ndarray, positives: list[np.ndarray], cfg: GraspTrainConfig, epoch
     (each crop's (C, 5) positive rectangles); returns (model, losses)."""
     import torch
 
-    from dfgrasp.learned.volume_model import deterministic
 
     deterministic(cfg.threads)
     torch.manual_seed(cfg.seed)
@@ -249,7 +258,6 @@ def refuse(path: Path, why: str) -> ConfigError:
 
 
 def input_spec() -> dict[str, Any]:
-
     return {"crop_px": CROP_PX, "net_px": NET_PX, "height_scale_m": HEIGHT_SCALE_M,
             "width_norm_px": WIDTH_NORM_PX}
 
@@ -266,7 +274,6 @@ def save(path: Path, model, cfg: GraspTrainConfig, extra: dict[str, Any]) -> Pat
 def load(path: Path | None = None):
     """(model in eval mode, payload with its config as ``cfg``); a missing or foreign
     checkpoint is refused."""
-    from dfgrasp.learned.checkpoint import read_checked
 
     path = checkpoint_path() if path is None else Path(path)
     payload = read_checked(path, CHECKPOINT_FORMAT, input_spec(), refuse)
@@ -291,7 +298,6 @@ def train_grasp_command(data_dir: Path, out: Path | None = None, epochs: int | N
     """Train on the training seeds and score the held-out seeds (and with ``loco`` each
     left-out category, its split's checkpoint in ``loco_dir(out)``); the checkpoint is the model of the held-out split, so its figures are
     its own (the benchmark's instance seeds are apart from the dataset's). Returns the report."""
-    from dfgrasp.learned.train import held_out_seeds
 
     cfg = GraspTrainConfig(seed=seed, **({} if epochs is None else {"epochs": epochs}))
     if loco and out is None:
