@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -15,11 +16,50 @@ def _csv(text: str) -> tuple[str, ...]:
     names = tuple(x.strip() for x in text.split(",") if x.strip())
     if not names:
         raise argparse.ArgumentTypeError("names nothing; give one or more comma-separated names")
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise argparse.ArgumentTypeError(f"names {', '.join(repeated)} more than once; name "
+                                         "each once")
     return names
+
+
+def _at_least(low: int):
+    """An argparse type: an integer >= ``low``, refused with the valid range."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
+        return value
+
+    parse.__name__ = f"integer >= {low}"
+    return parse
+
+
+def _positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return value
+
+
+COUNT = _at_least(1)  # instances, workers, attempts, epochs ...
+INDEX = _at_least(0)  # seeds, limits
 
 
 def _default_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 8))
+
+
+def _add_workers(p: argparse.ArgumentParser, helptext: str | None = None) -> None:
+    p.add_argument("--workers", type=COUNT, default=_default_workers(), help=helptext)
 
 
 def _add_executor(p: argparse.ArgumentParser) -> None:
@@ -30,10 +70,12 @@ def _add_executor(p: argparse.ArgumentParser) -> None:
                         "started for the run, of --workers CPUs)")
 
 
-def _add_selection(p: argparse.ArgumentParser) -> None:
+def _add_selection(p: argparse.ArgumentParser, instances: int | None = None) -> None:
     p.add_argument("--produce", type=_csv, help="produce types, comma-separated (default: all 26)")
     p.add_argument("--categories", type=_csv, help="categories, comma-separated")
-    p.add_argument("--instances", type=int, help="instances per produce type")
+    p.add_argument("--instances", type=COUNT, default=instances,
+                   help="instances per produce type" + (f" (default {instances})" if instances
+                                                        else ""))
 
 
 def _add_names(p: argparse.ArgumentParser) -> None:
@@ -43,10 +85,7 @@ def _add_names(p: argparse.ArgumentParser) -> None:
     names.add_argument("--imported", action="store_true", help="every imported instance")
 
 
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="bench", description=__doc__)
-    sub = ap.add_subparsers(dest="command", required=True)
-
+def _add_run(sub) -> None:
     run = sub.add_parser("run", help="run a benchmark suite")
     run.add_argument("--suite", help="suite name or TOML path (default: default)")
     run.add_argument("--models", type=_csv, help="LLMs, comma-separated (default: offline `table`)")
@@ -58,29 +97,29 @@ def _parser() -> argparse.ArgumentParser:
                           "alone without it")
     _add_selection(run)
     _add_names(run)
-    run.add_argument("--seed", type=int)
+    run.add_argument("--seed", type=INDEX)
     run.add_argument("--scene", help="tabletop or clutter")
     run.add_argument("--grasp-planner", choices=["geometric", "learned"],
                      help="grasp stage: the geometric planner (default) or the GG-CNN")
     run.add_argument("--deformable", action="store_true", default=None,
                      help="soft produce as MuJoCo flex bodies, crush from deformation")
-    run.add_argument("--workers", type=int, default=_default_workers())
+    _add_workers(run)
     _add_executor(run)
     run.add_argument("--record", action="store_true", help="write a rerun .rrd per episode")
     run.add_argument("--out", type=Path,
                      help="parent folder of run folders (default: ./runs in a checkout, else "
                           "$DFGRASP_RUNS_DIR or ~/.local/share/dfgrasp/runs)")
-    run.add_argument("--limit", type=int, help="run at most N (pending) episodes")
+    run.add_argument("--limit", type=INDEX, help="run at most N (pending) episodes")
     run.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR")
     run.add_argument("--allow-errors", action="store_true",
                      help="exit 0 even when episodes ended as error (default: exit 1)")
     run.add_argument("--no-progress", action="store_true")
     llm = run.add_argument_group("LLM servers (default: the suite's [llm] table)")
-    llm.add_argument("--llm-timeout", type=float, metavar="S", dest="llm_timeout_s",
+    llm.add_argument("--llm-timeout", type=_positive, metavar="S", dest="llm_timeout_s",
                      help="seconds to wait for one HTTP answer (default 60)")
-    llm.add_argument("--llm-attempts", type=int, metavar="N",
+    llm.add_argument("--llm-attempts", type=COUNT, metavar="N",
                      help="HTTP attempts per request, the first included (default 5)")
-    llm.add_argument("--llm-breaker", type=int, metavar="N", dest="llm_breaker_threshold",
+    llm.add_argument("--llm-breaker", type=COUNT, metavar="N", dest="llm_breaker_threshold",
                      help="consecutive transport failures after which a model is given up "
                           "for the run (default 5)")
     llm.add_argument("--no-reachability-check", action="store_false", default=None,
@@ -89,39 +128,37 @@ def _parser() -> argparse.ArgumentParser:
     llm.add_argument("--allow-endpoint-change", action="store_true",
                      help="let --resume continue against another base URL, provider or model id")
 
+
+def _add_runs_tools(sub) -> None:
     rep = sub.add_parser("report", help="tables and plots of a run")
     rep.add_argument("run_dir", type=Path)
-
     cmp_ = sub.add_parser("compare", help="differences between two runs")
     cmp_.add_argument("run_a", type=Path)
     cmp_.add_argument("run_b", type=Path)
-
     chk = sub.add_parser("check", help="fail when hit or success rate fell below a baseline")
     chk.add_argument("run_dir", type=Path)
     chk.add_argument("--baseline", type=Path, required=True)
     chk.add_argument("--write", action="store_true", help="write the run's rates as the baseline")
-
     view = sub.add_parser("view", help="open an episode's rerun recording")
     view.add_argument("run_dir", type=Path)
     view.add_argument("episode", nargs="?", help="episode key or a substring of it")
-
     lst = sub.add_parser("list", help="list produce, models, methods, suites, force laws")
     lst.add_argument("what", choices=["produce", "models", "methods", "suites", "force-laws",
                                       "estimators", "detectors", "instances"])
 
+
+def _add_assets(sub) -> None:
     assets = sub.add_parser("assets", help="produce instances")
     asub = assets.add_subparsers(dest="assets_command", required=True)
     gen = asub.add_parser("generate", help="generate instances and measure reference forces")
-    gen.add_argument("--produce", type=_csv)
-    gen.add_argument("--categories", type=_csv)
-    gen.add_argument("--instances", type=int, default=3)
-    gen.add_argument("--workers", type=int, default=_default_workers())
+    _add_selection(gen, instances=3)
+    _add_workers(gen)
     _add_executor(gen)
     imp = asub.add_parser("import", help="turn a scanned mesh (OBJ, PLY, STL, GLB), or a folder "
                                          "of them with --manifest, into instances")
     imp.add_argument("mesh", type=Path, help="a scan, or a folder of scans with --manifest")
     imp.add_argument("--type", dest="type_name", help="the produce type (one scan)")
-    imp.add_argument("--mass-g", type=float, help="the weighed mass (one scan)")
+    imp.add_argument("--mass-g", type=_positive, help="the weighed mass (one scan)")
     imp.add_argument("--name", help="instance name (one scan): letters, digits, - and _")
     imp.add_argument("--manifest", type=Path,
                      help="CSV of the folder's scans: file, type, mass_g (optional), name (optional)")
@@ -136,36 +173,34 @@ def _parser() -> argparse.ArgumentParser:
     per.add_argument("--no-depth-noise", action="store_true",
                      help="render exact depth (default: the D435 depth-noise model, as episodes see)")
 
+
+def _add_dataset(sub) -> None:
     data = sub.add_parser("dataset", help="build a training set for a learned estimator")
     dsub = data.add_subparsers(dest="dataset_command", required=True)
     dvol = dsub.add_parser("volume", help="clouds and true volumes of generated produce")
-    dvol.add_argument("--out", type=Path, required=True, help="dataset folder (keep it out of git)")
-    _add_selection(dvol)
-    dvol.add_argument("--seeds", type=int, default=10, help="instance seeds per type (default 10)")
-    dvol.add_argument("--seed-base", type=int, help="first instance seed (default 1000)")
-    dvol.add_argument("--placements", type=int, default=8,
-                      help="observations per instance: placements and yaws in one scene (default 8)")
-    dvol.add_argument("--workers", type=int, default=_default_workers())
-    _add_executor(dvol)
-    dvol.add_argument("--no-progress", action="store_true")
-
     dgr = dsub.add_parser("grasp", help="depth crops and simulator-labelled pinch rectangles")
-    dgr.add_argument("--out", type=Path, required=True, help="dataset folder (keep it out of git)")
-    _add_selection(dgr)
-    dgr.add_argument("--seeds", type=int, default=5,
-                     help="instance seeds per type (default 5; a dataset in --out with fewer "
-                          "seeds is extended)")
-    dgr.add_argument("--seed-base", type=int, help="first instance seed (default 1000)")
+    for p, seeds in ((dvol, "instance seeds per type (default 10)"),
+                     (dgr, "instance seeds per type (default 5; a dataset in --out with fewer "
+                           "seeds is extended)")):
+        p.add_argument("--out", type=Path, required=True,
+                       help="dataset folder (keep it out of git)")
+        _add_selection(p)
+        p.add_argument("--seeds", type=COUNT, default=10 if p is dvol else 5, help=seeds)
+        p.add_argument("--seed-base", type=INDEX, help="first instance seed (default 1000)")
+        _add_workers(p)
+        _add_executor(p)
+        p.add_argument("--no-progress", action="store_true")
+    dvol.add_argument("--placements", type=COUNT, default=8,
+                      help="observations per instance: placements and yaws in one scene (default 8)")
     dgr.add_argument("--scenes", type=_csv, default=("tabletop", "clutter"),
                      help="scenes each instance is placed in (default tabletop,clutter)")
-    dgr.add_argument("--candidates", type=int, default=16,
+    dgr.add_argument("--candidates", type=COUNT, default=16,
                      help="pinch candidates per crop (default 16)")
     dgr.add_argument("--upgrade", action="store_true",
                      help="add the crops' views to the version 2 dataset in --out (replays it)")
-    dgr.add_argument("--workers", type=int, default=_default_workers())
-    _add_executor(dgr)
-    dgr.add_argument("--no-progress", action="store_true")
 
+
+def _add_train(sub) -> None:
     train = sub.add_parser("train", help="train a learned estimator")
     tsub = train.add_subparsers(dest="train_command", required=True)
     for what, helptext in (("volume", "the learned volume models on a volume dataset"),
@@ -173,13 +208,19 @@ def _parser() -> argparse.ArgumentParser:
         t = tsub.add_parser(what, help=helptext)
         t.add_argument("--data", type=Path, required=True, help=f"folder from `bench dataset {what}`")
         t.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
-        t.add_argument("--epochs", type=int, help="training epochs (default: the config's)")
-        t.add_argument("--seed", type=int, default=0)
+        t.add_argument("--epochs", type=COUNT, help="training epochs (default: the config's)")
+        t.add_argument("--seed", type=INDEX, default=0)
         t.add_argument("--loco", action="store_true",
                        help="also leave each category out in turn (8 more trainings)")
         if what == "volume":
-            t.add_argument("--workers", type=int, default=_default_workers(),
-                           help="trainings at once (each one thread)")
+            _add_workers(t, "trainings at once (each one thread)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="bench", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+    for add in (_add_run, _add_runs_tools, _add_assets, _add_dataset, _add_train):
+        add(sub)
     return ap
 
 
@@ -190,7 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return commands.dispatch(args)
     except DfgraspError as exc:
-        print(f"bench: error: {redact(str(exc))}", file=sys.stderr)
+        for line in redact(str(exc)).splitlines():  # one line per problem
+            print(f"bench: error: {line}", file=sys.stderr)
         return getattr(exc, "exit_code", 2)
     except OSError as exc:  # the disk, a permission: not a bug of ours, so no traceback
         where = f" {exc.filename}" if exc.filename else ""

@@ -7,7 +7,7 @@ import contextlib
 import dataclasses
 from pathlib import Path
 
-from dfgrasp.config import override
+from dfgrasp.config import build, override
 from dfgrasp.errors import ConfigError
 
 ERRORED_EXIT = 1  # `bench run`: the run ended but some episodes have outcome "error"
@@ -92,6 +92,16 @@ def _instance_names(args: argparse.Namespace) -> tuple[str, ...] | None:
         raise ConfigError(f"--imported: no imported instance in {produce_dir()}; import scans "
                           "with `bench assets import`")
     return names
+
+
+def _selection(args: argparse.Namespace):
+    """The suite of ``--produce``, ``--categories`` and ``--instances`` (the suite's defaults for
+    those not given), checked like a suite file."""
+    from dfgrasp.bench.suite import Suite
+
+    given = {k: getattr(args, k) for k in ("produce", "categories", "instances")
+             if getattr(args, k, None) is not None}
+    return build(Suite, given, where="command line")
 
 
 def _check_learned_checkpoint() -> None:
@@ -207,20 +217,19 @@ def _cluster(args: argparse.Namespace):
     from dfgrasp.bench.runner import cluster_for
     from dfgrasp.bench.suite import ExecutorSettings
 
-    settings = ExecutorSettings(args.executor or "process", args.ray_address or "")
-    return cluster_for(settings.validate(), args.workers)
+    settings = build(ExecutorSettings, dict(kind=args.executor or "process",
+                                            address=args.ray_address or ""), where="command line")
+    return cluster_for(settings, args.workers)
 
 
 def cmd_assets(args: argparse.Namespace) -> int:
     from dfgrasp.bench import assets, listing
 
     if args.assets_command == "generate":
-        from dfgrasp.bench.suite import Suite
-
-        suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
+        suite = _selection(args)
         cluster = _cluster(args)
         with cluster or contextlib.nullcontext():
-            instances = assets.ensure_instances(suite.produce_types(), args.instances,
+            instances = assets.ensure_instances(suite.produce_types(), suite.instances,
                                                 workers=args.workers, cluster=cluster)
         print(listing.instance_table(instances))
         problems = assets.empty_windows(instances)
@@ -289,13 +298,12 @@ def _import_manifest(args: argparse.Namespace) -> int:
 def cmd_perception(args: argparse.Namespace) -> int:
     from dfgrasp.bench.assets import ensure, generated_refs, named_refs
     from dfgrasp.bench.perception_report import perception_report
-    from dfgrasp.bench.suite import Suite
     from dfgrasp.sim.depth_noise import D435
 
     names = _instance_names(args)
     if names is None:
-        suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
-        refs = generated_refs(suite.produce_types(), args.instances or 3)
+        suite = _selection(args)
+        refs = generated_refs(suite.produce_types(), suite.instances)
     else:
         refs = named_refs(names)
     out = args.out if args.out is not None else _runs_parent(None) / "perception"
@@ -306,11 +314,10 @@ def cmd_perception(args: argparse.Namespace) -> int:
 
 
 def cmd_dataset(args: argparse.Namespace) -> int:
-    from dfgrasp.bench.suite import Suite
     from dfgrasp.learned.dataset import (SEED_BASE, DatasetSpec, build_dataset, build_profile,
                                          dataset_meta)
 
-    suite = Suite(produce=args.produce or (), categories=args.categories or ()).validate()
+    suite = _selection(args)
     base = SEED_BASE if args.seed_base is None else args.seed_base
     cluster = _cluster(args)
     if args.dataset_command == "grasp" and args.upgrade:

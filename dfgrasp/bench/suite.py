@@ -8,75 +8,68 @@ try an LLM (``[llm]``: timeout, attempts, circuit breaker). Unknown keys are err
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
-from dataclasses import dataclass, field
+import typing
+from collections.abc import Callable
+from dataclasses import field
 from pathlib import Path
+from typing import Annotated, Literal
 
-from dfgrasp.config import build, load_toml
+from pydantic import AfterValidator, Field
+
+from dfgrasp.config import build, check_known, known, load_toml, override, settings
 from dfgrasp.errors import ConfigError, UnknownNameError
 from dfgrasp.methods import METHODS, MethodSettings
 from dfgrasp.paths import suites_dir
+from dfgrasp.perception.detection import DETECTORS
+from dfgrasp.perception.grasp import GRASP_PLANNERS
+from dfgrasp.perception.volume import ESTIMATORS
 from dfgrasp.produce.catalog import CATEGORIES, catalog
 from dfgrasp.reasoning.force_laws import FORCE_LAWS
 from dfgrasp.reasoning.models import ClientSettings
+from dfgrasp.reasoning.models.registry import spec_for
 from dfgrasp.sim import deformable
 from dfgrasp.sim.scene import SCENES
 from dfgrasp.types import ExecutionConfig
 
 
-@dataclass(frozen=True)
+@settings
 class Tolerance:
-    """The paper's asymmetric hit-rate interval [(1 - lower) F_ref, (1 + upper) F_ref] (eq. 7)."""
+    """The paper's asymmetric hit-rate interval [(1 - lower) F_ref, (1 + upper) F_ref] (eq. 7):
+    shares of F_min."""
 
-    lower: float
-    upper: float
-
-    def validate(self, where: str) -> Tolerance:
-        if not (0 <= self.lower <= 1 and 0 <= self.upper < math.inf):
-            raise ConfigError(f"{where} must have 0 <= lower <= 1 and upper >= 0 (shares of "
-                              f"F_min), got lower {self.lower}, upper {self.upper}")
-        return self
+    lower: Annotated[float, Field(ge=0, le=1)]
+    upper: Annotated[float, Field(ge=0)]
 
 
-EXECUTORS = ("process", "ray")
+Executor = Literal["process", "ray"]
+EXECUTORS = typing.get_args(Executor)
 
 
-@dataclass(frozen=True)
+@settings
 class ExecutorSettings:
     """Where the episodes run: ``process`` (worker processes of this machine) or ``ray`` (a
     local Ray started for the run, or the cluster at ``address``). The rows are the same."""
 
-    kind: str = "process"
+    kind: Executor = "process"
     address: str = ""  # Ray only: HOST:PORT of a running cluster; empty starts a local Ray
 
-    def validate(self) -> ExecutorSettings:
-        if self.kind not in EXECUTORS:
-            raise ConfigError(f"unknown executor {self.kind!r}; known: {', '.join(EXECUTORS)}")
+    def __post_init__(self) -> None:
         if self.address and self.kind != "ray":
-            raise ConfigError(f"a Ray address ({self.address}) needs the ray executor, "
-                              f"not {self.kind!r}")
-        return self
+            raise ValueError(f"a Ray address ({self.address}) needs the ray executor, "
+                             f"not {self.kind!r}")
 
 
-@dataclass(frozen=True)
+Pixels = Annotated[int, Field(ge=1)]
+
+
+@settings
 class PerceptionSettings:
-    detector: str = "segmentation"
-    grasp_planner: str = "geometric"  # perception.grasp.GRASP_PLANNERS
+    detector: Annotated[str, known(DETECTORS.canonical)] = "segmentation"
+    grasp_planner: Annotated[str, known(GRASP_PLANNERS.canonical)] = "geometric"
     noise: bool = True  # RealSense-like depth noise
-    width: int = 640
-    height: int = 480
-
-    def validate(self) -> PerceptionSettings:
-        from dfgrasp.perception.detection import DETECTORS
-        from dfgrasp.perception.grasp import GRASP_PLANNERS
-
-        DETECTORS.canonical(self.detector)
-        GRASP_PLANNERS.canonical(self.grasp_planner)
-        if self.width < 1 or self.height < 1:
-            raise ConfigError(f"perception width and height must be at least 1 pixel, got "
-                              f"{self.width} x {self.height}")
-        return self
+    width: Pixels = 640
+    height: Pixels = 480
 
 
 # The paper does not publish its tolerances. Below F_ref a grasp slips, so the lower side is
@@ -99,29 +92,91 @@ NONEMPTY_KEYS = ("produce", "models", "methods")
 ALL_METHODS = ("paper", "reasoning-only", "deligrasp", "learned", "fixed-force", "oracle")
 
 
-@dataclass(frozen=True)
+def _suite_name(name: str) -> str:
+    if not SUITE_NAME.fullmatch(name):
+        raise ValueError(f"suite name {name!r} names the run folder: use letters, digits, '.', "
+                         "'_' and '-' (not starting with '.')")
+    return name
+
+
+def _category(name: str) -> str:
+    if name not in CATEGORIES:
+        raise UnknownNameError(f"unknown category {name!r}; known: {', '.join(CATEGORIES)}")
+    return name
+
+
+def _tolerance_categories(tolerances: dict[str, Tolerance]) -> dict[str, Tolerance]:
+    for name in tolerances:
+        check_known(_category, name)
+    return tolerances
+
+
+def _estimator(method_settings: MethodSettings) -> MethodSettings:
+    check_known(ESTIMATORS.canonical, method_settings.estimator)
+    return method_settings
+
+
+def names(canonical: Callable[[str], str]) -> object:
+    """A tuple of names ``canonical`` knows, each named once (aliases count as their name)."""
+
+    def once(given: tuple[str, ...]) -> tuple[str, ...]:
+        spelled = [canonical(n) for n in given]
+        repeated = sorted({n for n in spelled if spelled.count(n) > 1})
+        if repeated:
+            raise ValueError(f"names {', '.join(repeated)} more than once; name each once")
+        return given
+
+    return Annotated[tuple[Annotated[str, known(canonical)], ...], AfterValidator(once)]
+
+
+ProduceNames = names(lambda n: catalog().canonical(n))
+CategoryNames = names(_category)
+InstanceNames = names(str)
+ModelNames = names(lambda m: spec_for(m)[1])
+MethodNames = names(METHODS.canonical)
+ForceLawNames = names(FORCE_LAWS.canonical)
+
+
+@settings
 class Suite:
-    name: str = "default"
+    name: Annotated[str, AfterValidator(_suite_name)] = "default"
     description: str = ""
-    produce: tuple[str, ...] = ()  # empty: every catalog type (or those of `categories`)
-    categories: tuple[str, ...] = ()
-    instances: int = 3  # per type, instance seeds 0 .. instances - 1
+    produce: ProduceNames = ()  # empty: every type (of `categories`)
+    categories: CategoryNames = ()
+    instances: Annotated[int, Field(ge=1)] = 3  # per type, instance seeds 0 .. instances - 1
     # these instances (generated or imported, by name) instead of produce x instances
-    instance_names: tuple[str, ...] = ()
-    models: tuple[str, ...] = ("table",)
-    methods: tuple[str, ...] = ALL_METHODS
-    force_laws: tuple[str, ...] = ()  # empty: each method's own law
-    repeats: int = 1  # episodes per (instance, model, method, law), each with its own seed
-    seed: int = 0
-    scene: str = "tabletop"
+    instance_names: InstanceNames = ()
+    models: ModelNames = ("table",)
+    methods: MethodNames = ALL_METHODS
+    force_laws: ForceLawNames = ()  # empty: each method's own law
+    # episodes per (instance, model, method, law), each with its own seed
+    repeats: Annotated[int, Field(ge=1)] = 1
+    seed: Annotated[int, Field(ge=0)] = 0
+    scene: Annotated[str, known(SCENES.canonical)] = "tabletop"
     deformable: bool = False
-    calibration_fraction: float = 1 / 3  # share of each type's instances that fits calibration
+    # share of each type's instances that fits calibration
+    calibration_fraction: Annotated[float, Field(ge=0, lt=1)] = 1 / 3
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)
     perception: PerceptionSettings = field(default_factory=PerceptionSettings)
     executor: ExecutorSettings = field(default_factory=ExecutorSettings)
-    method_settings: MethodSettings = field(default_factory=MethodSettings)
+    method_settings: Annotated[MethodSettings, AfterValidator(_estimator)] = field(
+        default_factory=MethodSettings)
     llm: ClientSettings = field(default_factory=ClientSettings)
-    tolerances: dict[str, Tolerance] = field(default_factory=lambda: dict(DEFAULT_TOLERANCES))
+    tolerances: Annotated[dict[str, Tolerance], AfterValidator(_tolerance_categories)] = field(
+        default_factory=lambda: dict(DEFAULT_TOLERANCES))
+
+    def __post_init__(self) -> None:
+        soft = ", ".join(n for n in catalog() if deformable.supports(n))
+        rigid = [n for n in self.produce if not deformable.supports(n)] if self.deformable else []
+        if rigid:
+            has = "has" if len(rigid) == 1 else "have"
+            raise ValueError(f"deformable = true: {', '.join(rigid)} {has} no deformable variant; "
+                             f"those that do: {soft}")
+        if self.deformable and not self.produce_types():
+            raise ValueError(f"none of the suite's produce has a deformable variant; those that "
+                             f"do: {soft}")
+        if not self.models and any(METHODS.get(m).uses_model for m in self.methods):
+            raise ValueError("the suite's LLM methods need at least one model")
 
     def produce_types(self) -> list[str]:
         """The suite's types; a deformable suite keeps those with a soft-body variant."""
@@ -135,48 +190,6 @@ class Suite:
     def tolerance(self, category: str) -> Tolerance:
         return self.tolerances[category]
 
-    def validate(self) -> Suite:
-        from dfgrasp.perception.volume import ESTIMATORS
-        from dfgrasp.reasoning.models.registry import spec_for
-
-        if not SUITE_NAME.fullmatch(self.name):
-            raise ConfigError(f"suite name {self.name!r} names the run folder: use letters, "
-                              "digits, '.', '_' and '-' (not starting with '.')")
-        for cat in (*self.categories, *self.tolerances):
-            if cat not in CATEGORIES:
-                raise UnknownNameError(f"unknown category {cat!r}; known: {', '.join(CATEGORIES)}")
-        for field_name, canonical in (("produce", catalog().canonical),
-                                      ("categories", lambda c: c),
-                                      ("models", lambda m: spec_for(m)[1]),
-                                      ("methods", METHODS.canonical),
-                                      ("force_laws", FORCE_LAWS.canonical)):
-            names = [canonical(n) for n in getattr(self, field_name)]
-            repeated = sorted({n for n in names if names.count(n) > 1})
-            if repeated:
-                raise ConfigError(f"{field_name} names {', '.join(repeated)} more than once; "
-                                  "name each once")
-        SCENES.canonical(self.scene)
-        ESTIMATORS.canonical(self.method_settings.estimator)
-        self.perception.validate()
-        self.executor.validate()
-        for cat, tol in self.tolerances.items():
-            tol.validate(f"tolerances.{cat}")
-        if self.instances < 1 or self.repeats < 1:
-            raise ConfigError("instances and repeats must be at least 1")
-        if self.seed < 0:
-            raise ConfigError(f"seed must be 0 or more, got {self.seed}")
-        if not 0 <= self.calibration_fraction < 1:
-            raise ConfigError(f"calibration_fraction must be in [0, 1), got {self.calibration_fraction}")
-        if self.deformable and not self.produce_types():
-            raise ConfigError(
-                "none of the suite's produce has a deformable variant; those that do: "
-                + ", ".join(n for n in catalog() if deformable.supports(n))
-            )
-        if not self.models and any(METHODS.get(m).uses_model for m in self.methods):
-            raise ConfigError("the suite's LLM methods need at least one model")
-        self.llm.validate()
-        return self
-
     def llm_models(self) -> list[str]:
         """The models the suite's episodes ask (none when no method asks an LLM)."""
         if not any(METHODS.get(m).uses_model for m in self.methods):
@@ -184,7 +197,7 @@ class Suite:
         return list(self.models)
 
     def replace(self, **changes: object) -> Suite:
-        return dataclasses.replace(self, **changes).validate()
+        return override(self, f"suite {self.name}", **changes)
 
 
 def suite_names() -> list[str]:
@@ -214,7 +227,7 @@ def suite_from_dict(data: dict, where: str) -> Suite:
     suite (and the run.json it is saved in) always holds every category's tolerance."""
     suite = build(Suite, data, where=where)
     tolerances = {**DEFAULT_TOLERANCES, **suite.tolerances}
-    return dataclasses.replace(suite, tolerances=tolerances).validate()
+    return dataclasses.replace(suite, tolerances=tolerances)
 
 
 def suite_of_run(run_dir: Path) -> Suite:

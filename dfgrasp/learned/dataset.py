@@ -19,10 +19,14 @@ import time
 import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
+from pydantic import Field
 
+from dfgrasp.config import known, settings
 from dfgrasp.errors import ConfigError, DfgraspError
+from dfgrasp.produce.catalog import catalog
 
 DATASET_VERSION = 2  # 2: one scene and one set of cameras per instance
 SEED_BASE = 1000  # instance seeds of the dataset start here; suites use 0 .. instances - 1
@@ -31,28 +35,21 @@ DATA_FILE = "volume.npz"
 META_FILE = "dataset.json"
 
 
-@dataclass(frozen=True)
+@settings
 class DatasetSpec:
-    types: tuple[str, ...]
-    seeds: tuple[int, ...]
-    placements: int = 1  # observations per instance
+    types: tuple[Annotated[str, known(lambda t: catalog().canonical(t))], ...]
+    seeds: Annotated[tuple[int, ...], Field(min_length=1)]
+    placements: Annotated[int, Field(ge=1)] = 1  # observations per instance
     noise: bool = True
-    width: int = 640
-    height: int = 480
-    points: int = POINTS
+    width: Annotated[int, Field(ge=1)] = 640
+    height: Annotated[int, Field(ge=1)] = 480
+    points: Annotated[int, Field(ge=1)] = POINTS
 
-    def validate(self) -> DatasetSpec:
-        from dfgrasp.produce.catalog import catalog
-
-        for t in self.types:
-            catalog().canonical(t)
-        if not self.seeds or self.placements < 1:
-            raise ConfigError("a dataset needs at least one seed and one placement per instance")
+    def __post_init__(self) -> None:
         clash = sorted(set(self.seeds) & suite_seeds())
         if clash:
-            raise ConfigError(f"dataset seeds {clash[:5]} are benchmark instance seeds; "
-                              f"use seeds from {max(suite_seeds()) + 1} up (default {SEED_BASE})")
-        return self
+            raise ValueError(f"dataset seeds {clash[:5]} are benchmark instance seeds; use seeds "
+                             f"from {max(suite_seeds()) + 1} up (default {SEED_BASE})")
 
 
 def suite_seeds() -> set[int]:

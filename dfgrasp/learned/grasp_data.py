@@ -36,11 +36,15 @@ import json
 import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
+from pydantic import Field
 
+from dfgrasp.config import known, settings
 from dfgrasp.errors import ConfigError, DfgraspError
 from dfgrasp.learned.dataset import DatasetSpec, map_jobs
+from dfgrasp.sim.scene import SCENES
 
 GRASP_DATASET_VERSION = 3  # 2: labels from full episodes; 3: each crop's view (camera, origin, table)
 CROP_PX = 300
@@ -54,21 +58,11 @@ LABEL_SURFACE_SAMPLES = 6000
 VIEW_FIELDS = ("origin", "intrinsics", "cam_to_world", "table_z")  # where each crop sits
 
 
-@dataclass(frozen=True)
+@settings
 class GraspDatasetSpec(DatasetSpec):
-    scenes: tuple[str, ...] = ("tabletop", "clutter")
-    placements: int = 1  # observations per instance and scene
-    candidates: int = 40  # pinch candidates per observation
-
-    def validate(self) -> GraspDatasetSpec:
-        from dfgrasp.sim.scene import SCENES
-
-        super().validate()
-        for name in self.scenes:
-            SCENES.get(name)
-        if self.candidates < 1:
-            raise ConfigError(f"candidates per observation must be at least 1, got {self.candidates}")
-        return self
+    scenes: tuple[Annotated[str, known(SCENES.canonical)], ...] = ("tabletop", "clutter")
+    placements: Annotated[int, Field(ge=1)] = 1  # observations per instance and scene
+    candidates: Annotated[int, Field(ge=1)] = 40  # pinch candidates per observation
 
 
 def crop_box(mask: np.ndarray, size: int = CROP_PX) -> tuple[int, int]:

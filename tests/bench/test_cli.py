@@ -83,7 +83,7 @@ BAD_SUITE = "instances = 1\nworkerz = 3\n"
     ("--models", "gpt5", "unknown model 'gpt5'", known_names()),
     ("--methods", "magic", "unknown method 'magic'", METHODS.names()),
     ("--suite", "nosuch", "unknown suite 'nosuch'", suite_names()),
-    ("--suite", "bad.toml", "unknown key(s) workerz", ["instances", "models", "force_laws"]),
+    ("--suite", "bad.toml", "workerz = 3: unknown key", ["instances", "models", "force_laws"]),
     ("--produce", "strawbery", "unknown produce type 'strawbery'", list(catalog())),
     ("--force-laws", "hooke", "unknown force law 'hooke'", FORCE_LAWS.names()),
 ])
@@ -170,3 +170,32 @@ def test_perception_renders_with_the_d435_noise_unless_told_not_to(capsys, monke
     code, _, err = _bench(capsys, "perception", "--produce", "apple", "--out", str(tmp_path), *flag)
     assert code == 0, err
     assert seen["noise"] is (D435 if noise else None)
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["assets", "generate", "--instances", "0"], "--instances: must be an integer >= 1, got '0'"),
+    (["perception", "--instances", "-1"], "--instances: must be an integer >= 1, got '-1'"),
+    (["run", "--instances", "0"], "--instances: must be an integer >= 1"),
+    (["run", "--workers", "0"], "--workers: must be an integer >= 1, got '0'"),
+    (["run", "--limit", "-1"], "--limit: must be an integer >= 0, got '-1'"),
+    (["run", "--seed", "-1"], "--seed: must be an integer >= 0, got '-1'"),
+    (["run", "--llm-timeout", "nan"], "--llm-timeout: must be a number > 0, got 'nan'"),
+    (["dataset", "volume", "--out", "d", "--seeds", "0"], "--seeds: must be an integer >= 1"),
+    (["dataset", "volume", "--out", "d", "--placements", "0"], "--placements: must be an integer"),
+    (["dataset", "grasp", "--out", "d", "--candidates", "0"], "--candidates: must be an integer"),
+    (["dataset", "grasp", "--out", "d", "--seed-base", "-5"], "--seed-base: must be an integer"),
+    (["train", "volume", "--data", "d", "--epochs", "0"], "--epochs: must be an integer >= 1"),
+    (["assets", "import", "x.obj", "--type", "apple", "--mass-g", "-3"],
+     "--mass-g: must be a number > 0"),
+    (["perception", "--instance-names", "apple-000,apple-000"],
+     "--instance-names: names apple-000 more than once; name each once"),
+    (["run", "--methods", "oracle,oracle"], "--methods: names oracle more than once"),
+])
+def test_a_numeric_option_out_of_range_is_a_usage_error_naming_the_range(
+        capsys, tmp_path, monkeypatch, argv, message):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # no run folder, no instance, no dataset

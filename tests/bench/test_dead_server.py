@@ -193,13 +193,15 @@ def test_a_closed_port_is_refused_before_any_work(workspace, monkeypatch, capsys
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (["--llm-attempts", "0"], "llm.attempts must be at least 1, got 0"),
-    (["--llm-timeout", "-1"], "llm.timeout_s must be positive, got -1.0"),
-    (["--llm-breaker", "0"], "llm.breaker_threshold must be at least 1, got 0"),
+    (["--llm-attempts", "0"], "--llm-attempts: must be an integer >= 1, got '0'"),
+    (["--llm-timeout", "-1"], "--llm-timeout: must be a number > 0, got '-1'"),
+    (["--llm-breaker", "0"], "--llm-breaker: must be an integer >= 1, got '0'"),
 ])
 def test_bad_llm_flags_are_refused(workspace, capsys, args, message):
     root, suite = workspace
-    assert _run("--suite", str(suite), "--out", str(root / "runs"), *args) == 2
+    with pytest.raises(SystemExit) as exc:  # by the argument parser, before any work
+        _run("--suite", str(suite), "--out", str(root / "runs"), *args)
+    assert exc.value.code == 2
     assert message in capsys.readouterr().err and not (root / "runs").exists()
 
 
@@ -209,5 +211,5 @@ def test_an_unknown_llm_suite_key_is_refused_naming_the_valid_ones(workspace, ca
     bad.write_text(SUITE.replace("attempts =", "retries ="))
     assert _run("--suite", str(bad), "--out", str(root / "runs")) == 2
     err = capsys.readouterr().err
-    assert "unknown key(s) retries" in err
+    assert "[llm] retries = 3: unknown key" in err
     assert "timeout_s, attempts, breaker_threshold, check_reachable" in err

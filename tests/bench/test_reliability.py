@@ -265,44 +265,66 @@ def _toml(tmp_path: Path, text: str | bytes) -> str:
     return str(path)
 
 
+def _suite(text: str):
+    """The arguments of a run of a suite file holding ``text``."""
+    return lambda tmp_path: ["--suite", _toml(tmp_path, text)]
+
+
 BAD_RUNS = {
     "unknown detector": (lambda t: ["--suite", _toml(t, '[perception]\ndetector = "eyes"\n')],
                          "unknown detector 'eyes'; known: segmentation"),
     "unknown estimator": (lambda t: ["--suite", _toml(t, '[method_settings]\nestimator = "x"\n')],
                           "unknown volume estimator 'x'; known: obb"),
     "zero image width": (lambda t: ["--suite", _toml(t, "[perception]\nwidth = 0\n")],
-                         "width and height must be at least 1 pixel"),
-    "negative seed": (lambda t: ["--seed", "-1"], "seed must be 0 or more, got -1"),
+                         "[perception] width = 0: must be >= 1"),
     "negative tolerance": (lambda t: ["--suite", _toml(
-        t, "[tolerances.berries]\nlower = -0.1\nupper = 0.5\n")], "tolerances.berries must have"),
+        t, "[tolerances.berries]\nlower = -0.1\nupper = 0.5\n")],
+        "[tolerances.berries] lower = -0.1: must be >= 0 and <= 1"),
     "partial tolerance": (lambda t: ["--suite", _toml(t, "[tolerances.berries]\nlower = 0.1\n")],
-                          "tolerances.berries lacks key(s) upper; required: lower, upper"),
+                          "[tolerances.berries] upper: missing; required: lower, upper"),
     "nan tolerance": (lambda t: ["--suite", _toml(
-        t, "[tolerances.berries]\nlower = 0.1\nupper = nan\n")], "upper nan"),
+        t, "[tolerances.berries]\nlower = 0.1\nupper = nan\n")],
+        "[tolerances.berries] upper = nan: must be a finite number >= 0"),
     "non-utf8 suite": (lambda t: ["--suite", _toml(t, b"name = '\xff\xfe'\n")],
                        "is not valid TOML (UTF-8 text)"),
     "unreadable suite": (lambda t: ["--suite", str((t / "dir.toml").mkdir() or t / "dir.toml")],
                          "cannot read config file"),
     "out is a file": (lambda t: ["--out", str((t / "f").write_text("x") and t / "f")],
                       "not a folder); set --out to a folder you can write to"),
-    "zero workers": (lambda t: ["--workers", "0"], "--workers must be at least 1, got 0"),
-    "negative limit": (lambda t: ["--limit", "-1"], "--limit must be 0 or more episodes, got -1"),
     "empty produce": (lambda t: ["--suite", _toml(t, "produce = []\n")],
                       "produce = [] names nothing"),
     "empty methods": (lambda t: ["--suite", _toml(t, "methods = []\n")],
                       "methods = [] names nothing"),
-    "repeated methods": (lambda t: ["--methods", "oracle,oracle"],
-                         "methods names oracle more than once"),
-    "repeated produce": (lambda t: ["--produce", "apple,apple"],
-                         "produce names apple more than once"),
-    "repeated models": (lambda t: ["--models", "table,table"], "models names table more than once"),
-    "repeated force laws": (lambda t: ["--force-laws", "coulomb,coulomb"],
-                            "force_laws names coulomb more than once"),
     "repeated in a suite": (lambda t: ["--suite", _toml(t, 'produce = ["apple", "apple"]\n')],
-                            "produce names apple more than once"),
+                            "produce = [\"apple\", \"apple\"]: names apple more than once"),
     "suite name escapes": (lambda t: ["--suite", _toml(t, 'name = "../../x"\n')],
                            "suite name '../../x' names the run folder"),
+    "negative slip tolerance": (_suite("[execution]\nslip_tolerance_m = -1\n"),
+                                "[execution] slip_tolerance_m = -1: must be > 0"),
+    "zero timestep": (_suite("[execution]\ntimestep_s = 0\n"),
+                      "[execution] timestep_s = 0: must be > 0"),
+    "negative hold": (_suite("[execution]\nhold_s = -1\n"), "[execution] hold_s = -1: must be >= 0"),
+    "negative lift": (_suite("[execution]\nlift_m = -0.5\n"),
+                      "[execution] lift_m = -0.5: must be >= 0"),
+    "true for a count": (_suite("instances = true\n"), "instances = true: must be an integer >= 1"),
+    "zero llm attempts": (_suite("[llm]\nattempts = 0\n"), "[llm] attempts = 0: must be >= 1"),
+    "address without ray": (_suite('[executor]\naddress = "h:1"\n'),
+                            "[executor] a Ray address (h:1) needs the ray executor"),
+    "deformable rigid-only": (lambda t: ["--deformable", "--produce", "apple,banana"],
+                              "banana has no deformable variant; those that do: grape"),
+    "repeated in a suite's methods": (_suite('methods = ["oracle", "oracle"]\n'), "methods = [\"oracle\", \"oracle\"]: names oracle more than once"),
 }
+
+
+def test_every_bad_setting_of_a_suite_is_named_on_its_own_line(tmp_path, capsys):
+    suite = _toml(tmp_path, "[execution]\nslip_tolerance_m = -1\ntimestep_s = 0\n"
+                            "hold_s = -1\nlift_m = -0.5\n")
+    assert main(["run", "--suite", suite, "--out", str(tmp_path / "runs")]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert sorted(lines) == [f"bench: error: {suite}: [execution] {problem}" for problem in (
+        "hold_s = -1: must be >= 0", "lift_m = -0.5: must be >= 0",
+        "slip_tolerance_m = -1: must be > 0", "timestep_s = 0: must be > 0")]
+    assert not (tmp_path / "runs").exists()
 
 
 @pytest.mark.parametrize("case", BAD_RUNS, ids=list(BAD_RUNS))
@@ -401,7 +423,7 @@ def test_check_refuses_empty_or_nan_baselines_and_incomplete_runs(synthetic_run,
     ('{"suite": 5}', "suite must be a JSON dict, got 5"),
     ('{"suite": {}, "episodes_expected": "ten"}', "episodes_expected must be a JSON int"),
     ('{"created": "x"}', "lacks its suite"),
-    ('{"suite": {"seed": "zero"}}', "seed must be an integer"),
+    ('{"suite": {"seed": "zero"}}', 'seed = "zero": must be an integer >= 0'),
     ("\x00\x01\x02", "is not valid JSON"),
 ])
 def test_malformed_run_json_is_named_not_a_traceback(synthetic_run, capsys, text, message):

@@ -20,11 +20,13 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import httpx
 import numpy as np
+from pydantic import Field
 
+from dfgrasp.config import settings
 from dfgrasp.errors import ConfigError, ModelError, ModelUnreachableError
 from dfgrasp.reasoning.models import breaker
 from dfgrasp.reasoning.models.cache import CacheEntry, ResponseCache, cache_key
@@ -42,25 +44,15 @@ _GATEWAY_STATUSES = frozenset({502, 503, 504})
 REACHABILITY_TIMEOUT_S = 5.0
 
 
-@dataclass(frozen=True)
+@settings
 class ClientSettings:
     """How long and how often to try a model: the suite's ``[llm]`` table, ``bench run --llm-*``."""
 
-    timeout_s: float = 60.0  # per HTTP attempt
-    attempts: int = 5  # HTTP attempts per request, the first included
-    breaker_threshold: int = 5  # consecutive transport failures that stop all requests to a model
+    timeout_s: Annotated[float, Field(gt=0)] = 60.0  # per HTTP attempt
+    attempts: Annotated[int, Field(ge=1)] = 5  # HTTP attempts per request, the first included
+    # consecutive transport failures that stop all requests to a model
+    breaker_threshold: Annotated[int, Field(ge=1)] = 5
     check_reachable: bool = True  # connect to every remote model's base URL before a run
-
-    def validate(self) -> ClientSettings:
-        if not self.timeout_s > 0:
-            raise ConfigError(f"llm.timeout_s must be positive, got {self.timeout_s}")
-        if self.attempts < 1:
-            raise ConfigError(f"llm.attempts must be at least 1, got {self.attempts}")
-        if self.breaker_threshold < 1:
-            raise ConfigError(
-                f"llm.breaker_threshold must be at least 1, got {self.breaker_threshold}"
-            )
-        return self
 
 
 @dataclass(frozen=True)
