@@ -17,19 +17,19 @@ from typing import Any
 
 import numpy as np
 
-from dfgrasp.env.instances import flex_reference
 from dfgrasp.bench.ray_models import ServedClient
 from dfgrasp.bench.suite import Suite
 from dfgrasp.env import EpisodeSetup, GraspEnvironment, prepare_scene, run_policy
+from dfgrasp.env.instances import flex_reference
 from dfgrasp.errors import DfgraspError, NoGraspError, ReplyParseError
 from dfgrasp.methods import METHODS, MethodContext
 from dfgrasp.perception import PerceptionConfig, perceive
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models import serve_clients, shared_client
+from dfgrasp.records import EpisodeResult, ExecutionTrace, Outcome
 from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
-from dfgrasp.types import (EpisodeResult, EpisodeSpec, ExecutionTrace, GraspPlan, Observation,
-                           Outcome, ProduceInstance)
+from dfgrasp.types import EpisodeSpec, GraspPlan, Observation, ProduceInstance
 
 
 @dataclass(frozen=True)

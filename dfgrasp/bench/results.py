@@ -20,8 +20,8 @@ from typing import Any
 from dfgrasp.errors import ConfigError
 from dfgrasp.provenance import git_commit, versions
 from dfgrasp.readers import read_json, read_jsonl
+from dfgrasp.records import EpisodeResult
 from dfgrasp.redact import redact_data
-from dfgrasp.types import EpisodeResult
 
 SCHEMA_VERSION = 1
 RUN_FILE = "run.json"

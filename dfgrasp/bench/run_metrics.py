@@ -14,10 +14,19 @@ from typing import Any
 from dfgrasp.bench.results import EPISODES_FILE, RowScan, read_run_json, result_of, scan_rows
 from dfgrasp.bench.suite import Suite, suite_of_run
 from dfgrasp.produce.catalog import CATEGORIES
-from dfgrasp.scoring.metrics import (DamageMetrics, ForceMetrics, MassMetrics, OutcomeMetrics,
-                                     VolumeMetrics, damage_metrics, force_metrics, mass_metrics,
-                                     outcome_metrics, volume_metrics)
-from dfgrasp.types import EpisodeResult
+from dfgrasp.records import EpisodeResult
+from dfgrasp.scoring.metrics import (
+    DamageMetrics,
+    ForceMetrics,
+    MassMetrics,
+    OutcomeMetrics,
+    VolumeMetrics,
+    damage_metrics,
+    force_metrics,
+    mass_metrics,
+    outcome_metrics,
+    volume_metrics,
+)
 
 CATEGORY_ORDER = (*CATEGORIES, "all")  # the paper's order, then the pooled row
 Series = tuple[str, str, str]  # (model, method, force law); "-" for a method's own force

@@ -23,13 +23,21 @@ from tqdm import tqdm
 
 from dfgrasp.bench import endpoints
 from dfgrasp.bench.assets import suite_refs
-from dfgrasp.env.instances import InstanceRef, ensure
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
 from dfgrasp.bench.ray_models import RayModels
-from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir, drop_rows,
-                                   drop_orphan_calls, open_run_dir, read_rows, set_expected,
-                                   write_run_json)
+from dfgrasp.bench.results import (
+    EPISODES_FILE,
+    EpisodeWriter,
+    create_run_dir,
+    drop_orphan_calls,
+    drop_rows,
+    open_run_dir,
+    read_rows,
+    set_expected,
+    write_run_json,
+)
 from dfgrasp.bench.suite import ExecutorSettings, Suite
+from dfgrasp.env.instances import InstanceRef, ensure
 from dfgrasp.errors import ConfigError, RunStoppedError
 from dfgrasp.jobs.executor import Executor, InProcess, ProcessPool, TaskFailed
 from dfgrasp.jobs.ray import RayCluster
@@ -37,8 +45,9 @@ from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models import breaker, check_ready
 from dfgrasp.reasoning.models.registry import spec_for
+from dfgrasp.records import EpisodeResult
 from dfgrasp.sim.scene import SCENES
-from dfgrasp.types import EpisodeResult, EpisodeSpec
+from dfgrasp.types import EpisodeSpec
 from dfgrasp.viz.view import RECORDINGS_DIR
 
 NO_MODEL = "-"  # the model column of methods that ask no LLM

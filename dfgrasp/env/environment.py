@@ -40,14 +40,14 @@ from dm_env import specs
 
 from dfgrasp.errors import ConfigError, SimulationError
 from dfgrasp.produce.catalog import catalog, label
+from dfgrasp.records import EpisodeScore, ExecutionTrace, Outcome
 from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim.episode import CONTROL_TIMESTEP_S, MAX_PALM_SPEED_M_S, PHASES, GraspEpisode
 from dfgrasp.sim.gripper import GRIPPER
 from dfgrasp.sim.scene import Scene
 from dfgrasp.sim.stepping import substeps_for
-from dfgrasp.types import (EpisodeScore, ExecutionConfig, ExecutionTrace, GraspPose, Outcome,
-                           Perception, ProduceInstance)
+from dfgrasp.types import ExecutionConfig, GraspPose, Perception, ProduceInstance
 
 _UNTIL_THE_END = 10**9  # control steps: far more than any schedule has
 LABELS: tuple[str, ...] = tuple(label(name) for name in catalog().names())

@@ -15,13 +15,13 @@ import numpy as np
 import trimesh
 
 from dfgrasp.env.environment import hold
+from dfgrasp.env.reference import reference_pose
 from dfgrasp.produce import store
 from dfgrasp.produce.catalog import produce_type
+from dfgrasp.records import ExecutionTrace
 from dfgrasp.sim.observe import GRIPPER
-from dfgrasp.env.reference import reference_pose
 from dfgrasp.sim.scene import Placement, Scene
-from dfgrasp.types import (ExecutionConfig, ExecutionTrace, MassProperties, ProduceInstance,
-                           VisualPart)
+from dfgrasp.types import ExecutionConfig, MassProperties, ProduceInstance, VisualPart
 
 SHAPES = ("ellipsoid", "box", "mushroom")
 # close, ramp to the force and settle there; no lift: the deformation of a squeeze is the topic

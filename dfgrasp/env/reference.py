@@ -18,9 +18,10 @@ from dfgrasp.env.policies import HoldForce
 from dfgrasp.errors import SimulationError
 from dfgrasp.geometry import plan_pinch
 from dfgrasp.produce.catalog import label
+from dfgrasp.records import ExecutionTrace
 from dfgrasp.sim.gripper import GRIPPER, MAX_FORCE_N, PAD_HALF_HEIGHT_M, PAD_HALF_WIDTH_M
 from dfgrasp.sim.scene import Placement, Scene
-from dfgrasp.types import ExecutionConfig, ExecutionTrace, GraspPose, ProduceInstance
+from dfgrasp.types import ExecutionConfig, GraspPose, ProduceInstance
 
 G = 9.81
 TABLE_CLEARANCE_M = 0.002  # the pad's lower edge stays this far above the table

@@ -19,9 +19,12 @@ import time
 import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
+from pydantic import Field
 
+from dfgrasp.config import known, settings
 from dfgrasp.errors import ConfigError, DfgraspError
 from dfgrasp.jobs.executor import jobs_executor, run_jobs
 from dfgrasp.perception import perceive
@@ -42,26 +45,21 @@ DATA_FILE = "volume.npz"
 META_FILE = "dataset.json"
 
 
-@dataclass(frozen=True)
+@settings
 class DatasetSpec:
-    types: tuple[str, ...]
-    seeds: tuple[int, ...]
-    placements: int = 1  # observations per instance
+    types: tuple[Annotated[str, known(lambda t: catalog().canonical(t))], ...]
+    seeds: Annotated[tuple[int, ...], Field(min_length=1)]
+    placements: Annotated[int, Field(ge=1)] = 1  # observations per instance
     noise: bool = True
-    width: int = 640
-    height: int = 480
-    points: int = POINTS
+    width: Annotated[int, Field(ge=1)] = 640
+    height: Annotated[int, Field(ge=1)] = 480
+    points: Annotated[int, Field(ge=1)] = POINTS
 
-    def validate(self) -> DatasetSpec:
-        for t in self.types:
-            catalog().canonical(t)
-        if not self.seeds or self.placements < 1:
-            raise ConfigError("a dataset needs at least one seed and one placement per instance")
+    def __post_init__(self) -> None:
         clash = sorted(s for s in self.seeds if s < TRAINING_SEED_BASE)
         if clash:
-            raise ConfigError(f"dataset seeds {clash[:5]} are benchmark instance seeds; "
-                              f"training seeds start at {TRAINING_SEED_BASE}")
-        return self
+            raise ValueError(f"dataset seeds {clash[:5]} are benchmark instance seeds; "
+                             f"training seeds start at {TRAINING_SEED_BASE}")
 
 
 def resample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:

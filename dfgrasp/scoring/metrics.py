@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dfgrasp.types import EpisodeResult, Outcome
+from dfgrasp.records import EpisodeResult, Outcome
 
 MIN_DENOMINATOR_KG = 5e-4  # the paper floors MAPE denominators; the lightest item is ~1 g
 

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dfgrasp.types import EpisodeScore, ExecutionTrace, Outcome, ProduceInstance
+from dfgrasp.records import EpisodeScore, ExecutionTrace, Outcome
+from dfgrasp.types import ProduceInstance
 
 
 @dataclass(frozen=True)

@@ -27,14 +27,21 @@ import numpy as np
 
 from dfgrasp.errors import SimulationError
 from dfgrasp.geometry import wrap_half_turn
+from dfgrasp.records import ExecutionTrace
 from dfgrasp.sim.episode_record import Series, SlipTracker
 from dfgrasp.sim.flex_measure import DeformationTracker
 from dfgrasp.sim.gripper import PAD_FACE_OPEN_M
-from dfgrasp.sim.schedule import (finger_servo, finger_travel_for, gentle_close_force, palm_path,
-                                  phase_steps, shake_offsets)
 from dfgrasp.sim.scene import Scene, check_stable
+from dfgrasp.sim.schedule import (
+    finger_servo,
+    finger_travel_for,
+    gentle_close_force,
+    palm_path,
+    phase_steps,
+    shake_offsets,
+)
 from dfgrasp.sim.stepping import Stepper, substeps_for
-from dfgrasp.types import ExecutionConfig, ExecutionTrace, GraspPose
+from dfgrasp.types import ExecutionConfig, GraspPose
 
 APPROACH_HEIGHT_M = 0.04  # the palm descends this far onto the grasp pose
 CONTACT_FRACTION = 0.5  # a pad is in contact when it reads this share of the closing force

@@ -23,8 +23,8 @@ import numpy as np
 import scipy.sparse
 
 from dfgrasp.errors import SimulationError
+from dfgrasp.records import DeformationRecord
 from dfgrasp.sim import deformable, names
-from dfgrasp.types import DeformationRecord
 
 _CORNERS = np.array([(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)])  # (8, 3)
 CONTACT_DEPTH_SHARE = 0.5  # vertices this share as deep as the deepest form the contact

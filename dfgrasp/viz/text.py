@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from dfgrasp.types import ExecutionTrace, LLMCall
+from dfgrasp.records import ExecutionTrace
+from dfgrasp.types import LLMCall
 
 # (row field, label, scale, unit) of the outcome table
 OUTCOME_FIELDS = (

@@ -14,7 +14,7 @@ import pytest
 
 from dfgrasp.bench.results import EpisodeWriter, set_expected, write_run_json
 from dfgrasp.bench.suite import Suite
-from dfgrasp.types import EpisodeResult
+from dfgrasp.records import EpisodeResult
 
 G = 9.81
 # category -> (produce, mass kg, friction, crush force N)

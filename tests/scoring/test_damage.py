@@ -12,10 +12,10 @@ import pytest
 from dfgrasp.errors import UnknownNameError
 from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import catalog
+from dfgrasp.records import DeformationRecord, ExecutionTrace, Outcome
 from dfgrasp.scoring.damage import MODEL_RATIOS, hertz_pinch, limits_for, pinch_radius_m
 from dfgrasp.scoring.outcome import DamageLimits, score_episode
-from dfgrasp.types import (DeformationRecord, ExecutionTrace, MassProperties, Outcome,
-                           ProduceInstance)
+from dfgrasp.types import MassProperties, ProduceInstance
 
 
 def _instance(produce: str = "strawberry", crush_n: float | None = None,

@@ -11,19 +11,20 @@ import numpy as np
 import pytest
 import trimesh
 
+from dfgrasp.env import hold
+from dfgrasp.env.flex_probes import probe_instance, squeeze
+from dfgrasp.env.reference import find_reference_force, holds
 from dfgrasp.errors import SimulationError
 from dfgrasp.produce import elastic
 from dfgrasp.produce.catalog import produce_type
 from dfgrasp.produce.generate import generate_set
+from dfgrasp.records import Outcome
 from dfgrasp.scoring.damage import limits_for
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim import deformable
 from dfgrasp.sim.flex_measure import kabsch
-from dfgrasp.env.flex_probes import probe_instance, squeeze
-from dfgrasp.env import hold
-from dfgrasp.env.reference import find_reference_force, holds
 from dfgrasp.sim.scene import Placement, Scene
-from dfgrasp.types import ExecutionConfig, Outcome
+from dfgrasp.types import ExecutionConfig
 
 SHAPE = {"part-of-produce": "box", "mushroom-family": "mushroom"}
 
@@ -324,8 +325,8 @@ def test_flex_reference_force_is_within_its_tolerance_of_a_direct_check(strawber
 
 def test_flex_reference_is_read_from_its_own_versioned_meta_key(strawberry, root):
     from dfgrasp.env.instances import flex_reference
-    from dfgrasp.produce import store
     from dfgrasp.env.reference import FLEX_REFERENCE_VERSION
+    from dfgrasp.produce import store
 
     inst = replace(strawberry, ref_force_n=0.16)
     store.write_meta(inst, extra={store.FLEX_REFERENCE_KEY: {"force_n": 0.15,
@@ -355,10 +356,10 @@ def test_every_generated_instance_builds_and_settles_as_a_flex(generated, produc
 
 def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
     """Bad input: the episode rows of an instance whose body cannot be tetrahedralised say so."""
-    from dfgrasp.env.instances import measure_reference
     from dfgrasp.bench.episodes import InstanceTask, iter_instance
     from dfgrasp.bench.runner import episode_specs
     from dfgrasp.bench.suite import load_suite
+    from dfgrasp.env.instances import measure_reference
     from dfgrasp.produce import store
 
     inst = generated["strawberry"]
@@ -419,10 +420,10 @@ def test_a_flex_that_does_not_come_to_rest_ends_as_an_error_row(tmp_path, monkey
     its lumped mass, as before `deformable.balance_weight`); settling says so, and its episode
     rows and flex F_min carry the reason instead of a pinch that never finds the item."""
     monkeypatch.setattr(deformable, "WEIGHTLESS_NODE_SHARE", 0.0)
-    from dfgrasp.env.instances import measure_reference
     from dfgrasp.bench.episodes import InstanceTask, iter_instance
     from dfgrasp.bench.runner import episode_specs
     from dfgrasp.bench.suite import load_suite
+    from dfgrasp.env.instances import measure_reference
     from dfgrasp.produce import store
 
     inst = generate_set(["strawberry"], [1], root=tmp_path, progress=False)[0]

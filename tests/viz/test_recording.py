@@ -6,11 +6,26 @@ import numpy as np
 import pytest
 import trimesh
 
+from dfgrasp.records import ExecutionTrace
 from dfgrasp.sim.scene import Placement, Scene
-from dfgrasp.types import (CameraFrame, CameraIntrinsics, EpisodeSpec, ExecutionTrace,
-                           GraspPlan, GraspPose, GraspRect, GripperSpec, LLMCall, MassProperties,
-                           Message, Observation, OrientedBox, Perception, PhysicalEstimate,
-                           ProduceInstance, VisualPart)
+from dfgrasp.types import (
+    CameraFrame,
+    CameraIntrinsics,
+    EpisodeSpec,
+    GraspPlan,
+    GraspPose,
+    GraspRect,
+    GripperSpec,
+    LLMCall,
+    MassProperties,
+    Message,
+    Observation,
+    OrientedBox,
+    Perception,
+    PhysicalEstimate,
+    ProduceInstance,
+    VisualPart,
+)
 from dfgrasp.viz import view
 from dfgrasp.viz.view import recording_path, view_episode
 

@@ -27,11 +27,13 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import httpx
 import numpy as np
+from pydantic import Field
 
+from dfgrasp.config import settings
 from dfgrasp.errors import ConfigError, ModelError, ModelUnreachableError, ReplyParseError
 from dfgrasp.reasoning.models import breaker
 from dfgrasp.reasoning.models.cache import CacheEntry, ResponseCache, cache_key
@@ -47,25 +49,15 @@ RATE_LIMITED = 429
 REACHABILITY_TIMEOUT_S = 5.0
 
 
-@dataclass(frozen=True)
+@settings
 class ClientSettings:
     """How long and how often to try a model: the suite's ``[llm]`` table, ``bench run --llm-*``."""
 
-    timeout_s: float = 60.0  # per HTTP attempt; a request's time budget is attempts x this
-    attempts: int = 5  # HTTP attempts per request, the first included
-    breaker_threshold: int = 5  # consecutive failures that stop all requests to a model
+    timeout_s: Annotated[float, Field(gt=0)] = 60.0  # per HTTP attempt; a request's budget is attempts x this
+    attempts: Annotated[int, Field(ge=1)] = 5  # HTTP attempts per request, the first included
+    # consecutive failures (no answer, a 5xx, a request given up on 429) that stop a model
+    breaker_threshold: Annotated[int, Field(ge=1)] = 5
     check_reachable: bool = True  # connect to every remote model's base URL before a run
-
-    def validate(self) -> ClientSettings:
-        if not self.timeout_s > 0:
-            raise ConfigError(f"llm.timeout_s must be positive, got {self.timeout_s}")
-        if self.attempts < 1:
-            raise ConfigError(f"llm.attempts must be at least 1, got {self.attempts}")
-        if self.breaker_threshold < 1:
-            raise ConfigError(
-                f"llm.breaker_threshold must be at least 1, got {self.breaker_threshold}"
-            )
-        return self
 
 
 @dataclass(frozen=True)
