@@ -6,14 +6,14 @@ each scene replayed, perceived in full with each planner, the rectangle scored a
 simulator's positives and the pinch run at the oracle's force); the rows go to
 ``--out``/heldout.json.
 
-    python benchmarks/grasp_eval.py --data /work/data/grasp3
+    python benchmarks/grasp_eval.py --data data/grasp3
 
 With ``--data`` and ``--positives``: the conversion check. Every simulator positive of the
 held-out observations goes through the learned planner's rectangle-to-pose conversion
 (``grasp_learned.rect_pose``) and the episode, without the network: the rows go to
 ``--out``/conversion.json.
 
-    python benchmarks/grasp_eval.py --data /work/data/grasp3 --positives --seeds 1004
+    python benchmarks/grasp_eval.py --data data/grasp3 --positives --seeds 1004
 
 With ``--data`` and ``--loco DIR``: leave one category out through episodes. ``DIR`` holds
 the split checkpoints ``bench train grasp --loco --out X.pt`` writes (``X-loco/CATEGORY.pt``,
@@ -21,13 +21,13 @@ each trained on the other seven categories); each category's observations (defau
 seed) are perceived with its split's learned planner and run at the oracle's force; the rows
 go to ``--out``/loco.json.
 
-    python benchmarks/grasp_eval.py --data /work/data/grasp3 --loco /work/data/grasp3_loco-loco
+    python benchmarks/grasp_eval.py --data data/grasp3 --loco data/grasp3_loco-loco
 
 With ``--tables FILE ...``: the tables of rows written earlier (``heldout.json``,
 ``loco.json``), pooled: e.g. the held-out seeds of two datasets.
 
-    python benchmarks/grasp_eval.py --tables /work/data/grasp3_eval/heldout.json \
-        /work/data/grasp4_eval/heldout.json
+    python benchmarks/grasp_eval.py --tables data/grasp3_eval/heldout.json \
+        data/grasp4_eval/heldout.json
 
 With ``--produce``: the benchmark's own runs. Each planner runs the ``oracle`` method (true
 mass and friction, Coulomb force: the force is right, so what fails is the grasp) over the

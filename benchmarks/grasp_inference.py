@@ -8,7 +8,7 @@ transposed convolution at 32 channels, untrained: the cost does not depend on th
 the ratio. Prints the median wall time and the median process CPU time per crop: on a loaded
 machine the wall time includes waiting for the core, the CPU time does not.
 
-    python benchmarks/grasp_inference.py --repeats 50 --data /work/data/grasp2
+    python benchmarks/grasp_inference.py --repeats 50 --data data/grasp2
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ statics label not?
 2. The cheap label (geometry and statics, stored beside every episode label) against the
    episode labels over the whole dataset, per category and by the episode's outcome.
 
-    python benchmarks/grasp_labels.py --data /work/data/grasp3 --sample 50 --seed 1
+    python benchmarks/grasp_labels.py --data data/grasp3 --sample 50 --seed 1
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ mask's outline (yellow) and its best quality printed. One sheet per scene, with 
 on stdout (best quality, whether it meets the Cornell metric, how far the best pixel lies from
 the nearest positive's centre).
 
-    python benchmarks/grasp_maps.py --data /work/data/grasp2 --seeds 1002 --out /work/data/maps
+    python benchmarks/grasp_maps.py --data data/grasp2 --seeds 1002 --out data/maps
 """
 
 from __future__ import annotations

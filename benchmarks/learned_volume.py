@@ -11,7 +11,7 @@ deterministic and the figures agree exactly; elsewhere (another CPU, BLAS or tor
 float rounding can change the trajectory, and the claim is that every held-out per-category
 MAPE stays within ``TOLERANCE_PP`` percentage points (the pooled "all" within half that).
 
-    python benchmarks/learned_volume.py --data /work/data/volume
+    python benchmarks/learned_volume.py --data data/volume
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ volume MAPE, STD and median APE pooled and per category, the same scores as
 ``bench train volume``. One training per variant, one thread, seeded: a rerun prints the same
 figures on the same machine.
 
-    python benchmarks/learned_volume_ablation.py --data /work/data/volume2 --variants shipped,40-epochs
+    python benchmarks/learned_volume_ablation.py --data data/volume2 --variants shipped,40-epochs
 """
 
 from __future__ import annotations

@@ -20,8 +20,8 @@ from dfgrasp.learned.volume_model import build_model
 CHECKPOINT_FORMAT = 2  # 2: the PointNets' heads see the hand features over the scale
 PACKAGED = Path(__file__).parent / "data" / "volume.pt"
 ENV = "DFGRASP_VOLUME_CHECKPOINT"
-REBUILD = ("bench dataset volume --out /work/data/volume2 --seeds 10 --placements 8 && "
-           "bench train volume --data /work/data/volume2 --loco")
+REBUILD = ("bench dataset volume --out data/volume2 --seeds 10 --placements 8 && "
+           "bench train volume --data data/volume2 --loco")
 MODEL_NAMES = ("learned", "learned-fused", "features")
 
 

@@ -44,7 +44,7 @@ CHECKPOINT_FORMAT = 3  # 2: the last transposed convolution's width is the confi
 PACKAGED = Path(__file__).parent / "data" / "grasp.pt"
 ENV = "DFGRASP_GRASP_CHECKPOINT"
 REBUILD = (
-    "bench dataset grasp --out /work/data/grasp3 && bench train grasp --data /work/data/grasp3")
+    "bench dataset grasp --out data/grasp3 && bench train grasp --data data/grasp3")
 
 
 @dataclass(frozen=True)
@@ -302,7 +302,7 @@ def train_grasp_command(data_dir: Path, out: Path | None = None, epochs: int | N
     cfg = GraspTrainConfig(seed=seed, **({} if epochs is None else {"epochs": epochs}))
     if loco and out is None:
         raise ConfigError("--loco writes its eight split checkpoints beside the checkpoint: give "
-                          "--out outside the package (e.g. --out /work/data/grasp3_loco.pt)")
+                          "--out outside the package (e.g. --out data/grasp3_loco.pt)")
     if cfg.epochs < 1:
         raise ConfigError(f"epochs must be at least 1, got {cfg.epochs}")
     ds = load_grasp_dataset(data_dir)
