@@ -75,7 +75,7 @@ def main() -> None:
         os.environ["DFGRASP_QWEN14B_BASE_URL"] = f"http://127.0.0.1:{server.server_address[1]}/v1"
         suite = Suite(name="dead-server", produce=produce, instances=1, repeats=args.repeats,
                       models=("qwen14b",), methods=("reasoning-only",), force_laws=("coulomb",),
-                      llm=dataclasses.replace(settings, breaker_threshold=threshold)).validate()
+                      llm=dataclasses.replace(settings, breaker_threshold=threshold))
         start = time.perf_counter()
         outcome = run(suite, root / label.replace(" ", "-"), workers=args.workers,
                       progress=False)

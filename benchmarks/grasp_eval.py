@@ -149,7 +149,7 @@ def benchmark_runs(args: argparse.Namespace) -> None:
         rows = {}
         for planner in PLANNERS:
             suite = Suite(name=f"grasp-{planner}-{scene}", methods=("oracle",), scene=scene,
-                          perception=PerceptionSettings(grasp_planner=planner), **select).validate()
+                          perception=PerceptionSettings(grasp_planner=planner), **select)
             run_dir = args.out / f"{planner}-{scene}"
             run(suite, run_dir, workers=args.workers, progress=False)
             rows[planner] = read_rows(run_dir)

@@ -55,7 +55,7 @@ def _specs(models: int, types: int, instances: int, laws: tuple[str, ...], defor
     names = [n.replace("<model-id>", "study") for n in known_names()][:models]
     suite = Suite(produce=tuple(list(catalog())[:types]), instances=instances,
                   models=tuple(names), methods=ALL_METHODS, force_laws=laws,
-                  deformable=deformable).validate()
+                  deformable=deformable)
     fake = [SimpleNamespace(name=f"{t}-{k:03d}") for t in suite.produce_types()
             for k in range(instances)]
     return episode_specs(suite, fake), len(fake), names

@@ -63,12 +63,7 @@ def settings(cls: type[C]) -> type[C]:
             raise config_error(exc, cls, cls.__name__) from None
 
     cls.__init__ = __init__
-    cls.validate = _validated  # construction validates: the old explicit step is a no-op
     return cls
-
-
-def _validated(self: C) -> C:
-    return self
 
 
 def check_known(canonical: Callable[[str], str], name: str) -> str:

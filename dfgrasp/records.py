@@ -1,7 +1,5 @@
-"""What an episode produced: the simulator's trace, its score and the result row.
-
-Re-exported by ``dfgrasp.types`` (the stages' data flow is described there).
-"""
+"""What an episode produced: the simulator's trace, its score and the result row (the last
+stages of the data flow that ``dfgrasp.types`` describes)."""
 
 from __future__ import annotations
 

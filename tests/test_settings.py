@@ -29,6 +29,7 @@ from dfgrasp.types import ExecutionConfig
     (lambda: Tolerance(0.1, -1), "Tolerance: upper = -1: must be >= 0"),
     (lambda: Suite(calibration_fraction=1.0), "calibration_fraction = 1.0: must be >= 0 and < 1"),
     (lambda: Suite(repeats=0), "Suite: repeats = 0: must be >= 1"),
+    (lambda: Suite(instances=1001), "Suite: instances = 1001: must be >= 1 and <= 1000"),
     (lambda: GraspDatasetSpec(types=("apple",), seeds=(1000,), candidates=0),
      "GraspDatasetSpec: candidates = 0: must be >= 1"),
     (lambda: ExecutorSettings("process", "h:1"), "a Ray address (h:1) needs the ray executor"),
@@ -50,7 +51,7 @@ def test_several_problems_give_one_line_each():
     with pytest.raises(ConfigError) as exc:
         build(Suite, {"instances": 0, "seed": -1, "execution": {"lift_m": -0.5}}, "my.toml")
     assert str(exc.value).splitlines() == [
-        "my.toml: instances = 0: must be >= 1",
+        "my.toml: instances = 0: must be >= 1 and <= 1000",
         "my.toml: seed = -1: must be >= 0",
         "my.toml: [execution] lift_m = -0.5: must be >= 0",
     ]

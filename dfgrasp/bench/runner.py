@@ -216,7 +216,7 @@ def run(suite: Suite, run_dir: Path | None = None, workers: int = 1, limit: int 
     ``executor`` and ``ray_address`` replace the suite's ``[executor]`` settings: where the
     episodes run, not what they are (a resumed run may change them)."""
     settings = dataclasses.replace(suite.executor, kind=executor or suite.executor.kind,
-                                   address=ray_address or suite.executor.address).validate()
+                                   address=ray_address or suite.executor.address)
     if record and settings.address:
         raise ConfigError("--record writes recordings from the workers' own disks; record on "
                           "this machine (--executor process, or ray without --ray-address)")

@@ -25,6 +25,7 @@ from dfgrasp.perception.detection import DETECTORS
 from dfgrasp.perception.grasp import GRASP_PLANNERS
 from dfgrasp.perception.volume import ESTIMATORS
 from dfgrasp.produce.catalog import CATEGORIES, catalog
+from dfgrasp.produce.generate import TRAINING_SEED_BASE
 from dfgrasp.reasoning.force_laws import FORCE_LAWS
 from dfgrasp.reasoning.models import ClientSettings
 from dfgrasp.reasoning.models.registry import spec_for
@@ -143,7 +144,9 @@ class Suite:
     description: str = ""
     produce: ProduceNames = ()  # empty: every type (of `categories`)
     categories: CategoryNames = ()
-    instances: Annotated[int, Field(ge=1)] = 3  # per type, instance seeds 0 .. instances - 1
+    # per type, instance seeds 0 .. instances - 1; the seeds from TRAINING_SEED_BASE on are
+    # the learned stages' training data, never scored
+    instances: Annotated[int, Field(ge=1, le=TRAINING_SEED_BASE)] = 3
     # these instances (generated or imported, by name) instead of produce x instances
     instance_names: InstanceNames = ()
     models: ModelNames = ("table",)

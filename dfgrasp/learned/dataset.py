@@ -198,7 +198,6 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     processes here."""
     from tqdm import tqdm
 
-    spec = spec.validate()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     # seed-major: a build stopped early has every type's first seeds

@@ -327,7 +327,6 @@ def build_grasp_dataset(out_dir: Path, spec: GraspDatasetSpec, workers: int = 1,
     from tqdm import tqdm
 
 
-    spec = spec.validate()
     out_dir = Path(out_dir)
     held = _held_seeds(out_dir, spec)
     new_seeds = [s for s in spec.seeds if s not in held]

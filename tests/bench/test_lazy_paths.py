@@ -27,7 +27,7 @@ def _made(assets) -> dict[str, bool]:
 def test_limit_then_resume_from_an_empty_store_make_what_their_episodes_load(
         tmp_path, monkeypatch, scene):
     offline_env(monkeypatch, tmp_path)
-    suite = Suite(name="lazy", scene=scene, **LAZY).validate()
+    suite = Suite(name="lazy", scene=scene, **LAZY)
     assets = tmp_path / "assets"
     first = run(suite, tmp_path / "run", limit=2, progress=False, asset_root=assets)
     rows = read_rows(tmp_path / "run")
@@ -48,7 +48,7 @@ def test_limit_then_resume_from_an_empty_store_make_what_their_episodes_load(
 
 def test_named_instances_make_only_themselves(tmp_path, monkeypatch):
     offline_env(monkeypatch, tmp_path)
-    suite = Suite(name="named", instance_names=("grape-004",), **LAZY).validate()
+    suite = Suite(name="named", instance_names=("grape-004",), **LAZY)
     outcome = run(suite, tmp_path / "run", progress=False, asset_root=tmp_path / "assets")
     assert outcome.written == 1 and read_rows(tmp_path / "run")[0]["outcome"] != "error"
     assert _made(tmp_path / "assets") == {"grape-004": True}

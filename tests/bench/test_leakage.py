@@ -104,7 +104,7 @@ def leakage_run(tmp_path_factory, generated):
         assets = root / "assets"
         _stand_in_reference_forces(copy_instances(generated, TYPES, assets))
         suite = Suite(name="leakage", instances=1, models=("table",), methods=LLM_METHODS)
-        run(suite.validate(), root / "run", workers=2, progress=False, asset_root=assets)
+        run(suite, root / "run", workers=2, progress=False, asset_root=assets)
     return SimpleNamespace(run_dir=root / "run", assets=assets)
 
 
@@ -173,7 +173,7 @@ def test_scanner_catches_a_method_that_leaks_through_the_runner(leakage_run, tmp
     monkeypatch.setitem(METHODS._items, "reasoning-only",
                         dataclasses.replace(honest, run=leaky, needs_truth=True))
     suite = Suite(name="leaky", produce=("strawberry",), instances=1, models=("table",),
-                  methods=("reasoning-only",)).validate()
+                  methods=("reasoning-only",))
     run(suite, tmp_path / "run", workers=1, progress=False, asset_root=leakage_run.assets)
     leaks = scan_run(tmp_path / "run", leakage_run.assets)
     # only the friction prompt names the pad material
@@ -194,7 +194,7 @@ def test_the_learned_volume_does_not_see_the_recorded_truth(leakage_run, tmp_pat
                                        density_kg_m3=inst.density_kg_m3 / 2),
                    extra={"reference_force": {"force_n": inst.ref_force_n, "reason": "copy"}})
     suite = Suite(name="altered", produce=("apple", "banana", "lettuce"), instances=1,
-                  models=("table",), methods=("learned",)).validate()
+                  models=("table",), methods=("learned",))
     run(suite, tmp_path / "run", workers=1, progress=False, asset_root=assets)
     altered = {r["instance"]: r for r in read_rows(tmp_path / "run")}
     for r in rows:

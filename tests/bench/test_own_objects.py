@@ -261,7 +261,7 @@ def test_suite_file_may_name_instances(imported, tmp_path):
 
 def test_limit_and_resume_prepare_only_the_instances_they_run(tmp_path):
     root = tmp_path / "assets"
-    suite = Suite(produce=("grape", "cherry"), instances=3, methods=("oracle",)).validate()
+    suite = Suite(produce=("grape", "cherry"), instances=3, methods=("oracle",))
     run_dir = tmp_path / "run"
     first = runner.run(suite, run_dir, limit=2, progress=False, asset_root=root)
     assert first.written == 2

@@ -42,7 +42,7 @@ from tests.reasoning.conftest import FakeServer  # noqa: E402
 TYPES = ("strawberry", "apple")
 SMALL = Suite(name="small", produce=TYPES, instances=1, models=("table",),
               methods=("paper", "deligrasp", "fixed-force", "oracle"),
-              force_laws=("coulomb",)).validate()
+              force_laws=("coulomb",))
 N_EPISODES = len(TYPES) * len(SMALL.methods)
 # the default suite over TYPES: every method and force law, its perception and settings
 DEFAULT_LIKE = load_suite("default").replace(produce=TYPES, categories=(), instances=1)

@@ -177,7 +177,7 @@ def test_a_signal_just_after_a_row_is_written_still_counts_the_row(assets, tmp_p
         os.kill(os.getpid(), signal.SIGINT)  # handled here, before the runner counts the row
 
     monkeypatch.setattr(results.EpisodeWriter, "write", write_then_ctrl_c)
-    suite = Suite(produce=tuple(TYPES), instances=1, methods=("fixed-force", "oracle")).validate()
+    suite = Suite(produce=tuple(TYPES), instances=1, methods=("fixed-force", "oracle"))
     outcome = run(suite, tmp_path / "run", workers=1, progress=False, asset_root=assets)
     assert outcome.interrupted == signal.SIGINT
     assert outcome.written == len(read_rows(tmp_path / "run")) == 1

@@ -30,7 +30,7 @@ from tests.bench.hermetic import by_key, calls_by_episode, copy_instances, offli
 from tests.reasoning.conftest import FakeServer, Scripted
 
 TINY = Suite(name="tiny", produce=("strawberry", "apple"), instances=1, models=("table",),
-             methods=ALL_METHODS, force_laws=("coulomb",)).validate()
+             methods=ALL_METHODS, force_laws=("coulomb",))
 TINY_TOML = """\
 produce = ["strawberry", "apple"]
 instances = 1

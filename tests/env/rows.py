@@ -30,7 +30,7 @@ def suite_rows(root: Path) -> dict[str, dict]:
     """Every episode of `SUITE` on seed-0 instances generated under ``root``: key -> fields."""
     assets = root / "assets"
     generate_set(list(SUITE.produce), [0], assets, progress=False)
-    run(SUITE.validate(), root / "run", workers=1, progress=False, asset_root=assets)
+    run(SUITE, root / "run", workers=1, progress=False, asset_root=assets)
     return {r["key"]: {f: r.get(f) for f in FIELDS} for r in read_rows(root / "run")}
 
 

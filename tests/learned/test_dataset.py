@@ -69,7 +69,7 @@ def test_dataset_seeds_never_meet_the_suites_instance_seeds():
     assert all(load_suite(name).instances <= TRAINING_SEED_BASE for name in suite_names())
     for seeds in [(0, 1000), (999,)]:  # any seed a suite could run (instances up to 1000)
         with pytest.raises(ConfigError, match="benchmark instance seeds"):
-            dataclasses.replace(TINY, seeds=seeds).validate()
+            dataclasses.replace(TINY, seeds=seeds)
 
 
 def test_a_folder_without_a_dataset_names_the_command(tmp_path):

@@ -23,7 +23,7 @@ def assets(two_instances, tmp_path, monkeypatch):
 
 
 def test_learned_method_plans_from_the_learned_volume_and_executes(assets, tmp_path):
-    run(SUITE.validate(), tmp_path / "run", progress=False, asset_root=assets)
+    run(SUITE, tmp_path / "run", progress=False, asset_root=assets)
     rows = {r["method"]: r for r in read_rows(tmp_path / "run")}
     row = rows["learned"]
     assert row["outcome"] in ("success", "slip"), row["reason"]

@@ -150,7 +150,7 @@ def test_the_runner_hands_ground_truth_to_the_oracle_only(generated, monkeypatch
 
         monkeypatch.setitem(METHODS._items, name, replace(method, run=spy))
     inst = generated["apple"]
-    suite = Suite(produce=("apple",), instances=1, force_laws=("coulomb",)).validate()
+    suite = Suite(produce=("apple",), instances=1, force_laws=("coulomb",))
     specs = episode_specs(suite, [inst])
     rows = list(iter_instance(InstanceTask(inst.directory, "test", tuple(specs), suite)))
     assert [r.key for r in rows] == [s.key for s in specs]

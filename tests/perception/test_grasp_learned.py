@@ -27,7 +27,7 @@ def test_unknown_planner_is_refused_with_the_known_ones():
     from dfgrasp.errors import UnknownNameError
 
     with pytest.raises(UnknownNameError, match="geometric, learned"):
-        Suite(perception=PerceptionSettings(grasp_planner="vmgnet")).validate()
+        Suite(perception=PerceptionSettings(grasp_planner="vmgnet"))
 
 
 def test_learned_planner_plans_on_the_target(sphere_scene):
@@ -72,7 +72,7 @@ def test_the_learned_planner_runs_in_an_episode(generated, tmp_path, monkeypatch
         write_meta(dataclasses.replace(inst, ref_force_n=force),
                    extra={"reference_force": {"force_n": force, "reason": "test stand-in"}})
     suite = Suite(name="learned-grasp", produce=("apple",), instances=1, methods=("oracle",),
-                  perception=PerceptionSettings(grasp_planner="learned")).validate()
+                  perception=PerceptionSettings(grasp_planner="learned"))
     run(suite, tmp_path / "run", workers=1, progress=False, asset_root=assets)
     (row,) = read_rows(tmp_path / "run")
     assert calls, "the episode did not plan with the learned planner"
