@@ -163,9 +163,12 @@ def instance_tasks(by_instance: dict[str, list[EpisodeSpec]], refs: list[Instanc
     other instance of the run around the target; a scene without places none."""
     dirs = {r.name: r.directory for r in refs}
     around = SCENES.get(suite.scene).distractors > 0
+
+    def distractors(name: str) -> tuple[Path, ...]:
+        return tuple(d for n, d in dirs.items() if n != name) if around else ()
+
     return [InstanceTask(dirs[name], split_of[name], tuple(group), suite,
-                         distractor_dirs=tuple(d for n, d in dirs.items() if n != name and around),
-                         record_dir=record_dir)
+                         distractor_dirs=distractors(name), record_dir=record_dir)
             for name, group in by_instance.items()]
 
 
@@ -267,7 +270,7 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
         ray_models = RayModels(cluster, setup) if cluster else nullcontext()
         with ray_models:
             executor = cluster.executor(ray_models.attach) if cluster else executor_for(
-                workers, len(by_instance),
+                workers, len(tasks),
                 remote_models=any(not spec_for(m)[0].offline for m in models), setup=setup)
             interrupted, written, write_error = _execute(executor, tasks, run_dir, len(pending),
                                                          progress)

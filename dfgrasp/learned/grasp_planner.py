@@ -21,7 +21,6 @@ opening is what the cloud's column along the pinch needs plus the clearance (``r
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 
 import numpy as np
 
