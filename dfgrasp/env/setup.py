@@ -12,7 +12,6 @@ import numpy as np
 from dfgrasp.env.environment import EpisodeSetup, GraspEnvironment
 from dfgrasp.env.instances import ensure_instances
 from dfgrasp.errors import ConfigError, NoGraspError
-from dfgrasp.perception import perceive
 from dfgrasp.paths import produce_dir
 from dfgrasp.produce.catalog import label, produce_type
 from dfgrasp.sim.camera import Cameras
@@ -62,6 +61,10 @@ def make(produce: str = "apple", instance: int = 0, seed: int = 0, deformable: b
     `GraspEnvironment` (``cfg``, ``control_timestep``, ``reward``, ``palm_control``,
     ``clip_actions``, ``perceived``, ``record``).
     """
+    # deferred: perception imports open3d (about 1.3 s), which only making an environment needs,
+    # not importing dfgrasp.env (every method imports its policies)
+    from dfgrasp.perception import perceive
+
     produce_type(produce)  # unknown names raise listing the known ones
     SCENES.get(scene)
     if isinstance(instance, bool) or not isinstance(instance, int) or instance < 0:
