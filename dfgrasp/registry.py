@@ -3,11 +3,13 @@
 A duplicate name raises; an unknown name raises listing the known ones; aliases resolve to
 their canonical name.
 
-Registries live in the layer that defines what they hold, and layers above fill the
-``extensible`` ones: a package's plugin module, named in the ``dfgrasp.plugins`` entry-point
-group of its distribution's metadata, is imported the first time an extensible registry is
-read (``dfgrasp.learned`` adds its volume estimators, grasp planner and method this way;
-another package adds its own methods or estimators the same way, without dfgrasp importing it).
+Registries live in the layer that defines what they hold, and layers above fill those that
+name a ``plugins`` entry-point group: the modules a distribution's metadata lists in that
+group are imported the first time the registry is read, and each adds its entries on import.
+``dfgrasp.learned`` adds its method (``dfgrasp.methods``), volume estimators
+(``dfgrasp.estimators``) and grasp planner (``dfgrasp.grasp_planners``) this way; another
+package adds its own in the same groups, without dfgrasp importing it. A registry loads its
+own group only, so reading the methods imports no estimator (nor open3d with it).
 """
 
 from __future__ import annotations
@@ -19,17 +21,16 @@ from typing import Generic, TypeVar
 from dfgrasp.errors import ConfigError, UnknownNameError
 
 T = TypeVar("T")
-PLUGIN_GROUP = "dfgrasp.plugins"
-_plugins = {"loaded": False}
+_loaded: set[str] = set()  # the entry-point groups imported in this process
 
 
-def load_plugins() -> None:
-    """Import every ``dfgrasp.plugins`` entry point once per process (each registers its parts
-    on import)."""
-    if _plugins["loaded"]:
+def load_plugins(group: str) -> None:
+    """Import every entry point of ``group`` once per process (each registers its entries on
+    import)."""
+    if group in _loaded:
         return
-    _plugins["loaded"] = True
-    for entry in entry_points(group=PLUGIN_GROUP):
+    _loaded.add(group)
+    for entry in entry_points(group=group):
         try:
             entry.load()
         except Exception as exc:
@@ -38,17 +39,18 @@ def load_plugins() -> None:
 
 
 class Registry(Generic[T]):
-    """``extensible``: layers above add to it through plugins (loaded when it is first read)."""
+    """``plugins``: the entry-point group through which layers above add to this registry
+    (loaded when it is first read); None for a registry only its own layer fills."""
 
-    def __init__(self, kind: str, extensible: bool = False) -> None:
+    def __init__(self, kind: str, plugins: str | None = None) -> None:
         self.kind = kind
-        self.extensible = extensible
+        self.plugins = plugins
         self._items: dict[str, T] = {}
         self._aliases: dict[str, str] = {}
 
     def _complete(self) -> None:
-        if self.extensible:
-            load_plugins()
+        if self.plugins is not None:
+            load_plugins(self.plugins)
 
     def add(self, name: str, item: T, aliases: tuple[str, ...] = ()) -> T:
         for key in (name, *aliases):

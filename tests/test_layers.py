@@ -38,3 +38,21 @@ def test_an_upward_import_breaks_the_contract(tmp_path):
     (tmp_path / "pyproject.toml").write_text(upside_down)
     done = _lint(tmp_path / "pyproject.toml")
     assert done.returncode != 0 and "dfgrasp.env is not allowed to import dfgrasp.sim" in done.stdout
+
+
+def test_each_registry_loads_only_its_own_plugins():
+    """The learned package fills the methods, estimators and planners from above through one
+    entry-point group each: reading the methods brings the learned method, and no estimator,
+    planner or open3d with it (a fresh interpreter, so nothing was imported before)."""
+    probe = ("import sys\n"
+             "from dfgrasp.methods import METHODS\n"
+             "assert 'learned' in METHODS.names()\n"
+             "print(sorted(m for m in ('dfgrasp.learned.method', 'dfgrasp.learned.estimator',\n"
+             "    'dfgrasp.learned.grasp_planner', 'open3d') if m in sys.modules))\n"
+             "from dfgrasp.perception import ESTIMATORS\n"
+             "from dfgrasp.perception.grasp import GRASP_PLANNERS\n"
+             "print('learned-fused' in ESTIMATORS, 'learned' in GRASP_PLANNERS)\n")
+    done = subprocess.run([sys.executable, "-c", probe], cwd=REPO_ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.splitlines() == ["['dfgrasp.learned.method']", "True True"]

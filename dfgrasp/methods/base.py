@@ -71,7 +71,7 @@ class MethodRegistry(Registry[Method]):
     earlier in the same process does not join them)."""
 
     def __init__(self, kind: str) -> None:
-        super().__init__(kind, extensible=True)
+        super().__init__(kind, plugins="dfgrasp.methods")
         self._policies: dict[str, Method] = {}
 
     def canonical(self, name: str) -> str:

@@ -134,6 +134,6 @@ def _geometric(g: GraspInput) -> GraspResult:
 
 
 # The learned planner (``dfgrasp.learned``) registers itself here as "learned".
-GRASP_PLANNERS: Registry = Registry("grasp planner", extensible=True)
+GRASP_PLANNERS: Registry = Registry("grasp planner", plugins="dfgrasp.grasp_planners")
 GRASP_PLANNERS.add("geometric", _geometric)
 DEFAULT_PLANNER = "geometric"  # until the learned planner is better (docs/learned_grasp.md)

@@ -54,7 +54,7 @@ class TargetClouds:
 
 
 Estimator = Callable[[TargetClouds], VolumeEstimate]
-ESTIMATORS: Registry[Estimator] = Registry("volume estimator", extensible=True)
+ESTIMATORS: Registry[Estimator] = Registry("volume estimator", plugins="dfgrasp.estimators")
 
 
 def oriented_box(points: np.ndarray) -> OrientedBox:
