@@ -15,18 +15,9 @@ from dfgrasp.bench.results import EPISODES_FILE, RowScan, read_run_json, result_
 from dfgrasp.bench.suite import Suite, suite_of_run
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.records import EpisodeResult
-from dfgrasp.scoring.metrics import (
-    DamageMetrics,
-    ForceMetrics,
-    MassMetrics,
-    OutcomeMetrics,
-    VolumeMetrics,
-    damage_metrics,
-    force_metrics,
-    mass_metrics,
-    outcome_metrics,
-    volume_metrics,
-)
+from dfgrasp.scoring.metrics import (DamageMetrics, ForceMetrics, MassMetrics, OutcomeMetrics,
+                                     VolumeMetrics, damage_metrics, force_metrics, mass_metrics,
+                                     outcome_metrics, volume_metrics)
 
 CATEGORY_ORDER = (*CATEGORIES, "all")  # the paper's order, then the pooled row
 Series = tuple[str, str, str]  # (model, method, force law); "-" for a method's own force

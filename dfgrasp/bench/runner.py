@@ -25,17 +25,8 @@ from dfgrasp.bench import endpoints
 from dfgrasp.bench.assets import suite_refs
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
 from dfgrasp.bench.ray_models import RayModels
-from dfgrasp.bench.results import (
-    EPISODES_FILE,
-    EpisodeWriter,
-    create_run_dir,
-    drop_orphan_calls,
-    drop_rows,
-    open_run_dir,
-    read_rows,
-    set_expected,
-    write_run_json,
-)
+from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir, drop_orphan_calls,
+                                   drop_rows, open_run_dir, read_rows, set_expected, write_run_json)
 from dfgrasp.bench.suite import ExecutorSettings, Suite
 from dfgrasp.env.instances import InstanceRef, ensure
 from dfgrasp.errors import ConfigError, RunStoppedError

@@ -45,16 +45,8 @@ from dfgrasp.config import known, settings
 from dfgrasp.errors import ConfigError, DfgraspError
 from dfgrasp.learned.dataset import DatasetSpec, map_jobs
 from dfgrasp.learned.grasp_crop import CROP_PX, CropView, crop_box
-from dfgrasp.learned.grasp_labels import (
-    LABEL_MARGIN,
-    Truth,
-    episode_force,
-    episode_label,
-    label_environment,
-    label_force,
-    label_pinch,
-    scene_truth,
-)
+from dfgrasp.learned.grasp_labels import (LABEL_MARGIN, Truth, episode_force, episode_label,
+                                          label_environment, label_force, label_pinch, scene_truth)
 from dfgrasp.perception.cloud import to_world, unproject
 from dfgrasp.perception.grasp import grasp_rect
 from dfgrasp.produce.catalog import catalog, label

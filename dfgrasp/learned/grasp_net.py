@@ -25,16 +25,8 @@ import numpy as np
 from dfgrasp.errors import ConfigError
 from dfgrasp.geometry import wrap_half_turn
 from dfgrasp.learned.checkpoint import read_checked
-from dfgrasp.learned.grasp_crop import (
-    CROP_PX,
-    HEIGHT_SCALE_M,
-    NET_PX,
-    SCALE,
-    WIDTH_NORM_PX,
-    best_rect,
-    preprocess,
-    run_net,
-)
+from dfgrasp.learned.grasp_crop import (CROP_PX, HEIGHT_SCALE_M, NET_PX, SCALE, WIDTH_NORM_PX,
+                                        best_rect, preprocess, run_net)
 from dfgrasp.learned.grasp_data import GraspDataset, cornell_corners, load_grasp_dataset
 from dfgrasp.learned.train import held_out_seeds
 from dfgrasp.learned.volume_model import deterministic

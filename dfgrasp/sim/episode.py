@@ -32,14 +32,8 @@ from dfgrasp.sim.episode_record import Series, SlipTracker
 from dfgrasp.sim.flex_measure import DeformationTracker
 from dfgrasp.sim.gripper import PAD_FACE_OPEN_M
 from dfgrasp.sim.scene import Scene, check_stable
-from dfgrasp.sim.schedule import (
-    finger_servo,
-    finger_travel_for,
-    gentle_close_force,
-    palm_path,
-    phase_steps,
-    shake_offsets,
-)
+from dfgrasp.sim.schedule import (finger_servo, finger_travel_for, gentle_close_force, palm_path,
+                                  phase_steps, shake_offsets)
 from dfgrasp.sim.stepping import Stepper, substeps_for
 from dfgrasp.types import ExecutionConfig, GraspPose
 

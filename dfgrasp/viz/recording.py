@@ -19,16 +19,8 @@ import numpy as np
 from dfgrasp.errors import ConfigError
 from dfgrasp.records import ExecutionTrace
 from dfgrasp.sim.scene import Scene
-from dfgrasp.types import (
-    CameraFrame,
-    CameraIntrinsics,
-    EpisodeSpec,
-    GraspPlan,
-    GraspRect,
-    Observation,
-    Perception,
-    ProduceInstance,
-)
+from dfgrasp.types import (CameraFrame, CameraIntrinsics, EpisodeSpec, GraspPlan, GraspRect,
+                           Observation, Perception, ProduceInstance)
 from dfgrasp.viz import geometry as geo
 from dfgrasp.viz.text import llm_markdown, outcome_markdown
 from dfgrasp.viz.view import recording_path

@@ -8,24 +8,9 @@ import trimesh
 
 from dfgrasp.records import ExecutionTrace
 from dfgrasp.sim.scene import Placement, Scene
-from dfgrasp.types import (
-    CameraFrame,
-    CameraIntrinsics,
-    EpisodeSpec,
-    GraspPlan,
-    GraspPose,
-    GraspRect,
-    GripperSpec,
-    LLMCall,
-    MassProperties,
-    Message,
-    Observation,
-    OrientedBox,
-    Perception,
-    PhysicalEstimate,
-    ProduceInstance,
-    VisualPart,
-)
+from dfgrasp.types import (CameraFrame, CameraIntrinsics, EpisodeSpec, GraspPlan, GraspPose,
+                           GraspRect, GripperSpec, LLMCall, MassProperties, Message, Observation,
+                           OrientedBox, Perception, PhysicalEstimate, ProduceInstance, VisualPart)
 from dfgrasp.viz import view
 from dfgrasp.viz.view import recording_path, view_episode
 

@@ -5,14 +5,8 @@ from __future__ import annotations
 from pydantic import BaseModel, model_validator
 from pydantic_core import PydanticCustomError
 
-from dfgrasp.reasoning.models.provider import (
-    PostJson,
-    ProviderReply,
-    ProviderRequest,
-    TokenCount,
-    endpoint_url,
-    read_reply,
-)
+from dfgrasp.reasoning.models.provider import (PostJson, ProviderReply, ProviderRequest, TokenCount,
+                                               endpoint_url, read_reply)
 
 API_VERSION = "2023-06-01"
 

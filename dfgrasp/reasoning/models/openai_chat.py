@@ -7,14 +7,8 @@ from typing import Any
 from pydantic import BaseModel, Field, field_validator
 from pydantic_core import PydanticCustomError
 
-from dfgrasp.reasoning.models.provider import (
-    PostJson,
-    ProviderReply,
-    ProviderRequest,
-    TokenCount,
-    endpoint_url,
-    read_reply,
-)
+from dfgrasp.reasoning.models.provider import (PostJson, ProviderReply, ProviderRequest, TokenCount,
+                                               endpoint_url, read_reply)
 
 
 class _Message(BaseModel):
