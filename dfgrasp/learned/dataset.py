@@ -6,8 +6,8 @@ by the three cameras with the D435 depth noise and perceived by the benchmark's 
 observation the dataset keeps the segmented primary-view cloud, the fused cloud (both
 resampled to ``POINTS`` points, world frame), the label, the table height and the truth
 (volume, mass, the paper box's occupancy). Seeds are training seeds (from
-``TRAINING_SEED_BASE`` on), apart from every suite's instance seeds (checked). The arrays come out in job order, so the same arguments give
-the same file for any number of workers. Instances and each instance's observations are kept in
+``TRAINING_SEED_BASE`` on), apart from every suite's instance seeds (checked). The arrays come
+out in job order, so the same arguments give the same file for any number of workers. Instances and each instance's observations are kept in
 ``DIR/instances`` and ``DIR/parts``, so a stopped build resumes without redoing them.
 """
 

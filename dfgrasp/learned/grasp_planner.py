@@ -25,10 +25,12 @@ import functools
 import numpy as np
 
 from dfgrasp.geometry import pinch_at, wrap_half_turn
-from dfgrasp.learned.grasp_crop import CropView, best_rect, crop_of, preprocess, quality_image, run_net
+from dfgrasp.learned.grasp_crop import (CropView, best_rect, crop_of, preprocess, quality_image,
+                                        run_net)
 from dfgrasp.learned.grasp_data import image_to_world_yaw, pixel_on_plane
 from dfgrasp.learned.volume_model import deterministic
-from dfgrasp.perception.grasp import GRASP_PLANNERS, GraspInput, GraspResult, grasp_height_z, grasp_rect
+from dfgrasp.perception.grasp import (GRASP_PLANNERS, GraspInput, GraspResult, grasp_height_z,
+                                      grasp_rect)
 from dfgrasp.types import CameraFrame, GraspPose, GripperSpec
 
 MIN_QUALITY = 0.1  # a best pixel below this: no grasp
