@@ -181,8 +181,8 @@ def test_a_dead_worker_retries_its_instance_once_then_gives_error_rows(
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     marks = tmp_path / "marks"
     marks.mkdir()
-    monkeypatch.setattr(RayCluster, "executor", lambda self, prepare: RayExecutor(
-        self, lambda task: _Dying(prepare(task), marks, deaths)))
+    monkeypatch.setattr(RayCluster, "executor", lambda self, prepare=None: RayExecutor(
+        self, lambda task: _Dying(prepare(task) if prepare else task, marks, deaths)))
     outcome = run(SMALL, tmp_path / "run", workers=2, progress=False,
                   asset_root=_assets(pool, tmp_path), executor="ray")
     rows = by_key(read_rows(tmp_path / "run"))
@@ -289,7 +289,7 @@ def test_a_suite_file_names_its_executor(tmp_path, capsys):
     assert load_suite(str(path)).executor.kind == "ray"
     path.write_text('produce = ["apple"]\n[executor]\nkind = "dask"\n')
     assert main(["run", "--suite", str(path), "--out", str(tmp_path / "runs")]) == 2
-    assert "unknown executor 'dask'; known: process, ray" in capsys.readouterr().err
+    assert "[executor] kind = \"dask\": unknown name; known: process, ray" in capsys.readouterr().err
 
 
 def _ray_jobs(monkeypatch) -> list[str]:
