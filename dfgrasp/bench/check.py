@@ -24,10 +24,11 @@ An entry is one (model, method, force law, category) as the report names them ("
 or the method's own force; category "all" pools the series). ``hit_rate`` is the calibrated
 test-split hit rate (Table 3), ``success_rate`` the executed success share; ``null`` means the
 rate is undefined and is not checked. ``tolerance`` overrides the default for that entry.
+Each key appears once: a repeated entry is refused, whether or not it agrees with the first.
 Rewriting a baseline keeps the tolerances already set in it. Improvements never fail.
 
 Contact physics differ between MuJoCo releases, so rates are compared only when the run was
-made with the baseline's release. When they differ, `bench check` prints one line saying so,
+made with the baseline's release; a baseline that names none is refused. When they differ, `bench check` prints one line saying so,
 reports no regression and exits with status 3 (``NOT_COMPARABLE``): rerun on the baseline's
 release, or accept the new one with ``--write``. Exit status: 0 passed, 1 a rate dropped or
 an entry is missing, 2 bad input, 3 not comparable (another MuJoCo).
@@ -102,6 +103,7 @@ def read_baseline(path: Path) -> dict:
                           f"nothing; write it from a run with --write")
     _check_share(path, "default_tolerance", doc.get("default_tolerance", DEFAULT_TOLERANCE),
                  nullable=False)
+    first: dict[Key, int] = {}
     for i, entry in enumerate(entries):
         if not isinstance(entry, dict):
             raise ConfigError(f"baseline {path} entry {i} must be a JSON object, got {entry!r:.60}")
@@ -118,6 +120,13 @@ def read_baseline(path: Path) -> dict:
             _check_share(path, f"entry {i} {metric}", entry.get(metric), nullable=True)
         if "tolerance" in entry:
             _check_share(path, f"entry {i} tolerance", entry["tolerance"], nullable=False)
+        key = _key(entry)
+        if key in first:
+            same = entry == entries[first[key]]
+            raise ConfigError(f"baseline {path} entries {first[key]} and {i} are both "
+                              f"{' / '.join(key)}{'' if same else ' and contradict each other'}; "
+                              "each (model, method, force law, category) may appear once")
+        first[key] = i
     if all(e.get(m) is None for e in entries for m in METRICS):
         raise ConfigError(f"baseline {path}: every rate is null, a check would check nothing")
     return doc
@@ -181,11 +190,17 @@ def run_mujoco(rm: RunMetrics) -> str | None:
 def check_run(run_dir: Path | str, baseline_path: Path | str) -> CheckResult:
     rm = load_run(run_dir)
     doc = read_baseline(Path(baseline_path))
-    want, got = doc.get("mujoco"), run_mujoco(rm)
-    if want and got and want != got:
+    if not isinstance(doc.get("mujoco"), str) or not doc["mujoco"]:
+        raise ConfigError(f"baseline {baseline_path} does not name the MuJoCo release it was made with "
+                          f"(\"mujoco\": {doc.get('mujoco')!r}); contact physics differ between "
+                          f"releases, so rates without one compare nothing; rewrite it with "
+                          f"`bench check RUN --baseline {baseline_path} --write`")
+    want, got = doc["mujoco"], run_mujoco(rm)
+    if want != got:
+        made = f"MuJoCo {got}" if got else "a MuJoCo its run.json does not record"
         return CheckResult(False, (
             f"check {rm.run_dir} against {baseline_path}: NOT COMPARABLE, no regression "
-            f"reported: the baseline was made with MuJoCo {want}, this run with MuJoCo {got}, "
+            f"reported: the baseline was made with MuJoCo {want}, this run with {made}, "
             "and contact physics differ between releases; rerun with MuJoCo "
             f"{want}, or accept this release with --write"), (), (), comparable=False)
     drops, missing, checked = _compare(rm, doc)

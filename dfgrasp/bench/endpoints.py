@@ -38,19 +38,25 @@ def prepare(suite: Suite, run_dir: Path | None, allow_change: bool = False) -> E
 
 
 def recorded_endpoints(meta: dict) -> Endpoints:
-    """The endpoints a run last ran against: its latest resume's, else its start's."""
+    """The endpoints a run last ran against: its latest resume's, else its start's (empty
+    when run.json records none)."""
     for entry in reversed(meta.get("resumed", [])):
-        if "endpoints" in entry:
+        if isinstance(entry, dict) and isinstance(entry.get("endpoints"), dict):
             return entry["endpoints"]
-    return meta.get("endpoints", {})
+    recorded = meta.get("endpoints", {})
+    return recorded if isinstance(recorded, dict) else {}
 
 
 def changes(old: Endpoints, new: Endpoints) -> list[str]:
-    """``model: old -> new`` for every model recorded in both whose endpoint differs."""
-    return [f"{name}: {_shown(old[name])} before, {_shown(new[name])} now"
-            for name in sorted(set(old) & set(new)) if old[name] != new[name]]
+    """``model: old -> new`` for every model whose endpoint differs, or that run.json does not
+    record (deleted from it: the check must not pass for want of a record)."""
+    return [f"{name}: {_shown(old[name]) if name in old else 'not recorded'} before, "
+            f"{_shown(new[name])} now"
+            for name in sorted(new) if old.get(name) != new[name]]
 
 
 def _shown(endpoint: dict[str, str]) -> str:
+    if not isinstance(endpoint, dict):
+        return f"{endpoint!r:.60}"
     url = endpoint.get("base_url") or "no URL"
     return f"{endpoint.get('provider')} at {url}, model {endpoint.get('model_id')!r}"

@@ -258,7 +258,7 @@ def health(rm: RunMetrics) -> list[str]:
         lines = [f"INCOMPLETE: {'; '.join(gaps)}; continue with "
                  f"`bench run --resume {rm.run_dir}`"]
     else:
-        lines = [f"complete: {len(rm.rows)} of {rm.expected} expected episodes"]
+        lines = [f"complete: {len(rm.rows)} of {len(rm.expected)} expected episodes"]
     if rm.scan.repeated:
         lines.append(f"REPEATED: line {line_list(rm.scan.repeated)} of {EPISODES_FILE} repeat "
                      "an episode of an earlier line; only the first is counted")

@@ -1,17 +1,23 @@
-"""Run folders: ``run.json`` (config, versions, commit, seeds) and append-only ``episodes.jsonl``.
+"""Run folders: ``run.json`` (config, versions, commit, seeds, what decides the episodes),
+``expected.txt`` (the key of every episode of the complete run) and append-only
+``episodes.jsonl``.
 
 Each episode row is one JSON line carrying ``schema_version``; a row is flushed and fsynced as
 soon as it is written, so a run killed at any moment keeps every finished episode, and a
-truncated last line (the kill landed mid-write) is dropped on resume.
+truncated last line (the kill landed mid-write) is dropped on resume. One process writes a run
+folder at a time (:func:`locked`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import itertools
 import json
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -27,15 +33,18 @@ SCHEMA_VERSION = 1
 RUN_FILE = "run.json"
 EPISODES_FILE = "episodes.jsonl"
 CALLS_FILE = "llm_calls.jsonl"  # every prompt and reply, one line per call, keyed by episode
+EXPECTED_FILE = "expected.txt"  # the key of every episode of the complete run, one a line
+SET_ASIDE_FILE = "episodes.unreadable.jsonl"  # unreadable lines a resume moved out of the way
+LOCK_FILE = ".lock"  # held by the process writing the folder; holds its process id
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {k: _plain(v) for k, v in dataclasses.asdict(value).items()}
+        return {k: plain(v) for k, v in dataclasses.asdict(value).items()}
     if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain(v) for v in value]
     if isinstance(value, Path):
         return str(value)
     if hasattr(value, "item"):  # numpy scalars
@@ -44,7 +53,7 @@ def _plain(value: Any) -> Any:
 
 
 def row_dict(result: EpisodeResult) -> dict[str, Any]:
-    row = _plain(result)
+    row = plain(result)
     del row["calls"]
     return {"schema_version": SCHEMA_VERSION, **row}
 
@@ -135,22 +144,35 @@ def drop_rows(run_dir: Path, unwanted) -> int:
     return _drop_lines(Path(run_dir) / EPISODES_FILE, drop)
 
 
-def _drop_lines(path: Path, drop) -> int:
+def set_aside_unreadable(run_dir: Path) -> tuple[int, ...]:
+    """Move the unreadable lines of ``episodes.jsonl`` (a torn middle line, a line that is not
+    a row) to ``episodes.unreadable.jsonl``, byte for byte, so that a resume runs their episodes
+    again and the run can be complete. Returns their line numbers."""
+    unreadable = set(scan_rows(run_dir).unreadable)
+    numbers = itertools.count(1)
+    _drop_lines(Path(run_dir) / EPISODES_FILE, lambda line: next(numbers) in unreadable,
+                keep=Path(run_dir) / SET_ASIDE_FILE)
+    return tuple(sorted(unreadable))
+
+
+def _drop_lines(path: Path, drop, keep: Path | None = None) -> int:
     """Rewrite ``path`` without the lines (bytes, kept as they are) for which ``drop(line)``
-    holds, in one rename (a kill leaves the old file or the new). Returns how many were dropped."""
+    holds, in one rename (a kill leaves the old file or the new); ``keep``: append them there
+    first. Returns how many were dropped."""
     if not path.exists():
         return 0
-    kept, dropped = [], 0
+    kept, dropped = [], []
     for line in path.read_bytes().splitlines(keepends=True):
-        if drop(line):
-            dropped += 1
-        else:
-            kept.append(line)
+        (dropped if drop(line) else kept).append(line)
     if dropped:
+        if keep is not None:
+            with open(keep, "ab") as fh:
+                fh.write(b"".join(line if line.endswith(b"\n") else line + b"\n"
+                                  for line in dropped))
         tmp = path.with_suffix(".tmp")
         tmp.write_bytes(b"".join(kept))
         tmp.replace(path)
-    return dropped
+    return len(dropped)
 
 
 def _open_append(path: Path):
@@ -176,7 +198,7 @@ class EpisodeWriter:
     def write(self, result: EpisodeResult) -> None:
         # redact_data: the last line of defence, should a key have slipped past the client
         for call in result.calls:
-            line = redact_data({"episode": result.key, **_plain(call)})
+            line = redact_data({"episode": result.key, **plain(call)})
             self._calls.write(json.dumps(line) + "\n")
         self._calls.flush()
         self._rows.write(json.dumps(redact_data(row_dict(result)), sort_keys=True) + "\n")
@@ -203,10 +225,12 @@ def _write_json(path: Path, doc: dict[str, Any]) -> None:
 
 
 def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None,
-                   endpoints: dict[str, dict[str, str]] | None = None) -> dict[str, Any]:
+                   endpoints: dict[str, dict[str, str]] | None = None,
+                   decisions: dict[str, Any] | None = None) -> dict[str, Any]:
     """Create ``run.json``; on resume keep the original and record the resumption.
 
-    ``endpoints``: each model's provider, base URL (credentials redacted) and model id.
+    ``endpoints``: each model's provider, base URL (credentials redacted) and model id;
+    ``decisions``: what decides the episodes (``bench.identity``), recorded when the run starts.
     """
     path = Path(run_dir) / RUN_FILE
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
@@ -218,19 +242,66 @@ def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None,
         if endpoints is not None:
             meta["resumed"][-1]["endpoints"] = endpoints
     else:
-        meta = {"schema_version": SCHEMA_VERSION, "created": now, "suite": _plain(suite),
+        meta = {"schema_version": SCHEMA_VERSION, "created": now, "suite": plain(suite),
                 "versions": versions(), "git_commit": git_commit(), "argv": argv or sys.argv}
         if endpoints is not None:
             meta["endpoints"] = endpoints
+        if decisions is not None:
+            meta["decisions"] = decisions
     _write_json(path, meta)
     return meta
 
 
-def set_expected(run_dir: Path, episodes: int) -> None:
-    """Record in ``run.json`` how many episodes the run has when complete."""
+def set_expected(run_dir: Path, keys: list[str]) -> None:
+    """Record the episodes of the complete run: their keys in ``expected.txt``, the one source
+    a report counts against, and their number in ``run.json``."""
+    path = Path(run_dir) / EXPECTED_FILE
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text("".join(f"{key}\n" for key in keys))
+    tmp.replace(path)
     meta = read_run_json(run_dir)
-    meta["episodes_expected"] = episodes
+    meta["episodes_expected"] = len(keys)
     _write_json(Path(run_dir) / RUN_FILE, meta)
+
+
+def read_expected(run_dir: Path) -> frozenset[str] | None:
+    """The keys of the complete run's episodes; None when the run records none (an older
+    dfgrasp's run folder)."""
+    path = Path(run_dir) / EXPECTED_FILE
+    if not path.exists():
+        return None
+    try:
+        return frozenset(path.read_text(encoding="utf-8").split())
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path} is not UTF-8 text: it should hold one episode key a "
+                          "line") from None
+
+
+@contextmanager
+def locked(run_dir: Path) -> Iterator[None]:
+    """Hold the run folder for this process: a second `bench run` on it is refused (two
+    writers would run its episodes twice). The lock is the kernel's (``flock``), so a killed
+    process never leaves it held."""
+    path = Path(run_dir) / LOCK_FILE
+    fh = open(path, "a+", encoding="utf-8")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.seek(0)
+        holder = fh.read().strip() or "unknown"
+        fh.close()
+        raise ConfigError(f"{run_dir} is being written by another bench run (process {holder}); "
+                          "wait for it to end, or stop it (its rows are kept) and resume then") \
+            from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"{os.getpid()}\n")
+    fh.flush()
+    try:
+        yield
+    finally:
+        fh.truncate(0)
+        fh.close()  # closing releases the lock
 
 
 # run.json keys a reader relies on, with their JSON types
@@ -271,7 +342,8 @@ def open_run_dir(run_dir: Path) -> Path:
     run_dir = Path(run_dir)
     if (run_dir / RUN_FILE).exists():
         return run_dir
-    if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
+    if run_dir.exists() and (not run_dir.is_dir()
+                             or any(p.name != LOCK_FILE for p in run_dir.iterdir())):
         raise ConfigError(f"{run_dir} is not a run folder (it has no {RUN_FILE}) and not empty; "
                           "give a new or empty folder")
     run_dir.mkdir(parents=True, exist_ok=True)

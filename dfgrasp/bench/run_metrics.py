@@ -11,7 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dfgrasp.bench.results import EPISODES_FILE, RowScan, read_run_json, result_of, scan_rows
+from dfgrasp.bench.results import (EPISODES_FILE, EXPECTED_FILE, RowScan, read_expected,
+                                   read_run_json, result_of, scan_rows)
 from dfgrasp.bench.suite import Suite, suite_of_run
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.records import EpisodeResult
@@ -46,9 +47,10 @@ class RunMetrics:
     run_dir: Path
     meta: dict[str, Any]  # run.json
     suite: Suite
-    rows: tuple[EpisodeResult, ...]
+    rows: tuple[EpisodeResult, ...]  # the expected episodes' rows
     scan: RowScan  # the lines of episodes.jsonl that gave no row
-    expected: int | None  # episodes of the complete run (None: recorded by an older dfgrasp)
+    expected: frozenset[str] | None  # keys of the complete run (None: an older dfgrasp's run)
+    foreign: int  # rows of episodes the run does not expect (left out of every metric)
     mass: dict[tuple[str, str, str], MassMetrics]
     force: dict[Key, ForceMetrics]
     outcomes: dict[Key, OutcomeMetrics]
@@ -70,11 +72,14 @@ class RunMetrics:
         line of episodes.jsonl is readable."""
         out = []
         if self.expected is None:
-            out.append("how many episodes it expects is not recorded (a run.json of an older "
-                       "dfgrasp)")
-        elif len(self.rows) < self.expected:
-            out.append(f"{len(self.rows)} of {self.expected} expected episodes, "
-                       f"{self.expected - len(self.rows)} missing")
+            out.append(f"which episodes it expects is not recorded (no {EXPECTED_FILE}: a run "
+                       "of an older dfgrasp)")
+        elif len(self.rows) < len(self.expected):
+            out.append(f"{len(self.rows)} of {len(self.expected)} expected episodes, "
+                       f"{len(self.expected) - len(self.rows)} missing")
+        if self.foreign:
+            out.append(f"{self.foreign} row(s) of episodes {EXPECTED_FILE} does not list "
+                       "(another suite's?), left out")
         if self.scan.unreadable:
             out.append(f"{len(self.scan.unreadable)} unreadable line(s) of {EPISODES_FILE} "
                        f"(line {line_list(self.scan.unreadable)}), left out")
@@ -99,7 +104,9 @@ def load_run(run_dir: Path | str) -> RunMetrics:
     meta = read_run_json(run_dir)
     suite = suite_of_run(run_dir)
     scan = scan_rows(run_dir)
-    rows = tuple(result_of(r) for r in scan.rows)
+    expected = read_expected(run_dir)
+    every = [result_of(r) for r in scan.rows]
+    rows = tuple(r for r in every if expected is None or r.key in expected)
     tolerance = suite.tolerance
     methods = list(suite.methods)
 
@@ -115,7 +122,7 @@ def load_run(run_dir: Path | str) -> RunMetrics:
 
     return RunMetrics(
         run_dir=run_dir, meta=meta, suite=suite, rows=rows, scan=scan,
-        expected=meta.get("episodes_expected"),
+        expected=expected, foreign=len(every) - len(rows),
         mass=_keyed(mass_metrics(rows), lambda m: (m.model, m.method, m.category),
                     lambda k: (k[0], method_rank(k[1]), k[1], category_rank(k[2]))),
         force=_keyed(force_metrics(rows, lambda c: (tolerance(c).lower, tolerance(c).upper)),

@@ -21,12 +21,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from dfgrasp.bench import endpoints
+from dfgrasp.bench import endpoints, identity
 from dfgrasp.bench.assets import suite_refs
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
 from dfgrasp.bench.ray_models import RayModels
-from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir, drop_orphan_calls,
-                                   drop_rows, open_run_dir, read_rows, set_expected, write_run_json)
+from dfgrasp.bench.results import (EPISODES_FILE, RUN_FILE, SET_ASIDE_FILE, EpisodeWriter,
+                                   create_run_dir, drop_orphan_calls, drop_rows, locked,
+                                   open_run_dir, read_rows, read_run_json, set_aside_unreadable,
+                                   set_expected, write_run_json)
 from dfgrasp.bench.suite import ExecutorSettings, Suite
 from dfgrasp.env.instances import InstanceRef, ensure
 from dfgrasp.errors import ConfigError, RunStoppedError
@@ -231,12 +233,28 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
     check_ready(models)  # a missing key fails here, before any work
     # a changed endpoint on resume or an unreachable server fails here too
     used_endpoints = endpoints.prepare(suite, run_dir, allow_endpoint_change)
+    decided = identity.decisions(suite)
+    resuming = run_dir is not None and (Path(run_dir) / RUN_FILE).exists()
+    if resuming:  # another checkpoint, MuJoCo or an edited suite fails here
+        identity.refuse_changes(run_dir, read_run_json(run_dir).get(identity.KEY), decided)
     refs = suite_refs(suite, asset_root)  # an unknown instance name too
     run_dir = open_run_dir(run_dir) if run_dir is not None else create_run_dir(out, suite.name)
-    write_run_json(run_dir, suite, endpoints=used_endpoints)
+    with locked(run_dir):
+        write_run_json(run_dir, suite, endpoints=used_endpoints, decisions=decided)
+        return _run_locked(suite, run_dir, refs, workers, limit, record, progress, asset_root,
+                           cluster, remote=any(not spec_for(m)[0].offline for m in models))
+
+
+def _run_locked(suite: Suite, run_dir: Path, refs: list[InstanceRef], workers: int,
+                limit: int | None, record: bool, progress: bool, asset_root: Path | None,
+                cluster, remote: bool) -> RunOutcome:
     split_of = splits(refs, suite.calibration_fraction)
     specs = episode_specs(suite, refs)
-    set_expected(run_dir, len(specs))
+    set_expected(run_dir, [s.key for s in specs])
+    set_aside = set_aside_unreadable(run_dir)  # their episodes run again
+    if set_aside:
+        print(f"{len(set_aside)} unreadable line(s) of {EPISODES_FILE} moved to {SET_ASIDE_FILE}; "
+              "their episodes run again")
     drop_rows(run_dir, breaker.is_unreachable_row)  # a dead server's episodes run again
     done = {row["key"] for row in read_rows(run_dir)}
     skipped = len(done & {s.key for s in specs})  # already in episodes.jsonl
@@ -262,7 +280,7 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
         with ray_models:
             executor = cluster.executor(ray_models.attach) if cluster else executor_for(
                 workers, len(tasks),
-                remote_models=any(not spec_for(m)[0].offline for m in models), setup=setup)
+                remote_models=remote, setup=setup)
             interrupted, written, write_error = _execute(executor, tasks, run_dir, len(pending),
                                                          progress)
         unreachable = breakers.opened()

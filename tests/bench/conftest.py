@@ -12,8 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dfgrasp.bench import identity
 from dfgrasp.bench.results import EpisodeWriter, set_expected, write_run_json
 from dfgrasp.bench.suite import Suite
+from dfgrasp.reasoning.models.registry import resolve, spec_for
 from dfgrasp.records import EpisodeResult
 
 G = 9.81
@@ -82,8 +84,12 @@ def suite_for(rows: list[EpisodeResult], name: str = "synthetic") -> Suite:
 
 def write_run(run_dir: Path, rows: list[EpisodeResult], suite: Suite | None = None) -> Path:
     run_dir.mkdir(parents=True, exist_ok=True)
-    write_run_json(run_dir, suite or suite_for(rows))
-    set_expected(run_dir, len(rows))
+    suite = suite or suite_for(rows)
+    # what the runner records: a resume of this folder is checked as a real run's would be
+    write_run_json(run_dir, suite, decisions=identity.decisions(suite),
+                   endpoints={name: resolve(name).record() for name in suite.llm_models()
+                              if spec_for(name)[0].offline})  # the others need keys
+    set_expected(run_dir, [r.key for r in rows])
     writer = EpisodeWriter(run_dir)
     for row in rows:
         writer.write(row)

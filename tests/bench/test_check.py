@@ -91,3 +91,48 @@ def test_baseline_records_the_mujoco_release_and_another_release_is_not_a_regres
     assert f"MuJoCo {mujoco.__version__}" in result.text and "regression" in result.text
     assert main(["check", str(worse), "--baseline", str(baseline)]) == 3
     assert "NOT COMPARABLE" in capsys.readouterr().out
+
+
+def _edited(baseline, tmp_path, edit):
+    doc = json.loads(baseline.read_text())
+    edit(doc)
+    path = tmp_path / "edited.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_a_repeated_entry_is_refused_naming_both(synthetic_run, baseline, tmp_path):
+    def repeat(doc, **change):
+        doc["entries"].append({**doc["entries"][0], **change})
+
+    same = _edited(baseline, tmp_path, repeat)
+    last = len(json.loads(same.read_text())["entries"]) - 1
+    with pytest.raises(ConfigError, match=f"entries 0 and {last} are both") as same_err:
+        check_run(synthetic_run, same)
+    assert "contradict" not in str(same_err.value)
+    contradicting = _edited(baseline, tmp_path, lambda d: repeat(d, success_rate=0.0))
+    with pytest.raises(ConfigError, match="contradict each other"):
+        check_run(synthetic_run, contradicting)
+
+
+@pytest.mark.parametrize("release", [None, "", 4.1])
+def test_a_baseline_without_its_mujoco_release_is_refused(synthetic_run, baseline, tmp_path,
+                                                          release):
+    def drop(doc):
+        if release is None:
+            del doc["mujoco"]
+        else:
+            doc["mujoco"] = release
+
+    with pytest.raises(ConfigError, match="does not name the MuJoCo release.*--write"):
+        check_run(synthetic_run, _edited(baseline, tmp_path, drop))
+
+
+def test_a_run_without_its_mujoco_release_is_not_comparable(baseline, tmp_path):
+    run = write_run(tmp_path / "old", synthetic_rows())
+    meta = json.loads((run / "run.json").read_text())
+    del meta["versions"]["mujoco"]
+    (run / "run.json").write_text(json.dumps(meta))
+    result = check_run(run, baseline)
+    assert not result.comparable and not result.passed
+    assert "does not record" in result.text
