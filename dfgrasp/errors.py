@@ -34,6 +34,10 @@ class MeshImportError(AssetError):
     """An external mesh cannot be turned into a produce instance (the message says why)."""
 
 
+class DeadlineError(DfgraspError):
+    """Work ran past its wall-clock limit (``dfgrasp.jobs.deadline``)."""
+
+
 class SimulationError(DfgraspError):
     """The simulation became unstable or a scene failed to compile."""
 

@@ -22,6 +22,7 @@ from dfgrasp.bench.suite import Suite
 from dfgrasp.env import EpisodeSetup, GraspEnvironment, prepare_scene, run_policy
 from dfgrasp.env.instances import flex_reference
 from dfgrasp.errors import DfgraspError, NoGraspError, ReplyParseError
+from dfgrasp.jobs.deadline import deadline
 from dfgrasp.methods import METHODS, MethodContext
 from dfgrasp.perception import PerceptionConfig, perceive
 from dfgrasp.produce.store import load_instance
@@ -132,7 +133,9 @@ def run_episode(spec: EpisodeSpec, inst: ProduceInstance, split: str, env: Grasp
         timings["plan_s"] = time.perf_counter() - t0
         row.update(_plan_fields(plan))
         env.aim(plan.pose)
-        trace = run_policy(env, method.policy(plan, obs.gripper))
+        with deadline(suite.episode_limit_s, f"episode {spec.key}",
+                      "raise the suite's episode_limit_s if its policy needs longer"):
+            trace = run_policy(env, method.policy(plan, obs.gripper))
         timings["execute_s"] = trace.wall_s
         planned = plan.force_n
         if np.isfinite(planned):

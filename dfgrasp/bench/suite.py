@@ -160,6 +160,9 @@ class Suite:
     # share of each type's instances that fits calibration
     calibration_fraction: Annotated[float, Field(ge=0, lt=1)] = 1 / 3
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)
+    # wall-clock limit of one episode's execution (its policy and the simulation; the LLM
+    # calls before it have the [llm] timeouts): a policy that never returns ends as an error row
+    episode_limit_s: Annotated[float, Field(gt=0)] = 300.0
     perception: PerceptionSettings = field(default_factory=PerceptionSettings)
     executor: ExecutorSettings = field(default_factory=ExecutorSettings)
     method_settings: Annotated[MethodSettings, AfterValidator(_estimator)] = field(

@@ -107,3 +107,35 @@ def test_the_tuning_example_runs_end_to_end_at_a_tiny_size(tmp_path, monkeypatch
     rows = read_rows(next(p for p in out.iterdir() if p.is_dir()))
     assert rows and all(r["method"].startswith("policy:") for r in rows)
     assert "iteration 1: best reward" in capsys.readouterr().out
+
+
+HANGING_POLICY = textwrap.dedent("""\
+    import time
+
+    def make_policy(label, perception):
+        def policy(obs):
+            if obs["phase"] >= 2:  # once closed: never returns
+                while True:
+                    time.sleep(0.01)
+            return [5.0]
+        return policy
+""")
+
+
+def test_a_policy_that_never_returns_ends_as_an_error_row_and_the_run_completes(
+        tmp_path, assets, capsys):
+    (tmp_path / "hang.py").write_text(HANGING_POLICY)
+    suite = tmp_path / "hang.toml"
+    suite.write_text('produce = ["strawberry"]\ninstances = 1\nepisode_limit_s = 0.5\n')
+    policy = f"{tmp_path}/hang.py:make_policy"
+    code = main(["run", "--suite", str(suite), "--methods", "oracle", "--policy", policy,
+                 "--workers", "1", "--out",
+                 str(tmp_path / "runs"), "--no-progress"])
+    assert code == 1  # errored episodes
+    rows = read_rows(next((tmp_path / "runs").iterdir()))
+    hung = [r for r in rows if r["method"] == f"policy:{policy}"]
+    assert len(hung) == 1 and all(r["outcome"] == "error" for r in hung)
+    assert all("ran past its wall-clock limit of 0.5 s" in r["reason"]
+               and "episode_limit_s" in r["reason"] for r in hung)
+    oracle = [r for r in rows if r["method"] == "oracle"]  # the built-in method is unaffected
+    assert len(oracle) == 1 and all(r["outcome"] == "success" for r in oracle)
