@@ -84,7 +84,7 @@ def main() -> None:
         server.shutdown()
         server.server_close()
         rows = read_rows(outcome.run_dir)
-        errors = sum(r["outcome"] == "error" for r in rows)
+        errors = sum(r.outcome == "error" for r in rows)
         results[label] = (server.posts, wall)
         print(f"{label:>10}: {len(rows)} episodes, {errors} error rows, {server.posts} requests "
               f"sent, {wall:.1f} s (threshold {threshold}, timeout {args.timeout:g} s, "

@@ -29,14 +29,14 @@ def _per_run(run_dir: Path) -> SimpleNamespace:
 
     rows = read_rows(run_dir)
     calls = read_calls(run_dir)
-    per_instance = {r["instance"]: r["timings_s"] for r in rows}
-    episode_s = statistics.mean(r["timings_s"].get("plan_s", 0.0) + r["timings_s"].get(
+    per_instance = {r.instance: r.timings_s for r in rows}
+    episode_s = statistics.mean(r.timings_s.get("plan_s", 0.0) + r.timings_s.get(
         "execute_s", 0.0) for r in rows)
     setup_s = statistics.mean(t.get("setup_s", 0.0) + t.get("perceive_s", 0.0)
                               for t in per_instance.values())
     by_method: dict[str, list[int]] = defaultdict(list)
     for r in rows:
-        by_method[r["method"]].append(r.get("llm_calls") or 0)
+        by_method[r.method].append(r.llm_calls)
     prompt = [sum(len(m["content"]) for m in c["messages"]) for c in calls]
     reply = [len(c["raw_reply"]) for c in calls]
     return SimpleNamespace(

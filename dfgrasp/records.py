@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dfgrasp.errors import ModelUnreachableError
 from dfgrasp.types import LLMCall
 
 # --------------------------------------------------------------------------- execution
@@ -120,3 +121,10 @@ class EpisodeResult:
     error: str | None = None
     calls: tuple[LLMCall, ...] = ()  # the exact messages and replies; kept in llm_calls.jsonl
     source: str = "generated"  # the instance's: "generated" or "imported" (a scan)
+
+    @property
+    def model_unreachable(self) -> bool:
+        """The episode ended because its model was unreachable (no answer came): a resume
+        runs it again."""
+        return self.outcome == Outcome.ERROR.value and self.reason.startswith(
+            ModelUnreachableError.__name__)

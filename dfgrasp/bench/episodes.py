@@ -166,10 +166,10 @@ def run_episode(spec: EpisodeSpec, inst: ProduceInstance, split: str, env: Grasp
     except Exception as exc:  # a bug must not take the run down; the row keeps the traceback
         row.update(outcome=Outcome.ERROR.value, reason=f"internal error: {type(exc).__name__}: "
                    f"{exc}", error=traceback.format_exc(limit=8))
-    row["timings_s"] = timings
+    result = EpisodeResult(**row, timings_s=timings)
     if recorder is not None:
-        recorder(spec, obs, plan, trace, row)
-    return EpisodeResult(**row)
+        recorder(spec, obs, plan, trace, result)
+    return result
 
 
 def iter_instance(task: InstanceTask) -> Iterator[EpisodeResult]:

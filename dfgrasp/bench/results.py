@@ -16,12 +16,14 @@ import itertools
 import json
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
+
+from pydantic import TypeAdapter, ValidationError
 
 from dfgrasp.errors import ConfigError
 from dfgrasp.provenance import git_commit, versions
@@ -58,10 +60,14 @@ def row_dict(result: EpisodeResult) -> dict[str, Any]:
     return {"schema_version": SCHEMA_VERSION, **row}
 
 
+_ROW = TypeAdapter(EpisodeResult)
+_ROW_FIELDS = frozenset(f.name for f in dataclasses.fields(EpisodeResult)) - {"calls"}
+
+
 def result_of(row: dict[str, Any]) -> EpisodeResult:
-    """An EpisodeResult back from a row (the calls live in ``llm_calls.jsonl``)."""
-    fields = {f.name for f in dataclasses.fields(EpisodeResult)}
-    return EpisodeResult(**{k: v for k, v in row.items() if k in fields and k != "calls"})
+    """An EpisodeResult back from a row, each field checked against its type (the calls live
+    in ``llm_calls.jsonl``); ValidationError for a line that is not an episode row."""
+    return _ROW.validate_python({k: v for k, v in row.items() if k in _ROW_FIELDS})
 
 
 def read_calls(run_dir: Path, key: str | None = None) -> list[dict[str, Any]]:
@@ -77,7 +83,7 @@ def read_calls(run_dir: Path, key: str | None = None) -> list[dict[str, Any]]:
 class RowScan:
     """``episodes.jsonl`` read back: its rows, and the lines (1-based) that gave none."""
 
-    rows: list[dict[str, Any]]
+    rows: list[EpisodeResult]
     unreadable: tuple[int, ...]  # torn, not JSON, not UTF-8 or not an episode row
     repeated: tuple[int, ...]  # a row whose episode an earlier line already has (ignored)
 
@@ -97,21 +103,19 @@ def scan_rows(run_dir: Path) -> RowScan:
                 f"reads {SCHEMA_VERSION}"
             )
         try:
-            result_of(row)
-        except TypeError:  # lacks fields of a row
+            result = result_of(row)
+        except ValidationError:  # lacks fields of a row, or a field of the wrong type
             unreadable.append(number)
             continue
-        if not isinstance(row["key"], str):
-            unreadable.append(number)
-        elif row["key"] in seen:
+        if result.key in seen:
             repeated.append(number)
         else:
-            seen.add(row["key"])
-            rows.append(row)
+            seen.add(result.key)
+            rows.append(result)
     return RowScan(rows, tuple(unreadable), tuple(repeated))
 
 
-def read_rows(run_dir: Path) -> list[dict[str, Any]]:
+def read_rows(run_dir: Path) -> list[EpisodeResult]:
     """Every readable row of a run, each episode once; a torn line is ignored."""
     return scan_rows(run_dir).rows
 
@@ -130,16 +134,15 @@ def drop_orphan_calls(run_dir: Path, keys: set[str]) -> int:
     return _drop_lines(Path(run_dir) / CALLS_FILE, orphan)
 
 
-def drop_rows(run_dir: Path, unwanted) -> int:
+def drop_rows(run_dir: Path, unwanted: Callable[[EpisodeResult], bool]) -> int:
     """Drop the rows for which ``unwanted(row)`` holds, so that a resume runs them again
     (episodes a dead LLM server never answered). Returns how many."""
 
     def drop(line: bytes) -> bool:
         try:
-            row = json.loads(line)
-        except ValueError:  # a torn or undecodable line: scan_rows reports it
+            return unwanted(result_of(json.loads(line)))
+        except (ValueError, TypeError, ValidationError):  # not a row: scan_rows reports it
             return False
-        return isinstance(row, dict) and unwanted(row)
 
     return _drop_lines(Path(run_dir) / EPISODES_FILE, drop)
 

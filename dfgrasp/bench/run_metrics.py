@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from dfgrasp.bench.results import (EPISODES_FILE, EXPECTED_FILE, RowScan, read_expected,
-                                   read_run_json, result_of, scan_rows)
+                                   read_run_json, scan_rows)
 from dfgrasp.bench.suite import Suite, suite_of_run
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.records import EpisodeResult
@@ -105,8 +105,7 @@ def load_run(run_dir: Path | str) -> RunMetrics:
     suite = suite_of_run(run_dir)
     scan = scan_rows(run_dir)
     expected = read_expected(run_dir)
-    every = [result_of(r) for r in scan.rows]
-    rows = tuple(r for r in every if expected is None or r.key in expected)
+    rows = tuple(r for r in scan.rows if expected is None or r.key in expected)
     tolerance = suite.tolerance
     methods = list(suite.methods)
 
@@ -122,7 +121,7 @@ def load_run(run_dir: Path | str) -> RunMetrics:
 
     return RunMetrics(
         run_dir=run_dir, meta=meta, suite=suite, rows=rows, scan=scan,
-        expected=expected, foreign=len(every) - len(rows),
+        expected=expected, foreign=len(scan.rows) - len(rows),
         mass=_keyed(mass_metrics(rows), lambda m: (m.model, m.method, m.category),
                     lambda k: (k[0], method_rank(k[1]), k[1], category_rank(k[2]))),
         force=_keyed(force_metrics(rows, lambda c: (tolerance(c).lower, tolerance(c).upper)),

@@ -255,8 +255,8 @@ def _run_locked(suite: Suite, run_dir: Path, refs: list[InstanceRef], workers: i
     if set_aside:
         print(f"{len(set_aside)} unreadable line(s) of {EPISODES_FILE} moved to {SET_ASIDE_FILE}; "
               "their episodes run again")
-    drop_rows(run_dir, breaker.is_unreachable_row)  # a dead server's episodes run again
-    done = {row["key"] for row in read_rows(run_dir)}
+    drop_rows(run_dir, lambda row: row.model_unreachable)  # a dead server's, run again
+    done = {row.key for row in read_rows(run_dir)}
     skipped = len(done & {s.key for s in specs})  # already in episodes.jsonl
     drop_orphan_calls(run_dir, done)  # pending episodes log their calls again
     pending = [s for s in specs if s.key not in done]

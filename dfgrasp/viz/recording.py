@@ -12,12 +12,11 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from dfgrasp.errors import ConfigError
-from dfgrasp.records import ExecutionTrace
+from dfgrasp.records import EpisodeResult, ExecutionTrace
 from dfgrasp.sim.scene import Scene
 from dfgrasp.types import (CameraFrame, CameraIntrinsics, EpisodeSpec, GraspPlan, GraspRect,
                            Observation, Perception, ProduceInstance)
@@ -43,8 +42,8 @@ DEPTH = "world/camera/depth"
 COLOURS = {"left": (31, 119, 180), "right": (255, 127, 14), "command": (120, 120, 120),
            "F_crush": (198, 40, 40), "F_min": (46, 125, 50), "planned": (106, 27, 154)}
 
-Recorder = Callable[[EpisodeSpec, Observation, GraspPlan | None, ExecutionTrace | None, dict],
-                    None]
+Recorder = Callable[[EpisodeSpec, Observation, GraspPlan | None, ExecutionTrace | None,
+                     EpisodeResult], None]
 
 
 EYE_DIRECTION = np.array([0.65, -0.55, 0.52]) / np.linalg.norm([0.65, -0.55, 0.52])
@@ -194,7 +193,7 @@ def _series(rec: rr.RecordingStream, path: str, names: tuple[str, ...], t: np.nd
 
 
 def _log_trace(rec: rr.RecordingStream, g: geo.SceneGeometry, trace: ExecutionTrace,
-               row: dict) -> None:
+               row: EpisodeResult) -> None:
     """Produce and gripper moving, pad forces against the limits, phase starts."""
     _log_boxes(rec, "world/gripper/boxes", g.palm)
     for side, finger in zip(("left", "right"), g.fingers):
@@ -215,7 +214,7 @@ def _log_trace(rec: rr.RecordingStream, g: geo.SceneGeometry, trace: ExecutionTr
                              g.fingers[k], trace.finger_travel_m[::stride, k])))
     _series(rec, "forces/pads", ("left", "right", "command"), t,
             np.c_[trace.pad_force_n[::stride], trace.command_n[::stride]])
-    limits = [row.get(k) for k in ("crush_force_n", "ref_force_n", "predicted_force_n")]
+    limits = [row.crush_force_n, row.ref_force_n, row.predicted_force_n]
     _series(rec, "forces/limits", ("F_crush", "F_min", "planned"), trace.time_s[[0, -1]],
             np.tile([np.nan if v is None else float(v) for v in limits], (2, 1)))
     if trace.phases:
@@ -225,7 +224,8 @@ def _log_trace(rec: rr.RecordingStream, g: geo.SceneGeometry, trace: ExecutionTr
 
 
 def record_episode(path: Path, g: geo.SceneGeometry, spec: EpisodeSpec, obs: Observation,
-                   plan: GraspPlan | None, trace: ExecutionTrace | None, row: dict) -> Path:
+                   plan: GraspPlan | None, trace: ExecutionTrace | None,
+                   row: EpisodeResult) -> Path:
     """Write one episode's recording to ``path``."""
     rec = rr.RecordingStream("dfgrasp", recording_id=spec.key)
     focus = np.asarray(g.target.pos_m) + [0.0, 0.0, 0.05]  # the item and its 10 cm lift
@@ -259,7 +259,7 @@ def episode_recorder(record_dir: Path, scene: Scene, instance: ProduceInstance) 
     g = geo.scene_geometry(scene, instance)
 
     def record(spec: EpisodeSpec, obs: Observation, plan: GraspPlan | None,
-               trace: ExecutionTrace | None, row: dict[str, Any]) -> None:
+               trace: ExecutionTrace | None, row: EpisodeResult) -> None:
         try:
             record_episode(recording_path(record_dir, spec.key), g, spec, obs, plan, trace, row)
         except Exception as exc:  # a failed recording must not cost the episode its row

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from dfgrasp.records import ExecutionTrace
+from dfgrasp.records import EpisodeResult, ExecutionTrace
 from dfgrasp.types import LLMCall
 
 # (row field, label, scale, unit) of the outcome table
@@ -32,22 +32,21 @@ def _fence(text: str) -> str:
     return f"{ticks}text\n{text}\n{ticks}"
 
 
-def outcome_markdown(row: dict, trace: ExecutionTrace | None) -> str:
-    lines = [f"# {row.get('outcome', '?')}", "", str(row.get("reason", "")), "",
-             f"`{row.get('key', '')}`", "", "| quantity | value |", "|---|---|",
-             f"| method | {row.get('method')} ({row.get('model')}), force law "
-             f"{row.get('force_law') or 'own'} |",
-             f"| in safe window | {row.get('in_safe_window')} |"]
+def outcome_markdown(row: EpisodeResult, trace: ExecutionTrace | None) -> str:
+    lines = [f"# {row.outcome}", "", row.reason, "",
+             f"`{row.key}`", "", "| quantity | value |", "|---|---|",
+             f"| method | {row.method} ({row.model}), force law {row.force_law or 'own'} |",
+             f"| in safe window | {row.in_safe_window} |"]
     for name, label, scale, unit in OUTCOME_FIELDS:
-        value = row.get(name)
+        value = getattr(row, name)
         if value is not None:
             lines.append(f"| {label} | {value * scale:.4g} {unit} |")
     if trace is not None:
         lines.append(f"| contact, dropped | {trace.contact}, {trace.dropped} |")
         lines.append("| phases | " + ", ".join(f"{n} {t:.2f} s" for n, t in trace.phases)
                      + " |")
-    if row.get("error"):
-        lines += ["", "## error", _fence(str(row["error"]))]
+    if row.error:
+        lines += ["", "## error", _fence(row.error)]
     return "\n".join(lines)
 
 

@@ -8,8 +8,10 @@ from pathlib import Path
 
 import pytest
 
+from dfgrasp.bench.results import row_dict
 from dfgrasp.produce.store import load_instance
 from dfgrasp.reasoning.models.registry import models
+from dfgrasp.records import EpisodeResult
 from dfgrasp.types import ProduceInstance
 
 WALL_TIME_FIELDS = ("timings_s",)  # row fields that measure wall time, not the episode
@@ -48,11 +50,12 @@ def without_wall_time(row: dict) -> dict:
     return {k: v for k, v in row.items() if k not in WALL_TIME_FIELDS}
 
 
-def by_key(rows: list[dict]) -> dict[str, dict]:
+def by_key(rows: list[EpisodeResult]) -> dict[str, dict]:
+    """key -> the row as written, without its wall-clock timings."""
     out = {}
     for row in rows:
-        assert row["key"] not in out, f"episode {row['key']} written twice"
-        out[row["key"]] = without_wall_time(row)
+        assert row.key not in out, f"episode {row.key} written twice"
+        out[row.key] = without_wall_time(row_dict(row))
     return out
 
 

@@ -15,7 +15,6 @@ import pytest
 
 from dfgrasp.bench.results import read_rows, read_run_json
 from dfgrasp.cli import main
-from dfgrasp.reasoning.models.breaker import is_unreachable_row
 from tests.bench.hermetic import copy_instances, offline_env
 from tests.reasoning.conftest import FakeServer
 
@@ -123,9 +122,9 @@ def test_a_server_that_never_answers_trips_the_breaker_of_every_worker(
     (run_dir,) = (root / "runs").iterdir()
     rows = read_rows(run_dir)
     assert code == 3
-    assert len(rows) == EPISODES and all(is_unreachable_row(r) for r in rows), rows
-    assert all("qwen14b unreachable" in r["reason"] for r in rows)
-    assert sum("no request was sent" in r["reason"] for r in rows) >= EPISODES - 2 * workers
+    assert len(rows) == EPISODES and all(r.model_unreachable for r in rows), rows
+    assert all("qwen14b unreachable" in r.reason for r in rows)
+    assert sum("no request was sent" in r.reason for r in rows) >= EPISODES - 2 * workers
     # Without the breaker every episode would send each question ATTEMPTS times (18 or more);
     # with it each process stops after THRESHOLD failures, give or take the requests that
     # were in flight together (the client allows 4).
@@ -164,8 +163,8 @@ def test_a_server_that_answers_only_errors_trips_the_breaker(workspace, monkeypa
     (run_dir,) = (root / "runs").iterdir()
     rows = read_rows(run_dir)
     assert code == 3
-    assert len(rows) == EPISODES and all(is_unreachable_row(r) for r in rows), rows
-    assert all("qwen14b unreachable" in r["reason"] and why in r["reason"] for r in rows)
+    assert len(rows) == EPISODES and all(r.model_unreachable for r in rows), rows
+    assert all("qwen14b unreachable" in r.reason and why in r.reason for r in rows)
     # a 5xx counts per attempt, a 429 per request that gave up on it at once: either way
     # THRESHOLD answers open the breaker, not ATTEMPTS for every question of every episode
     assert THRESHOLD <= len(server.requests) <= THRESHOLD + 4
@@ -187,8 +186,8 @@ def test_a_server_that_drops_connections_then_a_resume_against_a_live_one(
         dead.close()
     (run_dir,) = (root / "runs").iterdir()
     rows = read_rows(run_dir)
-    assert len(rows) == EPISODES and all(is_unreachable_row(r) for r in rows)
-    assert "Server disconnected" in rows[0]["reason"]
+    assert len(rows) == EPISODES and all(r.model_unreachable for r in rows)
+    assert "Server disconnected" in rows[0].reason
     # one process: the failures of the first episode's questions open it, nothing after
     assert THRESHOLD <= dead.posts <= THRESHOLD + 4
     assert read_run_json(run_dir)["endpoints"] == {"qwen14b": {
@@ -209,8 +208,8 @@ def test_a_server_that_drops_connections_then_a_resume_against_a_live_one(
     finally:
         live.close()
     rows = read_rows(run_dir)
-    assert len(rows) == len({r["key"] for r in rows}) == EPISODES
-    assert not any(is_unreachable_row(r) for r in rows), [r["reason"] for r in rows]
+    assert len(rows) == len({r.key for r in rows}) == EPISODES
+    assert not any(r.model_unreachable for r in rows), [r.reason for r in rows]
     assert live.requests
     meta = read_run_json(run_dir)
     assert meta["endpoints"]["qwen14b"]["base_url"] == dead_url  # what the run started with

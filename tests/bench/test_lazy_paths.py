@@ -32,9 +32,9 @@ def test_limit_then_resume_from_an_empty_store_make_what_their_episodes_load(
     first = run(suite, tmp_path / "run", limit=2, progress=False, asset_root=assets)
     rows = read_rows(tmp_path / "run")
     assert first.written == len(rows) == 2
-    assert all(r["outcome"] != "error" for r in rows), [r["reason"] for r in rows]
+    assert all(r.outcome != "error" for r in rows), [r.reason for r in rows]
     made = _made(assets)
-    targets = {r["instance"] for r in rows}
+    targets = {r.instance for r in rows}
     assert {n for n, measured in made.items() if measured} == targets  # F_min: targets only
     if SCENES.get(scene).distractors:  # the targets' neighbours: every instance of the run
         assert len(made) == len(LAZY["produce"]) * LAZY["instances"]
@@ -43,12 +43,12 @@ def test_limit_then_resume_from_an_empty_store_make_what_their_episodes_load(
     again = run(suite, tmp_path / "run", progress=False, asset_root=assets)
     rows = read_rows(tmp_path / "run")
     assert (again.skipped, len(rows)) == (2, 6)
-    assert all(r["outcome"] != "error" for r in rows), [r["reason"] for r in rows]
+    assert all(r.outcome != "error" for r in rows), [r.reason for r in rows]
 
 
 def test_named_instances_make_only_themselves(tmp_path, monkeypatch):
     offline_env(monkeypatch, tmp_path)
     suite = Suite(name="named", instance_names=("grape-004",), **LAZY)
     outcome = run(suite, tmp_path / "run", progress=False, asset_root=tmp_path / "assets")
-    assert outcome.written == 1 and read_rows(tmp_path / "run")[0]["outcome"] != "error"
+    assert outcome.written == 1 and read_rows(tmp_path / "run")[0].outcome != "error"
     assert _made(tmp_path / "assets") == {"grape-004": True}

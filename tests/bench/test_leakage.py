@@ -73,7 +73,7 @@ def leaks_in(text: str, truth: dict[str, float]) -> list[tuple[str, str]]:
 
 def scan_run(run_dir: Path, assets: Path) -> list[tuple[str, str, str, str]]:
     """(episode, agent, quantity, number) for every leak in the prompts the run logged."""
-    instance_of = {r["key"]: (r["produce"], r["instance"]) for r in read_rows(run_dir)}
+    instance_of = {r.key: (r.produce, r.instance) for r in read_rows(run_dir)}
     truths: dict[str, dict[str, float]] = {}
     out = []
     for call in read_calls(run_dir):
@@ -115,14 +115,14 @@ def env(monkeypatch, tmp_path):
 
 def test_every_type_and_llm_method_asked_its_questions(leakage_run):
     rows = read_rows(leakage_run.run_dir)
-    assert sorted(r["produce"] for r in rows) == sorted(TYPES * len(LLM_METHODS))
-    assert all(r["ref_force_n"] is not None for r in rows)
+    assert sorted(r.produce for r in rows) == sorted(TYPES * len(LLM_METHODS))
+    assert all(r.ref_force_n is not None for r in rows)
     agents: dict[str, list[str]] = {}
     for call in read_calls(leakage_run.run_dir):
         agents.setdefault(call["episode"], []).append(call["agent"])
     for r in rows:  # an episode that asked nothing would make the scan below vacuous
-        assert sorted(agents.get(r["key"], [])) == sorted(AGENTS[r["method"]]), \
-            (r["key"], r["outcome"], r["reason"])
+        assert sorted(agents.get(r.key, [])) == sorted(AGENTS[r.method]), \
+            (r.key, r.outcome, r.reason)
 
 
 def test_no_ground_truth_number_appears_in_any_prompt(leakage_run):
@@ -143,10 +143,10 @@ PLANTED = {
 
 def test_scanner_catches_leaks_planted_in_a_prompt(leakage_run):
     rows = read_rows(leakage_run.run_dir)
-    apple = next(r for r in rows if r["produce"] == "apple" and r["method"] == "paper")
-    inst = load_instance(leakage_run.assets / "apple" / apple["instance"])
+    apple = next(r for r in rows if r.produce == "apple" and r.method == "paper")
+    inst = load_instance(leakage_run.assets / "apple" / apple.instance)
     truth = truth_values(inst)
-    (adjust,) = [c for c in read_calls(leakage_run.run_dir, apple["key"])
+    (adjust,) = [c for c in read_calls(leakage_run.run_dir, apple.key)
                  if c["agent"] == "adjust"]
     prompt = adjust["messages"][-1]["content"]
     assert "mm x" in prompt and not leaks_in(prompt, truth)  # box edges in mm are not leaks
@@ -183,25 +183,25 @@ def test_scanner_catches_a_method_that_leaks_through_the_runner(leakage_run, tmp
 def test_the_learned_volume_does_not_see_the_recorded_truth(leakage_run, tmp_path):
     """The simulator reads the mass and the meshes, not the recorded volume or density: a copy
     of each instance whose recorded volume and density are off by 2x must plan the same."""
-    rows = [r for r in read_rows(leakage_run.run_dir) if r["method"] == "learned"
-            and r["produce"] in ("apple", "banana", "lettuce")]
+    rows = [r for r in read_rows(leakage_run.run_dir) if r.method == "learned"
+            and r.produce in ("apple", "banana", "lettuce")]
     assets = tmp_path / "assets"
     for r in rows:
-        src = leakage_run.assets / r["produce"] / r["instance"]
-        shutil.copytree(src, assets / r["produce"] / r["instance"])
-        inst = load_instance(assets / r["produce"] / r["instance"])
+        src = leakage_run.assets / r.produce / r.instance
+        shutil.copytree(src, assets / r.produce / r.instance)
+        inst = load_instance(assets / r.produce / r.instance)
         write_meta(dataclasses.replace(inst, volume_m3=2 * inst.volume_m3,
                                        density_kg_m3=inst.density_kg_m3 / 2),
                    extra={"reference_force": {"force_n": inst.ref_force_n, "reason": "copy"}})
     suite = Suite(name="altered", produce=("apple", "banana", "lettuce"), instances=1,
                   models=("table",), methods=("learned",))
     run(suite, tmp_path / "run", workers=1, progress=False, asset_root=assets)
-    altered = {r["instance"]: r for r in read_rows(tmp_path / "run")}
+    altered = {r.instance: r for r in read_rows(tmp_path / "run")}
     for r in rows:
-        a = altered[r["instance"]]
-        assert a["true_volume_m3"] == pytest.approx(2 * r["true_volume_m3"])  # the change took
-        assert (a["est_volume_m3"], a["volumes"], a["predicted_force_n"]) == \
-            (r["est_volume_m3"], r["volumes"], r["predicted_force_n"])
+        a = altered[r.instance]
+        assert a.true_volume_m3 == pytest.approx(2 * r.true_volume_m3)  # the change took
+        assert (a.est_volume_m3, a.volumes, a.predicted_force_n) == \
+            (r.est_volume_m3, r.volumes, r.predicted_force_n)
 
 
 def test_the_learned_grasp_planner_reads_no_simulator_truth(generated):

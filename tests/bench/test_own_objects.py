@@ -203,7 +203,7 @@ def test_run_by_name_mixes_imported_and_generated_and_marks_imported_rows(
     recorded = {p.name for p in (run_dir / "recordings").glob("*.rrd")}
     assert any("my-plum" in n for n in recorded) and any("cherry-001" in n for n in recorded)
     rows = read_rows(run_dir)
-    assert {(r["instance"], r["source"]) for r in rows} == {("my-plum", "imported"),
+    assert {(r.instance, r.source) for r in rows} == {("my-plum", "imported"),
                                                       ("cherry-001", "generated")}
     summary = (run_dir / "report" / "summary.md").read_text()
     assert "## Imported instances" in summary and "| my-plum (imported) | nectarine |" in summary
@@ -215,7 +215,7 @@ def test_run_by_name_mixes_imported_and_generated_and_marks_imported_rows(
                           "--workers", "1", "--out", str(tmp_path / "runs2"))
     assert code == 0
     run2 = next((tmp_path / "runs2").iterdir())
-    assert {r["instance"] for r in read_rows(run2)} == {"my-plum"}
+    assert {r.instance for r in read_rows(run2)} == {"my-plum"}
     code, out, _ = _bench(capsys, "compare", str(run_dir), str(run2))
     assert code == 0 and "oracle" in out
     baseline = tmp_path / "imported.json"
@@ -269,4 +269,4 @@ def test_limit_and_resume_prepare_only_the_instances_they_run(tmp_path):
     again = runner.run(suite, run_dir, limit=1, progress=False, asset_root=root)
     assert again.written == 1 and again.skipped == 2
     assert [d.name for d in list_instances(root)] == ["grape-000", "grape-001", "grape-002"]
-    assert {r["instance"] for r in read_rows(run_dir)} == {"grape-000", "grape-001", "grape-002"}
+    assert {r.instance for r in read_rows(run_dir)} == {"grape-000", "grape-001", "grape-002"}

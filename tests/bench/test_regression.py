@@ -43,7 +43,7 @@ def test_smoke_suite_holds_its_baseline(generated, tmp_path, monkeypatch):
     outcome = run(suite, tmp_path / "run", workers=2, progress=False, asset_root=assets)
     rows = read_rows(tmp_path / "run")
     assert outcome.written == len(rows) == 16 * len(SERIES)  # 8 types x 2 instances
-    failed = [(r["key"], r["reason"]) for r in rows if r["outcome"] in ("error", "no_grasp")]
+    failed = [(r.key, r.reason) for r in rows if r.outcome in ("error", "no_grasp")]
     assert not failed, failed
     result = check_run(tmp_path / "run", BASELINE)
     assert result.passed, result.text

@@ -126,7 +126,7 @@ def test_a_stopped_parallel_run_exits_with_the_hint_and_no_worker_left(assets, t
     assert "Traceback" not in err and "AttributeError" not in err, err
     _wait_for(lambda: not any(_alive(p) for p in workers), 5, f"workers {workers} to end")
     rows = read_rows(run_dir)
-    assert 0 < len(rows) < 40 and all(r["outcome"] != "error" for r in rows)
+    assert 0 < len(rows) < 40 and all(r.outcome != "error" for r in rows)
 
 
 def test_a_sigkilled_bench_leaves_no_orphan_worker(assets, tmp_path):
@@ -251,7 +251,7 @@ def test_errored_episodes_exit_1_with_their_messages_unless_allowed(assets, tmp_
     out = capsys.readouterr().out
     (run_dir,) = (tmp_path / "r").iterdir()
     n = len(read_rows(run_dir))
-    assert n >= 2 and all(r["outcome"] == "error" for r in read_rows(run_dir))
+    assert n >= 2 and all(r.outcome == "error" for r in read_rows(run_dir))
     assert f"ERRORS: {n} episode(s) ended as error; 1 distinct message(s), the first:\n" \
            "  internal error: RuntimeError: the gripper fell off\n" in out
     assert f"exit status 1: {n} episode(s) ended as error (--allow-errors accepts them)" in out

@@ -63,7 +63,7 @@ def test_run_json_records_what_decides_the_episodes(copy):
     assert set(decided) == {"suite_sha256", "mujoco", "checkpoints"}
     assert set(decided["checkpoints"]) == {"volume", "grasp"}
     assert all(len(sha) == 64 for sha in decided["checkpoints"].values())
-    assert (copy / EXPECTED_FILE).read_text().split() == [r["key"] for r in read_rows(copy)]
+    assert (copy / EXPECTED_FILE).read_text().split() == [r.key for r in read_rows(copy)]
 
 
 @pytest.mark.parametrize(("edit", "message"), [
@@ -103,7 +103,8 @@ def test_a_torn_middle_line_is_set_aside_and_the_resumed_run_is_complete(copy, f
     assert (copy / SET_ASIDE_FILE).read_text() == torn  # kept, byte for byte
     assert by_key(read_rows(copy)) == by_key(read_rows(fresh / "fresh"))
     rm = load_run(copy)
-    assert rm.gaps() == [] and f"complete: {len(lines)} of {len(lines)}" in write_report(copy).summary_text
+    summary = write_report(copy).summary_text
+    assert rm.gaps() == [] and f"complete: {len(lines)} of {len(lines)}" in summary
 
 
 def test_rows_of_episodes_the_run_does_not_expect_are_named_and_left_out(copy):

@@ -77,13 +77,14 @@ def test_fresh_run_writes_every_episode_once(workspace):
     specs = episode_specs(TINY, _instances(workspace.assets))
     assert len(specs) == 2 * len(SERIES)
     rows = workspace.rows
-    assert [r["key"] for r in rows] == [s.key for s in specs]  # one worker: the spec order
+    assert [r.key for r in rows] == [s.key for s in specs]  # one worker: the spec order
     assert len(by_key(rows)) == len(specs)
-    assert {(r["model"], r["method"], r["force_law"]) for r in rows} == SERIES
-    assert all(r["schema_version"] == 1 for r in rows)
-    bad = [(r["key"], r["outcome"], r["reason"]) for r in rows if r["outcome"] not in EXECUTED]
+    assert {(r.model, r.method, r.force_law) for r in rows} == SERIES
+    lines = (workspace.fresh / EPISODES_FILE).read_text().splitlines()
+    assert all(json.loads(line)["schema_version"] == 1 for line in lines)
+    bad = [(r.key, r.outcome, r.reason) for r in rows if r.outcome not in EXECUTED]
     assert not bad, bad  # every episode of these graspable items was executed and scored
-    assert all(r["reason"] and r["predicted_force_n"] > 0 for r in rows)
+    assert all(r.reason and r.predicted_force_n > 0 for r in rows)
     assert workspace.outcome.written == len(specs) and workspace.outcome.skipped == 0
     assert not workspace.outcome.interrupted
 
@@ -93,12 +94,12 @@ def test_rows_carry_the_measured_reference_force_and_their_calls(workspace):
     assert all(i.ref_force_n is not None and i.ref_force_n > 0 for i in truth.values())
     logged = calls_by_episode(workspace.calls)
     for r in workspace.rows:
-        inst = truth[r["instance"]]
-        assert r["ref_force_n"] == inst.ref_force_n and r["true_mass_kg"] == inst.mass_kg
-        if r["method"] in LLM_METHODS:
-            assert r["llm_calls"] > 0 and len(logged[r["key"]]) == r["llm_calls"]
+        inst = truth[r.instance]
+        assert r.ref_force_n == inst.ref_force_n and r.true_mass_kg == inst.mass_kg
+        if r.method in LLM_METHODS:
+            assert r.llm_calls > 0 and len(logged[r.key]) == r.llm_calls
         else:
-            assert r["llm_calls"] == 0 and r["key"] not in logged
+            assert r.llm_calls == 0 and r.key not in logged
 
 
 def test_run_json_records_suite_versions_and_commit(workspace):
@@ -213,13 +214,13 @@ def test_a_failing_model_gives_error_rows_and_spares_the_other_methods(
     rows = read_rows(tmp_path / "run")
     assert outcome.written == len(rows) == len(workspace.rows) and not outcome.interrupted
     assert server.requests and all(r["json"]["model"] == "gpt-4o" for r in server.requests)
-    llm = [r for r in rows if r["method"] in LLM_METHODS]
-    assert len(llm) == 2 * len(LLM_METHODS) and all(r["model"] == "gpt4o" for r in llm)
+    llm = [r for r in rows if r.method in LLM_METHODS]
+    assert len(llm) == 2 * len(LLM_METHODS) and all(r.model == "gpt4o" for r in llm)
     for r in llm:
-        assert r["outcome"] == "error" and raw in r["error"], r["key"]
-        assert r["predicted_force_n"] is None and r["executed_force_n"] is None
+        assert r.outcome == "error" and raw in r.error, r.key
+        assert r.predicted_force_n is None and r.executed_force_n is None
     fresh = by_key(workspace.rows)
-    others = by_key([r for r in rows if r["method"] not in LLM_METHODS])
+    others = by_key([r for r in rows if r.method not in LLM_METHODS])
     assert others == {k: fresh[k] for k in others} and len(others) == 4
 
 

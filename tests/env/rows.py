@@ -31,7 +31,7 @@ def suite_rows(root: Path) -> dict[str, dict]:
     assets = root / "assets"
     generate_set(list(SUITE.produce), [0], assets, progress=False)
     run(SUITE, root / "run", workers=1, progress=False, asset_root=assets)
-    return {r["key"]: {f: r.get(f) for f in FIELDS} for r in read_rows(root / "run")}
+    return {r.key: {f: getattr(r, f) for f in FIELDS} for r in read_rows(root / "run")}
 
 
 if __name__ == "__main__":

@@ -88,10 +88,10 @@ def test_bench_run_scores_a_user_policy_beside_a_built_in_method(tmp_path, asset
     out = capsys.readouterr().out
     assert f"policy:{policy}" in out  # its own report lines
     rows = read_rows(next((tmp_path / "runs").iterdir()))
-    mine = [r for r in rows if r["method"] == f"policy:{policy}"]
-    assert len(mine) == 2 and all(r["outcome"] in ("success", "slip", "crush") for r in mine)
-    assert all(r["predicted_force_n"] == r["executed_force_n"] > 0 for r in mine)
-    assert {r["method"] for r in rows} == {"oracle", f"policy:{policy}"}
+    mine = [r for r in rows if r.method == f"policy:{policy}"]
+    assert len(mine) == 2 and all(r.outcome in ("success", "slip", "crush") for r in mine)
+    assert all(r.predicted_force_n == r.executed_force_n > 0 for r in mine)
+    assert {r.method for r in rows} == {"oracle", f"policy:{policy}"}
 
 
 def test_the_tuning_example_runs_end_to_end_at_a_tiny_size(tmp_path, monkeypatch, capsys):
@@ -105,7 +105,7 @@ def test_the_tuning_example_runs_end_to_end_at_a_tiny_size(tmp_path, monkeypatch
     tuned = json.loads((out / "tuned_policy.json").read_text())
     assert set(tuned) == {"a", "b"} and tuned["a"] > 0
     rows = read_rows(next(p for p in out.iterdir() if p.is_dir()))
-    assert rows and all(r["method"].startswith("policy:") for r in rows)
+    assert rows and all(r.method.startswith("policy:") for r in rows)
     assert "iteration 1: best reward" in capsys.readouterr().out
 
 
@@ -133,9 +133,9 @@ def test_a_policy_that_never_returns_ends_as_an_error_row_and_the_run_completes(
                  str(tmp_path / "runs"), "--no-progress"])
     assert code == 1  # errored episodes
     rows = read_rows(next((tmp_path / "runs").iterdir()))
-    hung = [r for r in rows if r["method"] == f"policy:{policy}"]
-    assert len(hung) == 1 and all(r["outcome"] == "error" for r in hung)
-    assert all("ran past its wall-clock limit of 0.5 s" in r["reason"]
-               and "episode_limit_s" in r["reason"] for r in hung)
-    oracle = [r for r in rows if r["method"] == "oracle"]  # the built-in method is unaffected
-    assert len(oracle) == 1 and all(r["outcome"] == "success" for r in oracle)
+    hung = [r for r in rows if r.method == f"policy:{policy}"]
+    assert len(hung) == 1 and all(r.outcome == "error" for r in hung)
+    assert all("ran past its wall-clock limit of 0.5 s" in r.reason
+               and "episode_limit_s" in r.reason for r in hung)
+    oracle = [r for r in rows if r.method == "oracle"]  # the built-in method is unaffected
+    assert len(oracle) == 1 and all(r.outcome == "success" for r in oracle)

@@ -194,6 +194,6 @@ def test_the_imported_mode_runs_both_planners_over_the_imported_instances(
     for planner in ("geometric", "learned"):
         run_dir = tmp_path / "runs" / f"{planner}-tabletop"
         (row,) = read_rows(run_dir)
-        assert (row["instance"], row["source"], row["method"]) == ("my-plum", "imported", "oracle")
+        assert (row.instance, row.source, row.method) == ("my-plum", "imported", "oracle")
         suite = json.loads((run_dir / "run.json").read_text())["suite"]
         assert suite["perception"]["grasp_planner"] == planner

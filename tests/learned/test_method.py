@@ -24,16 +24,16 @@ def assets(two_instances, tmp_path, monkeypatch):
 
 def test_learned_method_plans_from_the_learned_volume_and_executes(assets, tmp_path):
     run(SUITE, tmp_path / "run", progress=False, asset_root=assets)
-    rows = {r["method"]: r for r in read_rows(tmp_path / "run")}
+    rows = {r.method: r for r in read_rows(tmp_path / "run")}
     row = rows["learned"]
-    assert row["outcome"] in ("success", "slip"), row["reason"]
-    assert row["est_volume_m3"] == row["volumes"]["learned"]  # no box, no factor
-    assert row["correction_factor"] == 1.0
-    assert row["est_mass_kg"] == pytest.approx(row["est_density_kg_m3"] * row["est_volume_m3"])
-    assert row["est_density_kg_m3"] == rows["paper"]["est_density_kg_m3"]  # same DensityAgent
-    agents = [c["agent"] for c in read_calls(tmp_path / "run", row["key"])]
+    assert row.outcome in ("success", "slip"), row.reason
+    assert row.est_volume_m3 == row.volumes["learned"]  # no box, no factor
+    assert row.correction_factor == 1.0
+    assert row.est_mass_kg == pytest.approx(row.est_density_kg_m3 * row.est_volume_m3)
+    assert row.est_density_kg_m3 == rows["paper"].est_density_kg_m3  # same DensityAgent
+    agents = [c["agent"] for c in read_calls(tmp_path / "run", row.key)]
     assert sorted(agents) == ["density", "friction"]
-    assert abs(row["est_volume_m3"] / row["true_volume_m3"] - 1) < 0.5
+    assert abs(row.est_volume_m3 / row.true_volume_m3 - 1) < 0.5
 
 
 def test_an_empty_cloud_becomes_an_error_row_with_its_reason(assets, tmp_path, monkeypatch):
@@ -42,5 +42,5 @@ def test_an_empty_cloud_becomes_an_error_row_with_its_reason(assets, tmp_path, m
                         lambda model, points, table_z_m: real(model, points[:0], table_z_m))
     run(SUITE.replace(methods=("learned",)), tmp_path / "run", progress=False, asset_root=assets)
     (row,) = read_rows(tmp_path / "run")
-    assert row["outcome"] == "error"
-    assert "PerceptionError" in row["reason"] and "has 0" in row["reason"]
+    assert row.outcome == "error"
+    assert "PerceptionError" in row.reason and "has 0" in row.reason

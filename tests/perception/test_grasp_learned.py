@@ -76,7 +76,7 @@ def test_the_learned_planner_runs_in_an_episode(generated, tmp_path, monkeypatch
     run(suite, tmp_path / "run", workers=1, progress=False, asset_root=assets)
     (row,) = read_rows(tmp_path / "run")
     assert calls, "the episode did not plan with the learned planner"
-    assert row["outcome"] != "error", row
+    assert row.outcome != "error", row
 
 
 def test_the_pose_opens_as_the_labels_did_not_as_the_width_map_asks():

@@ -126,9 +126,3 @@ def run_scope() -> Iterator[Breakers]:
             yield breakers
         finally:
             activate(previous)
-
-
-def is_unreachable_row(row: dict) -> bool:
-    """Whether an episode row ended because its model was unreachable (no answer came)."""
-    return row.get("outcome") == "error" and str(row.get("reason", "")).startswith(
-        ModelUnreachableError.__name__)
