@@ -191,7 +191,8 @@ def check_run(run_dir: Path | str, baseline_path: Path | str) -> CheckResult:
     rm = load_run(run_dir)
     doc = read_baseline(Path(baseline_path))
     if not isinstance(doc.get("mujoco"), str) or not doc["mujoco"]:
-        raise ConfigError(f"baseline {baseline_path} does not name the MuJoCo release it was made with "
+        raise ConfigError(f"baseline {baseline_path} does not name the MuJoCo release it was made "
+                          f"with "
                           f"(\"mujoco\": {doc.get('mujoco')!r}); contact physics differ between "
                           f"releases, so rates without one compare nothing; rewrite it with "
                           f"`bench check RUN --baseline {baseline_path} --write`")

@@ -3,15 +3,29 @@
 Success rate, hit rate and mass MAPE of each run with B - A; a series or category only one
 run has shows `—` for the other. Differences between the two suites are listed first, since
 they explain most differences in the numbers.
+
+`bench compare --rows A B` checks episode by episode what the series summarise: every key both
+runs have, field by field (:data:`ROW_FIELDS`). It shows that a change leaves the rows alone
+(one episode loop replacing another, Ray against the process pool, a resumed run against a
+fresh one), or lists what it moved.
 """
 
 from __future__ import annotations
 
+import math
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 from dfgrasp.bench.run_metrics import RunMetrics, load_run
+from dfgrasp.records import EpisodeResult
 from dfgrasp.tables import Table, delta, pct, rate
+
+# what an episode decided: its outcome and why, the forces, slip, lift, the safe-window flag,
+# the reference force, the estimates
+ROW_FIELDS = ("outcome", "reason", "predicted_force_n", "executed_force_n", "peak_force_n",
+              "slip_m", "lift_height_m", "in_safe_window", "ref_force_n", "est_mass_kg",
+              "est_friction", "peak_indentation_m", "peak_strain")
 
 
 def _flat(value: Any, prefix: str = "") -> dict[str, Any]:
@@ -66,4 +80,44 @@ def compare_runs(run_a: Path | str, run_b: Path | str) -> str:
     else:
         lines.append("same suite")
     lines += ["", comparison_table(a, b).text()]
+    return "\n".join(lines)
+
+
+def row_differences(a: EpisodeResult, b: EpisodeResult, rel: float) -> dict[str, tuple]:
+    """Field -> (A, B) where two rows of one episode differ: exactly for text and flags,
+    floats to the relative tolerance ``rel`` (0: bit for bit)."""
+    out = {}
+    for name in ROW_FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        if isinstance(x, float) and isinstance(y, float):
+            same = x == y or math.isclose(x, y, rel_tol=rel, abs_tol=0.0)
+        else:
+            same = x == y
+        if not same:
+            out[name] = (x, y)
+    return out
+
+
+def compare_rows(run_a: Path | str, run_b: Path | str, rel: float = 1e-9,
+                 methods: tuple[str, ...] = (), show: int = 10) -> str:
+    """Rows of two runs key by key: how many are equal bit for bit, equal to ``rel``, or
+    differ (with the first ``show`` of those); ``methods``: only these."""
+    a, b = ({r.key: r for r in load_run(run).rows if not methods or r.method in methods}
+            for run in (run_a, run_b))
+    shared = sorted(a.keys() & b.keys())
+    exact = sum(not row_differences(a[k], b[k], 0.0) for k in shared)
+    diffs = {k: d for k in shared if (d := row_differences(a[k], b[k], rel))}
+    moved = Counter(f for d in diffs.values() for f in d)
+    outcomes = Counter((a[k].outcome, b[k].outcome) for k in diffs if "outcome" in diffs[k])
+    lines = [f"rows: A {len(a)}, B {len(b)}, both {len(shared)} (only A "
+             f"{len(a.keys() - b.keys())}, only B {len(b.keys() - a.keys())})",
+             f"bit for bit: {exact}; equal to rel {rel:g}: {len(shared) - len(diffs)}; "
+             f"differ: {len(diffs)}"]
+    if moved:
+        lines.append("fields that differ: " + ", ".join(f"{f} {n}" for f, n in moved.most_common()))
+    if outcomes:
+        lines.append("outcome changes (A -> B): " + ", ".join(
+            f"{x} -> {y} {n}" for (x, y), n in outcomes.most_common()))
+    lines += [f"  {key}: " + "; ".join(f"{f} {x!r} -> {y!r}" for f, (x, y) in d.items())
+              for key, d in list(diffs.items())[:show]]
     return "\n".join(lines)
