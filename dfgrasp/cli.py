@@ -39,15 +39,25 @@ def _at_least(low: int):
     return parse
 
 
-def _positive(text: str) -> float:
-    """An argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
-    return value
+def _above(low: float, or_equal: bool = False):
+    """An argparse type: a finite number > ``low`` (>= with ``or_equal``), refused with the
+    valid range."""
+    sign = ">=" if or_equal else ">"
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and (value >= low if or_equal else value > low)):
+            raise argparse.ArgumentTypeError(f"must be a number {sign} {low:g}, got {text!r}")
+        return value
+
+    parse.__name__ = f"number {sign} {low:g}"
+    return parse
+
+
+_positive = _above(0)
 
 
 COUNT = _at_least(1)  # instances, workers, attempts, epochs ...
@@ -135,6 +145,13 @@ def _add_runs_tools(sub) -> None:
     cmp_ = sub.add_parser("compare", help="differences between two runs")
     cmp_.add_argument("run_a", type=Path)
     cmp_.add_argument("run_b", type=Path)
+    cmp_.add_argument("--rows", action="store_true",
+                      help="episode by episode: rows equal bit for bit, to --rel, or differing")
+    cmp_.add_argument("--rel", type=_above(0, or_equal=True), default=1e-9,
+                      help="--rows: relative tolerance of float fields (0: bit for bit)")
+    cmp_.add_argument("--methods", type=_csv, default=(), help="--rows: only these methods")
+    cmp_.add_argument("--show", type=INDEX, default=10,
+                      help="--rows: differing rows to print")
     chk = sub.add_parser("check", help="fail when hit or success rate fell below a baseline")
     chk.add_argument("run_dir", type=Path)
     chk.add_argument("--baseline", type=Path, required=True)
@@ -216,10 +233,26 @@ def _add_train(sub) -> None:
             _add_workers(t, "trainings at once (each one thread)")
 
 
+def _add_calibrate(sub) -> None:
+    cal = sub.add_parser("calibrate", help="measure the damage model's constants")
+    csub = cal.add_subparsers(dest="calibrate_command", required=True)
+    dmg = csub.add_parser("damage", help="flex deformation over Hertz per deformable type, "
+                                         "written to the file the scoring reads")
+    dmg.add_argument("--produce", type=_csv,
+                     help="only these deformable types (the file keeps the others' ratios)")
+    dmg.add_argument("--seeds", type=COUNT, default=3,
+                     help="generated instances per type, seeds 0 .. N-1 (default 3)")
+    dmg.add_argument("--out", type=Path,
+                     help="ratio file (default: the packaged one, which the scoring reads)")
+    _add_workers(dmg)
+    dmg.add_argument("--no-progress", action="store_true")
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="bench", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
-    for add in (_add_run, _add_runs_tools, _add_assets, _add_dataset, _add_train):
+    for add in (_add_run, _add_runs_tools, _add_assets, _add_dataset, _add_train,
+                _add_calibrate):
         add(sub)
     return ap
 

@@ -18,7 +18,7 @@ def dispatch(args: argparse.Namespace) -> int:
     handler = {
         "run": cmd_run, "report": cmd_report, "compare": cmd_compare, "check": cmd_check,
         "view": cmd_view, "list": cmd_list, "assets": cmd_assets, "perception": cmd_perception,
-        "dataset": cmd_dataset, "train": cmd_train,
+        "dataset": cmd_dataset, "train": cmd_train, "calibrate": cmd_calibrate,
     }[args.command]
     return handler(args)
 
@@ -53,14 +53,13 @@ def _unreachable_exit(result, run_dir: Path) -> int | None:
     import sys
 
     from dfgrasp.bench.results import read_rows
-    from dfgrasp.reasoning.models.breaker import is_unreachable_row
     from dfgrasp.redact import redact
 
     if not result.unreachable:
         return None
-    rows = [r for r in read_rows(run_dir) if is_unreachable_row(r)]
+    rows = [r for r in read_rows(run_dir) if r.model_unreachable]
     for model, reason in result.unreachable.items():
-        count = sum(r["model"] == model for r in rows)
+        count = sum(r.model == model for r in rows)
         line = (f"bench: error: {reason}; {count} episodes of {model} recorded as error; once "
                 f"the server answers, `bench run --resume {run_dir}` runs them again")
         print(redact(line), file=sys.stderr)
@@ -178,9 +177,12 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from dfgrasp.bench.compare import compare_runs
+    from dfgrasp.bench.compare import compare_rows, compare_runs
 
-    print(compare_runs(args.run_a, args.run_b))
+    if args.rows:
+        print(compare_rows(args.run_a, args.run_b, args.rel, tuple(args.methods), args.show))
+    else:
+        print(compare_runs(args.run_a, args.run_b))
     return 0
 
 
@@ -319,7 +321,12 @@ def cmd_perception(args: argparse.Namespace) -> int:
 
 
 def cmd_dataset(args: argparse.Namespace) -> int:
-    from dfgrasp.learned.dataset import DatasetSpec, build_dataset, build_profile, dataset_meta
+    from dfgrasp.learned.dataset import (
+        DatasetSpec,
+        build_dataset,
+        build_profile,
+        dataset_meta,
+    )
     from dfgrasp.produce.generate import TRAINING_SEED_BASE
 
     suite = _selection(args)
@@ -368,4 +375,19 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     print(train_command(args.data, args.out, epochs=args.epochs, seed=args.seed, loco=args.loco,
                         workers=args.workers))
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from dfgrasp.env import damage_calibration as cal
+    from dfgrasp.scoring.damage import RATIOS_FILE, read_ratios
+
+    cal.check_types(args.produce)
+    out = args.out or RATIOS_FILE
+    before = read_ratios(out) if out.exists() else {}
+    readings = cal.calibrate(list(args.produce) if args.produce else None, args.seeds,
+                             args.workers, progress=not args.no_progress)
+    cal.write_ratios(readings, args.seeds, out)
+    print(cal.summary(readings, before))
+    print(f"written to {out}")
     return 0

@@ -12,7 +12,8 @@ with E* = E / (1 - nu^2) (a rigid pad) and R the item's radius of curvature wher
 its narrowest horizontal extent touches it (u h / w for half-extents w along the pinch, u across
 it, h vertical: exact for an ellipsoid). k_d and k_e are the ratios of the flex model, at its
 chosen resolution, to these formulas in that pinch, measured per produce type by
-``benchmarks/deformable_speed.py`` (docs/damage_model.md has the figures): so an item pinched at
+`bench calibrate damage` into ``scoring/data/model_ratios.json`` (docs/damage_model.md has the
+figures): so an item pinched at
 its crush force sits at its limits, and at twice the force (indentation x 1.59, strain x 1.26 by
 Hertz scaling) it is past them. The deformation rule then adds what the force rule cannot see: a
 pinch on a tip, an edge or a small cap concentrates the same force and is crushed sooner.
@@ -21,11 +22,13 @@ pinch on a tip, an edge or a small cap concentrates the same force and is crushe
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from dfgrasp.errors import UnknownNameError
+from dfgrasp.errors import ConfigError, UnknownNameError
 from dfgrasp.produce import elastic
+from dfgrasp.readers import read_json
 from dfgrasp.scoring.outcome import DamageLimits
 from dfgrasp.types import ProduceInstance
 
@@ -38,30 +41,31 @@ class ModelRatio:
     strain: float  # k_e
 
 
-# Per produce type, the median over generated instances (seeds 0 to 2) pinched at their own
-# crush force at deformable.RESOLUTION, each pinch turned 0, 22.5 and 45 degrees against the flex
-# grid (benchmarks/deformable_speed.py --parts generated): nine pinches a type. A grasp meets the
-# grid at any turn, and the turn moves a reading as much as the seed does (a pinch square to the
-# grid mostly reads least: apple strain 0.11 at 0 degrees, 0.50 at 45); the median follows no
-# one outlier (strawberry-002's 2.44 strain ratio square to the grid, 0.87 and 1.04 turned). The
-# ratio depends on the type: the grid resolves a contact well when the Hertz patch is large
-# against a cell, and a small, stiff item's is not. Spreads: docs/damage_model.md.
-MODEL_RATIOS = {
-    "grape": ModelRatio(0.72, 0.49),
-    "cherry": ModelRatio(0.73, 0.45),
-    "blueberry": ModelRatio(0.67, 0.37),
-    "strawberry": ModelRatio(0.94, 0.73),
-    "cherry-tomato": ModelRatio(0.90, 0.69),
-    "tomato": ModelRatio(0.87, 0.60),
-    "apple": ModelRatio(0.48, 0.17),
-    "nectarine": ModelRatio(0.53, 0.30),
-    "kiwi-fruit": ModelRatio(0.51, 0.19),
-    "avocado": ModelRatio(0.58, 0.34),
-    "watermelon-flesh": ModelRatio(0.54, 0.28),
-    "button-mushroom": ModelRatio(2.00, 0.70),
-    "shiitake-mushroom": ModelRatio(1.98, 0.56),
-    "king-oyster-mushroom": ModelRatio(0.44, 0.17),
-}
+RATIOS_FILE = Path(__file__).parent / "data" / "model_ratios.json"
+
+
+def read_ratios(path: Path = RATIOS_FILE) -> dict[str, ModelRatio]:
+    """The ratios of ``path`` (written by `bench calibrate damage`), per produce type.
+
+    Per type, the median over generated instances (seeds 0 to 2) pinched at their own crush
+    force at deformable.RESOLUTION, each pinch turned 0, 22.5 and 45 degrees against the flex
+    grid: nine pinches a type. A grasp meets the grid at any turn, and the turn moves a reading
+    as much as the seed does (a pinch square to the grid mostly reads least: apple strain 0.11
+    at 0 degrees, 0.50 at 45); the median follows no one outlier. The ratio depends on the
+    type: the grid resolves a contact well when the Hertz patch is large against a cell, and a
+    small, stiff item's is not. Spreads: docs/damage_model.md.
+    """
+    doc = read_json(path, "damage ratio file")
+    try:
+        return {name: ModelRatio(float(r["indentation"]), float(r["strain"]))
+                for name, r in doc["ratios"].items()}
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise ConfigError(f"damage ratio file {path} must map each produce type to its "
+                          f"indentation and strain ratios under \"ratios\" ({exc!r}); rebuild "
+                          "it with `bench calibrate damage`") from None
+
+
+MODEL_RATIOS = read_ratios()
 
 
 @dataclass(frozen=True)

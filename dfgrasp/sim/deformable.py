@@ -36,7 +36,7 @@ from dfgrasp.sim import names
 from dfgrasp.types import ProduceInstance
 
 # Cells of the interpolation grid along the item's longest extent (the other axes get cells of
-# about the same size), against the converged model (benchmarks/deformable_speed.py,
+# about the same size), against the converged model (benchmarks/deformable_accuracy.py,
 # docs/damage_model.md). Mean indentation errors at the crush force with 5 cells: 22%
 # (strawberry), 13% (tomato), 18% (box); with 3: 45%, 38%, 25%. 5 is the cheapest near the 20%
 # mark; the only finer grid is the converged one. A tomato episode takes 16.7 s at 186 steps/s
@@ -59,7 +59,7 @@ FLEX_GROUP = 3  # hidden like the collision geoms; the mocap body shows the visu
 # mass by the material in a node's cells, and a node of a barely filled cell keeps its mass
 # longer than its stiffness as the fill shrinks, so its own weight sagged it away from the body
 # and the flex ran away on the table: generated strawberry-001 and -002, avocado-001, button
-# mushroom-002, the shiitake probe (benchmarks/deformable_speed.py --parts stability). At 0.1%
+# mushroom-002, the shiitake probe (benchmarks/deformable_accuracy.py --parts stability). At 0.1%
 # and 0.3% strawberry-001 still does; 1% settles all five.
 WEIGHTLESS_NODE_SHARE = 0.01
 MIN_TET_SHARE = 1e-3  # a fan tetrahedron thinner than this share of the mean one is degenerate

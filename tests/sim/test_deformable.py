@@ -376,7 +376,7 @@ def test_a_body_tetgen_cannot_fill_ends_as_an_error_row(generated, tmp_path):
 
 
 # Peak indentation (mm) at resolution 5 of the convergence probes pinched at their crush force,
-# the pinch turned 0, 22.5 and 45 degrees (docs/damage_model.md, `benchmarks/deformable_speed.py
+# the pinch turned 0, 22.5 and 45 degrees (docs/damage_model.md, `benchmarks/deformable_accuracy.py
 # --parts convergence`). The ellipsoids' were measured with MuJoCo's own fanned mesh flex before
 # the flex was built from explicit tetrahedra, and read the same on those; the mushroom probe's
 # did not (2.00, 2.13, 1.99 before) and are its reading since on the explicit fan and MuJoCo
@@ -427,12 +427,10 @@ def test_a_flex_that_does_not_come_to_rest_ends_as_an_error_row(tmp_path, monkey
     from dfgrasp.produce import store
 
     inst = generate_set(["strawberry"], [1], root=tmp_path, progress=False)[0]
-    with pytest.raises(SimulationError, match="strawberry-001 did not come to rest"):
-        Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)], deformable=True).settle()
     Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)]).settle()  # rigid: unaffected
-    bad = measure_reference(inst.directory, deformable=True)
+    bad = measure_reference(inst.directory, deformable=True)  # settling raised, and said why
     reason = store.read_meta(inst.directory)[store.FLEX_REFERENCE_KEY]["reason"]
-    assert "did not come to rest" in reason
+    assert "the flex of strawberry-001 did not come to rest" in reason
     suite = replace(load_suite("deformable"), methods=("oracle",))
     specs = tuple(episode_specs(suite, [bad]))
     rows = list(iter_instance(InstanceTask(inst.directory, "test", specs, suite)))
