@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import os
 import shutil
@@ -41,18 +42,18 @@ from collections import Counter
 from pathlib import Path
 
 
-def _rows(run_dir: Path) -> dict[str, dict]:
+def _rows(run_dir: Path) -> dict:
     from dfgrasp.bench.results import read_rows
 
-    return {r["key"]: {k: v for k, v in r.items() if k != "timings_s"} for r in read_rows(run_dir)}
+    return {r.key: dataclasses.replace(r, timings_s={}) for r in read_rows(run_dir)}
 
 
 def _median_timings(run_dir: Path) -> dict[str, float]:
     from dfgrasp.bench.results import read_rows
 
     rows = read_rows(run_dir)
-    per_instance = {r["instance"]: r["timings_s"] for r in rows}  # setup is once per instance
-    out = {k: statistics.median(r["timings_s"].get(k, 0.0) for r in rows)
+    per_instance = {r.instance: r.timings_s for r in rows}  # setup is once per instance
+    out = {k: statistics.median(r.timings_s.get(k, 0.0) for r in rows)
            for k in ("plan_s", "execute_s")}
     out["setup_s per instance"] = statistics.median(t.get("setup_s", 0.0)
                                                     for t in per_instance.values())
@@ -64,11 +65,70 @@ def _task_overhead_s(run_dir: Path, wall_s: float, workers: int) -> float:
     from dfgrasp.bench.results import read_rows
 
     rows = read_rows(run_dir)
-    per_instance = {r["instance"]: r["timings_s"] for r in rows}
+    per_instance = {r.instance: r.timings_s for r in rows}
     busy = sum(t.get("plan_s", 0.0) + t.get("execute_s", 0.0) for t in
-               (r["timings_s"] for r in rows))
+               (r.timings_s for r in rows))
     busy += sum(t.get("setup_s", 0.0) + t.get("perceive_s", 0.0) for t in per_instance.values())
     return (wall_s * workers - busy) / len(per_instance)
+
+
+def _suite(args):
+    from dfgrasp.bench.suite import load_suite
+
+    changes: dict[str, object] = {}
+    if args.produce != "all":
+        changes.update(produce=tuple((args.produce or ",".join(load_suite("smoke").produce))
+                                     .split(",")), categories=())
+    if args.instances:
+        changes["instances"] = args.instances
+    if args.models:
+        changes["models"] = tuple(args.models.split(","))
+    return load_suite(args.suite).replace(**changes)
+
+
+def _timed_run(kind: str, w: int, suite, root: Path, assets: Path) -> tuple[int, float]:
+    """One run of ``suite`` on ``w`` workers of ``kind``: (episodes written, wall seconds)."""
+    from dfgrasp.bench.runner import run
+
+    with contextlib.ExitStack() as stack:
+        if kind == "ray":  # a local Ray of w CPUs, which the run connects to
+            from dfgrasp.jobs.ray import RayCluster
+
+            t0 = time.perf_counter()
+            stack.enter_context(RayCluster(num_cpus=w)).start()
+            print(f"local Ray of {w} CPUs started in {time.perf_counter() - t0:.1f} s "
+                  "(once per run, not in the run's time below)")
+        run_dir = root / f"{kind}-{w}"
+        shutil.rmtree(run_dir, ignore_errors=True)  # a reused --root must not resume
+        t0 = time.perf_counter()
+        outcome = run(suite, run_dir, workers=w, progress=False, asset_root=assets,
+                      executor=kind)
+        wall = time.perf_counter() - t0
+    outcomes = Counter(r.outcome for r in _rows(run_dir).values())
+    medians = ", ".join(f"{k} {v:.3f}" for k, v in _median_timings(run_dir).items())
+    print(f"{kind} workers {w}: {outcome.written} episodes in {wall:.1f} s = "
+          f"{outcome.written / wall:.2f} episodes/s  ({json.dumps(dict(outcomes))}; "
+          f"median s: {medians}; overhead per instance task "
+          f"{_task_overhead_s(run_dir, wall, w):.2f} s)", flush=True)
+    return outcome.written, wall
+
+
+def _print_scaling(results: dict, executors: list[str], workers: list[int]) -> None:
+    for kind in executors:
+        if (kind, 1) in results and len(workers) > 1:
+            base = results[kind, 1][0] / results[kind, 1][1]
+            for w in workers:
+                if w != 1:
+                    n, wall = results[kind, w]
+                    print(f"{kind} scaling {w} workers / 1 worker: {n / wall / base:.2f}x "
+                          f"(ideal {min(w, os.cpu_count() or 1)}x on {os.cpu_count()} cores)")
+    if "process" in executors and "ray" in executors:
+        for w in workers:
+            (n_p, wall_p), (n_r, wall_r) = results["process", w], results["ray", w]
+            ratio = (n_r / wall_r) / (n_p / wall_p)
+            print(f"ray / process at {w} workers: {ratio:.2f}x episodes/s (process "
+                  f"{n_p / wall_p:.2f}, ray {n_r / wall_r:.2f}); within the 15% target: "
+                  f"{'yes' if ratio >= 0.85 else 'no'}")
 
 
 def main() -> None:
@@ -85,24 +145,13 @@ def main() -> None:
     root = args.root or Path(tempfile.mkdtemp(prefix="dfgrasp-throughput-"))
     os.environ.setdefault("DFGRASP_CACHE_DIR", str(root / "cache"))  # workers inherit it
 
-    from dfgrasp.env.instances import ensure_instances
     from dfgrasp.bench.runner import run
-    from dfgrasp.bench.suite import load_suite
+    from dfgrasp.env.instances import ensure_instances
     from dfgrasp.reasoning.models.registry import spec_for
 
-    suite = load_suite(args.suite)
-    changes: dict[str, object] = {}
-    if args.produce != "all":
-        changes.update(produce=tuple((args.produce or ",".join(load_suite("smoke").produce))
-                                     .split(",")), categories=())
-    if args.instances:
-        changes["instances"] = args.instances
-    if args.models:
-        changes["models"] = tuple(args.models.split(","))
-    suite = suite.replace(**changes)
+    suite = _suite(args)
     workers = [int(w) for w in args.workers.split(",")]
     assets = root / "assets"
-
     t0 = time.perf_counter()
     instances = ensure_instances(suite.produce_types(), suite.instances, root=assets,
                                  workers=max(workers), progress=False)
@@ -114,50 +163,13 @@ def main() -> None:
         t0 = time.perf_counter()
         run(suite, root / "cache-fill", workers=max(workers), progress=False, asset_root=assets)
         print(f"response cache filled in {time.perf_counter() - t0:.1f} s (untimed pass)")
-
     executors = args.executors.split(",")
-    results = {}
-    for kind in executors:
-        for w in workers:
-            with contextlib.ExitStack() as stack:
-                if kind == "ray":  # a local Ray of w CPUs, which the run connects to
-                    from dfgrasp.jobs.ray import RayCluster
-
-                    t0 = time.perf_counter()
-                    stack.enter_context(RayCluster(num_cpus=w)).start()
-                    print(f"local Ray of {w} CPUs started in {time.perf_counter() - t0:.1f} s "
-                          "(once per run, not in the run's time below)")
-                run_dir = root / f"{kind}-{w}"
-                shutil.rmtree(run_dir, ignore_errors=True)  # a reused --root must not resume
-                t0 = time.perf_counter()
-                outcome = run(suite, run_dir, workers=w, progress=False, asset_root=assets,
-                              executor=kind)
-                wall = time.perf_counter() - t0
-            results[kind, w] = (outcome.written, wall)
-            outcomes = Counter(r["outcome"] for r in _rows(run_dir).values())
-            medians = ", ".join(f"{k} {v:.3f}" for k, v in _median_timings(run_dir).items())
-            print(f"{kind} workers {w}: {outcome.written} episodes in {wall:.1f} s = "
-                  f"{outcome.written / wall:.2f} episodes/s  ({json.dumps(dict(outcomes))}; "
-                  f"median s: {medians}; overhead per instance task "
-                  f"{_task_overhead_s(run_dir, wall, w):.2f} s)", flush=True)
+    results = {(kind, w): _timed_run(kind, w, suite, root, assets)
+               for kind in executors for w in workers}
     rows = [_rows(root / f"{kind}-{w}") for kind, w in results]
     print("rows identical across executors and worker counts:",
           all(r == rows[0] for r in rows[1:]))
-    for kind in executors:
-        if (kind, 1) in results and len(workers) > 1:
-            base = results[kind, 1][0] / results[kind, 1][1]
-            for w in workers:
-                if w != 1:
-                    n, wall = results[kind, w]
-                    print(f"{kind} scaling {w} workers / 1 worker: {n / wall / base:.2f}x "
-                          f"(ideal {min(w, os.cpu_count() or 1)}x on {os.cpu_count()} cores)")
-    if "process" in executors and "ray" in executors:
-        for w in workers:
-            (n_p, wall_p), (n_r, wall_r) = results["process", w], results["ray", w]
-            ratio = (n_r / wall_r) / (n_p / wall_p)
-            print(f"ray / process at {w} workers: {ratio:.2f}x episodes/s (process "
-                  f"{n_p / wall_p:.2f}, ray {n_r / wall_r:.2f}); within the 15% target: "
-                  f"{'yes' if ratio >= 0.85 else 'no'}")
+    _print_scaling(results, executors, workers)
 
 
 if __name__ == "__main__":

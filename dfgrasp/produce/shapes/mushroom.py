@@ -73,6 +73,17 @@ def _stem(rs: float, flare: float, top_z: float, n: int = 24):
     return np.concatenate([[0.0, 0.6 * r[0], r[0] - edge], r]), np.concatenate([[0.0, 0.0, 0.3 * edge], z])
 
 
+def _gill_sheet(gills, rc: float, cap_lumps: np.ndarray, n_around: int) -> trimesh.Trimesh:
+    """The gills' colour: a thin sheet just outside the cap's underside, out along it and back
+    inside; the inner pass is lumped with the opposite sign so both faces move the same way."""
+    gill_r = np.concatenate([gills[0], gills[0][::-1]])
+    gill_z = np.concatenate([gills[1] - 0.25e-3, gills[1][::-1] + 0.35e-3])
+    gill_relief = np.concatenate(
+        [(gills[0] / rc)[:, None] * cap_lumps, -(gills[0][::-1] / rc)[:, None] * cap_lumps]
+    )
+    return revolve(gill_r, gill_z, n_around, gill_relief)
+
+
 def build(dims_m: np.ndarray, rng: np.random.Generator, p: Mushroom) -> Shape:
     length, width, height = dims_m
     across, total = ((width + height) / 2, length) if p.lying else ((length + width) / 2, height)
@@ -106,14 +117,7 @@ def build(dims_m: np.ndarray, rng: np.random.Generator, p: Mushroom) -> Shape:
     )
     cap = solid([gills, lip, top], [cap_lumps] * 3)
     stem = solid([(stem_r, stem_z), (np.array([0.0]), stem_z[-1:])], [stem_lumps, stem_lumps])
-    # the gills' colour: a thin sheet just outside the cap's underside, out along it and back inside;
-    # the inner pass is lumped with the opposite sign so both faces move the same way
-    gill_r = np.concatenate([gills[0], gills[0][::-1]])
-    gill_z = np.concatenate([gills[1] - 0.25e-3, gills[1][::-1] + 0.35e-3])
-    gill_relief = np.concatenate(
-        [(gills[0] / rc)[:, None] * cap_lumps, -(gills[0][::-1] / rc)[:, None] * cap_lumps]
-    )
-    gill_sheet = revolve(gill_r, gill_z, p.n_around, gill_relief)
+    gill_sheet = _gill_sheet(gills, rc, cap_lumps, p.n_around)
     body, cap, stem, gill_sheet = place([body, cap, stem, gill_sheet], dims_m, p.lying)
     rgba = p.cap_rgba[int(rng.integers(len(p.cap_rgba)))]
     params = {

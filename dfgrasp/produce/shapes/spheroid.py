@@ -72,26 +72,15 @@ def semi_axes(dims_m, lying: bool) -> tuple[float, float, float]:
     return (width / 2, height / 2, length / 2) if lying else (length / 2, width / 2, height / 2)
 
 
+# the details each fruit draws from its type's ranges, in the order it draws them
+DRAWN = ("power", "taper", "neck", "lobe_depth", "groove", "texture_depth", "top_cavity",
+         "bottom_cavity", "nipple", "neck_tip", "crown", "stem")
+
+
 def fruit_surface(abc: tuple[float, float, float], p: Spheroid, rng: np.random.Generator):
     """Draw one fruit's details; return its surface ``(u, v) -> (..., 3)`` and the drawn values."""
     a, b, c = abc
-    q = {
-        k: _draw(rng, getattr(p, k))
-        for k in (
-            "power",
-            "taper",
-            "neck",
-            "lobe_depth",
-            "groove",
-            "texture_depth",
-            "top_cavity",
-            "bottom_cavity",
-            "nipple",
-            "neck_tip",
-            "crown",
-            "stem",
-        )
-    }
+    q = {k: _draw(rng, getattr(p, k)) for k in DRAWN}  # in this order: the rng's draws
     q["lobes"] = int(rng.choice(p.lobes))
     q["lobe_phase"] = float(rng.uniform(0, 2 * np.pi))
     dimples = rng.normal(size=(p.texture, 3))
