@@ -63,3 +63,11 @@ def test_a_damaged_ratio_file_is_named(tmp_path, text, message):
     bad.write_text(text)
     with pytest.raises(ConfigError, match=f"ratios.json.*{message}"):
         read_ratios(bad)
+
+
+@pytest.mark.slow
+def test_recalibrating_a_type_reproduces_its_shipped_ratios(tmp_path):
+    """`bench calibrate damage --produce grape` gives the file's grape ratios (45 s of CPU)."""
+    readings = cal.calibrate(["grape"], seeds=3, progress=False)
+    out = cal.write_ratios(readings, seeds=3, path=tmp_path / "ratios.json")
+    assert read_ratios(out)["grape"] == MODEL_RATIOS["grape"]
