@@ -11,7 +11,8 @@ method may read it. ``ExecutionConfig`` is a setting, checked on construction
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated
 
@@ -264,6 +265,8 @@ class Perception:
     timings_s: tuple[tuple[str, float], ...] = ()
     fused_points_m: np.ndarray | None = None  # (M, 3) all views' cleaned clouds: grasp planning
     grasp_quality: np.ndarray | None = None  # (H, W) learned planner's quality map, primary view
+    # the detector's pixel box (x0, y0, x1, y1) of the target in the primary view
+    box_px: tuple[float, float, float, float] | None = None
 
     def volume(self, estimator: str) -> VolumeEstimate:
         for est in self.volumes:
@@ -279,9 +282,24 @@ class Perception:
 
 
 @dataclass(frozen=True)
+class PromptImage:
+    """An image sent with a prompt, as PNG. Logs and cache keys name it by its SHA-256; its
+    bytes go to the provider and, once per run, to ``images/<sha256>.png``."""
+
+    png: bytes = field(repr=False)
+    width: int
+    height: int
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.png).hexdigest()
+
+
+@dataclass(frozen=True)
 class Message:
     role: str  # "system", "user" or "assistant"
-    content: str
+    content: str  # the text; an image travels in ``images``, never in here
+    images: tuple[PromptImage, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -96,6 +96,7 @@ def perceive(obs: Observation, detector: str | Detector = "segmentation",
     watch = Stopwatch()
     views: list[MaskedView] = []
     clouds: list[np.ndarray] = []
+    box_px = None  # the primary view's detection box
     frames = obs.frames if config.fuse_views else obs.frames[:1]
     for i, frame in enumerate(frames):
         with watch("detect"):
@@ -112,6 +113,8 @@ def perceive(obs: Observation, detector: str | Detector = "segmentation",
             continue
         views.append(MaskedView(frame, target.mask))
         clouds.append(points)
+        if i == 0:
+            box_px = target.box_px
     with watch("fuse"):
         fused = pc.voxel_downsample(np.vstack(clouds), voxel_size(clouds[0], config))
     target_clouds = TargetClouds(clouds[0], fused, obs.table_z_m, tuple(views))
@@ -140,4 +143,5 @@ def perceive(obs: Observation, detector: str | Detector = "segmentation",
         no_grasp_reason=grasp.reason,
         grasp_quality=grasp.quality,
         timings_s=watch.timings(),
+        box_px=box_px,
     )

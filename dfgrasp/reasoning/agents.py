@@ -42,6 +42,9 @@ ADJUST_AGENT = Agent("adjust", "adjust.v1", (CORRECTION_FACTOR,))
 DENSITY_AGENT = Agent("density", "density.v1", (DENSITY,))
 MASS_AGENT = Agent("mass", "mass.v1", (MASS,))
 DELIGRASP_AGENT = Agent("deligrasp", "deligrasp.v1", (MASS, FRICTION, SPRING_CONSTANT))
+# the vision method's one question, with the crop and the box; stiffness where it is asked
+VLM_AGENT = Agent("vlm", "vlm.v1", (MASS, FRICTION))
+VLM_STIFFNESS_AGENT = Agent("vlm", "vlm-stiffness.v1", (MASS, FRICTION, SPRING_CONSTANT))
 
 
 @dataclass(frozen=True)
@@ -60,8 +63,10 @@ def ask(
     seed: int = 0,
     max_parse_retries: int = 2,
 ) -> Answer:
-    """Ask ``agent`` about ``inputs``; raises ReplyParseError after the bounded re-asks."""
+    """Ask ``agent`` about ``inputs`` (with their image, if any); raises ReplyParseError
+    after the bounded re-asks."""
     messages = load_prompt(agent.prompt_version).render(inputs)
+    version = inputs.version(agent.prompt_version)
     input_tokens = output_tokens = 0
     cost_usd = latency_s = 0.0
     all_cached = True
@@ -73,7 +78,7 @@ def ask(
             temperature=temperature,
             seed=seed,
             sample=sample,
-            prompt_version=agent.prompt_version,
+            prompt_version=version,
         )
         input_tokens += reply.input_tokens
         output_tokens += reply.output_tokens
@@ -98,7 +103,7 @@ def ask(
         call = LLMCall(
             agent=agent.name,
             model=client.name,
-            prompt_version=agent.prompt_version,
+            prompt_version=version,
             messages=messages,
             raw_reply=reply.text,
             value=values[0],  # the agent's main quantity

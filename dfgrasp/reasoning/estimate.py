@@ -6,6 +6,9 @@
   AdjustAgent: FrictionAgent and DensityAgent, m = rho * V.
 - ``reasoning_only`` (paper 4.3): MassAgent and FrictionAgent, from the label alone.
 - ``deligrasp`` (Xie et al. 2024): one query for mass, friction and spring constant.
+- ``vlm``: one query with the camera's crop of the target and its box, for mass and friction
+  and, where asked, the spring constant. ``perception_fusion`` takes the crop too (``image``):
+  each of its three agents is then shown it.
 
 Each asks ``samples`` times (sample index 0..samples-1, same seed and temperature) and
 reports the mean of every quantity over the samples; ``mass_kg`` is the mean of the
@@ -29,13 +32,15 @@ from dfgrasp.reasoning.agents import (
     DENSITY_AGENT,
     FRICTION_AGENT,
     MASS_AGENT,
+    VLM_AGENT,
+    VLM_STIFFNESS_AGENT,
     Agent,
     Answer,
     ask,
 )
 from dfgrasp.reasoning.models.client import LLMClient
 from dfgrasp.reasoning.prompts import PromptInputs
-from dfgrasp.types import LLMCall, PhysicalEstimate, Vec3
+from dfgrasp.types import LLMCall, PhysicalEstimate, PromptImage, Vec3
 
 # Threads per estimate: enough to overlap the questions of a few samples; the client's
 # semaphore, not this, limits concurrent requests to a server.
@@ -80,16 +85,17 @@ def _agents_on_volume(
     temperature: float = 0.0,
     seed: int = 0,
     max_parse_retries: int = 2,
+    image: PromptImage | None = None,
 ) -> PhysicalEstimate:
     """FrictionAgent and DensityAgent, and with a box the AdjustAgent's factor k of it:
-    m = rho k V (k = 1 without a box)."""
+    m = rho k V (k = 1 without a box); each agent is shown ``image`` when there is one."""
     if not (math.isfinite(volume_m3) and volume_m3 > 0):
         raise PerceptionError(f"{what} must be positive, got {volume_m3!r} m^3")
     if box_extents_m is None:
-        inputs = PromptInputs(label, pad_material)
+        inputs = PromptInputs(label, pad_material, image=image)
         agents = (FRICTION_AGENT, DENSITY_AGENT)
     else:
-        inputs = PromptInputs(label, pad_material, tuple(box_extents_m))
+        inputs = PromptInputs(label, pad_material, tuple(box_extents_m), image)
         agents = (FRICTION_AGENT, ADJUST_AGENT, DENSITY_AGENT)
     per_sample = _ask_all(client, agents, inputs, samples, temperature, seed, max_parse_retries)
     friction = [s[0].values[0] for s in per_sample]
@@ -136,24 +142,50 @@ def deligrasp(
     client: LLMClient,
     label: str,
     pad_material: str,
+    **options,
+) -> PhysicalEstimate:
+    """DeliGrasp's query: mass, friction and spring constant in one reply."""
+    return _one_query(client, DELIGRASP_AGENT, PromptInputs(label, pad_material), **options)
+
+
+def vlm(
+    client: LLMClient,
+    label: str,
+    pad_material: str,
+    box_extents_m: Vec3,
+    image: PromptImage,
+    *,
+    stiffness: bool,
+    **options,
+) -> PhysicalEstimate:
+    """The vision query: the camera's crop of the target and its box's edge lengths; mass and
+    friction, and with ``stiffness`` the spring constant, in one reply."""
+    if not isinstance(image, PromptImage):
+        raise ConfigError(f"the vlm query needs the target's image, got {type(image).__name__}")
+    agent = VLM_STIFFNESS_AGENT if stiffness else VLM_AGENT
+    inputs = PromptInputs(label, pad_material, tuple(box_extents_m), image)
+    return _one_query(client, agent, inputs, **options)
+
+
+def _one_query(
+    client: LLMClient,
+    agent: Agent,
+    inputs: PromptInputs,
     *,
     samples: int = 1,
     temperature: float = 0.0,
     seed: int = 0,
     max_parse_retries: int = 2,
 ) -> PhysicalEstimate:
-    """DeliGrasp's query: mass, friction and spring constant in one reply."""
-    inputs = PromptInputs(label, pad_material)
-    per_sample = _ask_all(
-        client, (DELIGRASP_AGENT,), inputs, samples, temperature, seed, max_parse_retries
-    )
-    values = [s[0].values for s in per_sample]  # (mass_kg, friction, spring_constant_n_m)
+    """One agent asked for (mass, friction[, spring constant]), each averaged over samples."""
+    per_sample = _ask_all(client, (agent,), inputs, samples, temperature, seed, max_parse_retries)
+    values = [s[0].values for s in per_sample]  # (mass_kg, friction[, spring_constant_n_m])
     masses = tuple(v[0] for v in values)
     return PhysicalEstimate(
-        label=label,
+        label=inputs.label,
         mass_kg=fmean(masses),
         friction=fmean(v[1] for v in values),
-        spring_constant_n_m=fmean(v[2] for v in values),
+        spring_constant_n_m=fmean(v[2] for v in values) if len(agent.quantities) > 2 else None,
         mass_samples_kg=masses,
         calls=_calls(per_sample),
     )

@@ -3,8 +3,11 @@
 A prompt lives in ``prompts/<name>.v<N>.txt`` with a ``[system]`` and a ``[user]`` section;
 ``$label``, ``$pad_material`` and ``$box_extents`` are its only placeholders. Because
 :class:`PromptInputs` has no other fields, nothing else a method knows (least of all the
-ground truth) can reach a model. A released version is never edited: a change is a new
-file, so that cached replies and recorded calls stay tied to the text that produced them.
+ground truth) can reach a model; its one non-text input is the camera's crop of the target
+(``images.target_image``), which a vision method attaches to the user message, whose text
+then opens with the line of ``IMAGE_NOTE`` saying what the image is. The call records the
+prompt's version as ``<prompt>+image.v1``. A released version is never edited: a change is a
+new file, so that cached replies and recorded calls stay tied to the text that produced them.
 """
 
 from __future__ import annotations
@@ -16,9 +19,10 @@ from functools import cache
 from importlib import resources
 
 from dfgrasp.errors import ConfigError
-from dfgrasp.types import Message, Vec3
+from dfgrasp.types import Message, PromptImage, Vec3
 
 PLACEHOLDERS = frozenset({"label", "pad_material", "box_extents"})
+IMAGE_NOTE = "image.v1"  # the line that opens a user message carrying the target's image
 
 
 @dataclass(frozen=True)
@@ -28,6 +32,7 @@ class PromptInputs:
     label: str
     pad_material: str
     box_extents_m: Vec3 | None = None  # the bounding box's three edge lengths
+    image: PromptImage | None = None  # the camera's crop of the target (vision methods)
 
     def __post_init__(self) -> None:
         for name in ("label", "pad_material"):
@@ -38,6 +43,12 @@ class PromptInputs:
         box = self.box_extents_m
         if box is not None and not (len(box) == 3 and all(math.isfinite(e) and e > 0 for e in box)):
             raise ConfigError(f"box_extents_m must be three positive lengths, got {box!r}")
+        if self.image is not None and not isinstance(self.image, PromptImage):
+            raise ConfigError(f"image must be a PromptImage, got {type(self.image).__name__}")
+
+    def version(self, prompt_version: str) -> str:
+        """What a call records as the version of the text it sent."""
+        return f"{prompt_version}+{IMAGE_NOTE}" if self.image is not None else prompt_version
 
     def fields(self) -> dict[str, str]:
         values = {"label": self.label.strip(), "pad_material": self.pad_material.strip()}
@@ -57,12 +68,13 @@ class Prompt:
     def render(self, inputs: PromptInputs) -> tuple[Message, ...]:
         fields = inputs.fields()
         try:
-            return (
-                Message("system", self.system.substitute(fields)),
-                Message("user", self.user.substitute(fields)),
-            )
+            system, user = self.system.substitute(fields), self.user.substitute(fields)
         except KeyError as exc:
             raise ConfigError(f"prompt {self.version} needs input {exc.args[0]}") from None
+        if inputs.image is None:
+            return Message("system", system), Message("user", user)
+        note = load_text(IMAGE_NOTE).substitute(fields)
+        return Message("system", system), Message("user", f"{note}\n{user}", (inputs.image,))
 
 
 @cache
