@@ -1,5 +1,8 @@
 """Fixtures of the reasoning tests: a hermetic environment and loopback fake LLM servers.
 
+``SeeingServer`` is the test's vision model: it decodes the images it is sent and answers
+from them.
+
 The fake servers speak OpenAI chat-completions or Anthropic messages on 127.0.0.1. Each
 replays a script of responses (a reply text, an HTTP error with headers, a delay) and, once
 the script is used up, answers the way the offline ``table`` model would, so that a whole
@@ -8,6 +11,7 @@ estimate can run against it. Every request is recorded, and so is the peak numbe
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import threading
@@ -15,6 +19,8 @@ import time
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
+import cv2
+import numpy as np
 import pytest
 
 from dfgrasp.reasoning.models import breaker
@@ -104,7 +110,7 @@ class FakeServer:
         )
 
     def _table_answer(self, body: dict) -> str:
-        messages = tuple(Message(m["role"], m["content"]) for m in body["messages"])
+        messages = tuple(Message(m["role"], text_of(m["content"])) for m in body["messages"])
         if self.wire == "anthropic" and body.get("system"):
             messages = (Message("system", body["system"]), *messages)
         request = ProviderRequest(
@@ -175,6 +181,13 @@ class FakeServer:
         return Handler
 
 
+def text_of(content: str | list[dict]) -> str:
+    """A message's text, also when it came as content parts with images beside it."""
+    if isinstance(content, str):
+        return content
+    return "".join(part["text"] for part in content if part["type"] == "text")
+
+
 @pytest.fixture
 def openai_server():
     server = FakeServer("openai")
@@ -202,3 +215,70 @@ def claude_env(monkeypatch, anthropic_server):
     monkeypatch.setenv("DFGRASP_CLAUDE_3_5_SONNET_BASE_URL", anthropic_server.url)
     monkeypatch.setenv("DFGRASP_CLAUDE_3_5_SONNET_API_KEY", "test-key")
     return anthropic_server
+
+
+class SeeingServer(FakeServer):
+    """A vision model on 127.0.0.1 that looks: it decodes the PNG or JPEG each request carries
+    (an OpenAI ``image_url`` data URL, or an Anthropic base64 ``image`` block), keeps it in
+    ``images`` and states a mass that grows with the item's pixel count (``mass_of``); the rest
+    of its answer is the table model's. An image it cannot decode gets a 400, and so does
+    every image when ``rejects`` (a server whose model takes text only)."""
+
+    KG_PER_ITEM_PIXEL = 1e-6
+    IMAGE_TOKENS = 255  # what the usage of a request with one image adds
+
+    def __init__(self, wire: str = "openai", rejects: bool = False) -> None:
+        super().__init__(wire)
+        self.rejects = rejects
+        self.images: list[np.ndarray] = []  # (H, W, 3) uint8 RGB, as decoded, in arrival order
+        self.encoded: list[bytes] = []
+
+    @staticmethod
+    def mass_of(rgb: np.ndarray) -> float:
+        """Pixels unlike the crop's border (the table around the item), times a constant."""
+        border = np.concatenate([rgb[0], rgb[-1], rgb[:, 0], rgb[:, -1]]).astype(float)
+        distance = np.linalg.norm(rgb.astype(float) - np.median(border, axis=0), axis=-1)
+        return float(np.count_nonzero(distance > 60) * SeeingServer.KG_PER_ITEM_PIXEL)
+
+    def respond(self, body: dict):
+        encoded = [_image_bytes(part) for m in body["messages"] if isinstance(m["content"], list)
+                   for part in m["content"] if part["type"] in ("image_url", "image")]
+        if encoded and self.rejects:
+            return 400, {}, b'{"error": {"message": "image input not supported"}}', 0.0
+        decoded = [cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+                   for data in encoded]
+        if any(image is None for image in decoded):
+            return 400, {}, b'{"error": {"message": "could not decode image"}}', 0.0
+        rgb = [cv2.cvtColor(image, cv2.COLOR_BGR2RGB) for image in decoded]
+        with self._lock:
+            self.images += rgb
+            self.encoded += encoded
+        text = self._table_answer(body)
+        if rgb:
+            values = json.loads(text[text.index("{"):text.rindex("}") + 1])
+            if "mass_kg" in values:
+                values["mass_kg"] = self.mass_of(rgb[0])
+            text = "I looked.\n```json\n" + json.dumps(values) + "\n```"
+        reply = self._wire_reply(text, None)
+        usage = reply["usage"]
+        key = "prompt_tokens" if self.wire == "openai" else "input_tokens"
+        usage[key] += self.IMAGE_TOKENS * len(rgb)
+        return 200, {}, json.dumps(reply).encode(), 0.0
+
+
+def _image_bytes(part: dict) -> bytes:
+    if part["type"] == "image_url":
+        url = part["image_url"]["url"]
+        head, _, data = url.partition(",")
+        assert head in ("data:image/png;base64", "data:image/jpeg;base64"), head
+    else:
+        assert part["source"]["type"] == "base64", part["source"]
+        data = part["source"]["data"]
+    return base64.b64decode(data)
+
+
+@pytest.fixture
+def seeing_server():
+    server = SeeingServer()
+    yield server
+    server.close()

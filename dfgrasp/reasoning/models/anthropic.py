@@ -1,4 +1,8 @@
-"""Anthropic Messages wire format (Claude)."""
+"""Anthropic Messages wire format (Claude).
+
+A message with images is sent as content blocks: each image as a base64 ``image`` block
+(``image/png``), then its text, the order Anthropic recommends.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,8 @@ from pydantic import BaseModel, model_validator
 from pydantic_core import PydanticCustomError
 
 from dfgrasp.reasoning.models.provider import (PostJson, ProviderReply, ProviderRequest, TokenCount,
-                                               endpoint_url, read_reply)
+                                               endpoint_url, image_base64, read_reply)
+from dfgrasp.types import Message
 
 API_VERSION = "2023-06-01"
 
@@ -47,7 +52,7 @@ class AnthropicMessages:
         # The Messages API takes the system prompt apart from the turns and has no seed.
         system = "\n\n".join(m.content for m in request.messages if m.role == "system")
         turns = [
-            {"role": m.role, "content": m.content} for m in request.messages if m.role != "system"
+            {"role": m.role, "content": _content(m)} for m in request.messages if m.role != "system"
         ]
         body = {
             "model": request.model_id,
@@ -65,3 +70,11 @@ class AnthropicMessages:
             output_tokens=usage.output_tokens or 0,
             truncated=reply.stop_reason == "max_tokens",
         )
+
+
+def _content(message: Message) -> str | list[dict]:
+    if not message.images:
+        return message.content
+    return [{"type": "image", "source": {"type": "base64", "media_type": "image/png",
+                                         "data": image_base64(i)}}
+            for i in message.images] + [{"type": "text", "text": message.content}]

@@ -1,8 +1,9 @@
 """On-disk response cache: one JSON file per reply, named by a hash of what decides it.
 
-The key covers everything that decides the answer (provider, model id, base URL, messages,
-temperature, seed, sample index, prompt version, token limit) and nothing secret: the API
-key is never part of a key or a file. Writes go to a temporary file in the same folder and
+The key covers everything that decides the answer (provider, model id, base URL, messages and
+the SHA-256 of each image they carry, temperature, seed, sample index, prompt version, token
+limit) and nothing secret: the API key is never part of a key or a file. A message without
+images keys as it did before images existed, so text-only entries stay valid. Writes go to a temporary file in the same folder and
 are renamed into place, so parallel processes never read a half-written entry.
 """
 
@@ -48,7 +49,8 @@ def cache_key(
         "provider": provider,
         "model_id": model_id,
         "base_url": base_url.rstrip("/"),
-        "messages": [[m.role, m.content] for m in messages],
+        "messages": [[m.role, m.content, *([[i.sha256 for i in m.images]] if m.images else [])]
+                     for m in messages],
         "temperature": float(temperature),
         "seed": seed,
         "sample": sample,

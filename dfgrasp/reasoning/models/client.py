@@ -18,6 +18,12 @@ Nothing secret leaves the client: its error messages, replies and cache entries 
 
 Cached replies keep the tokens, cost and latency of the request that produced them (flagged
 ``cached``), so a rerun from the cache reports the same rows as the run that paid for them.
+
+A message may carry images (``Message.images``). Only a model that ``models.toml`` marks
+``vision`` is sent one; any other refuses the request before it is made. The cache key names
+each image by its SHA-256. Token counts are the reply's ``usage``, which counts an image's
+tokens as the provider does, so cost includes them. A request with an image that a server
+refuses (400, 413, 415, 422) says so in its error; the image's bytes are never in a message.
 """
 
 from __future__ import annotations
@@ -37,14 +43,18 @@ from dfgrasp.config import settings
 from dfgrasp.errors import ConfigError, ModelError, ModelUnreachableError, ReplyParseError
 from dfgrasp.reasoning.models import breaker
 from dfgrasp.reasoning.models.cache import CacheEntry, ResponseCache, cache_key
-from dfgrasp.reasoning.models.provider import Provider, ProviderRequest, RetryableError
-from dfgrasp.reasoning.models.registry import Endpoint, env_prefix, resolve
+from dfgrasp.reasoning.models.provider import (Provider, ProviderRequest, RejectedError,
+                                               RetryableError)
+from dfgrasp.reasoning.models.registry import Endpoint, env_prefix, resolve, vision_models
 from dfgrasp.redact import redact
 from dfgrasp.types import Message
 
 # 408 request timeout, 409 conflict (OpenAI asks to retry), 429 rate limit; any 5xx
 # (Anthropic's 529 "overloaded" included) is retried too.
 _RETRY_STATUSES = frozenset({408, 409, 429})
+# what a server answers a request whose image it cannot take (not one, too large, a type or
+# a part it does not read)
+_IMAGE_REJECTED = frozenset({400, 413, 415, 422})
 RATE_LIMITED = 429
 REACHABILITY_TIMEOUT_S = 5.0
 
@@ -135,6 +145,11 @@ class LLMClient:
         prompt_version: str,
     ) -> Completion:
         spec = self.endpoint.spec
+        images = [image for m in messages for image in m.images]
+        if images and not spec.vision:
+            raise ConfigError(
+                f"{self.name} takes no images (models.toml: vision = false), and this request "
+                f"carries {len(images)}; models that do: {', '.join(vision_models())}")
         key = cache_key(
             provider=spec.provider,
             model_id=spec.model_id,
@@ -156,7 +171,14 @@ class LLMClient:
             seed=request_seed(seed, sample),
             max_tokens=spec.max_tokens,
         )
-        entry, attempts = self._call_with_retries(request)
+        try:
+            entry, attempts = self._call_with_retries(request)
+        except RejectedError as exc:
+            if images and exc.status in _IMAGE_REJECTED:
+                raise ModelError(
+                    f"{exc} (the request carried a {images[0].width}x{images[0].height} px PNG "
+                    f"image: does {spec.model_id!r} at this server take images?)") from None
+            raise
         if self._cache:
             self._cache.put(key, entry)
         return self._completion(entry, cached=False, attempts=attempts)
@@ -281,7 +303,7 @@ class LLMClient:
             hint = ""
             if status in (401, 403):
                 hint = f" (check {self.endpoint.key_source or 'the API key'})"
-            raise ModelError(f"{shown} answered HTTP {status}{hint}: {text[:300]}")
+            raise RejectedError(f"{shown} answered HTTP {status}{hint}: {text[:300]}", status)
         try:
             return response.json()
         except ValueError:

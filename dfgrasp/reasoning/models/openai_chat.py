@@ -1,4 +1,9 @@
-"""OpenAI chat-completions wire format: OpenAI, DashScope, DeepSeek, vLLM, Ollama, llama.cpp."""
+"""OpenAI chat-completions wire format: OpenAI, DashScope, DeepSeek, vLLM, Ollama, llama.cpp.
+
+A message with images is sent in the content-parts form: its text, then each image as an
+``image_url`` part holding a ``data:image/png;base64,...`` URL, which OpenAI, DashScope's
+compatible mode, vLLM, Ollama, llama.cpp's server and LM Studio all read.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,8 @@ from pydantic import BaseModel, Field, field_validator
 from pydantic_core import PydanticCustomError
 
 from dfgrasp.reasoning.models.provider import (PostJson, ProviderReply, ProviderRequest, TokenCount,
-                                               endpoint_url, read_reply)
+                                               endpoint_url, image_base64, read_reply)
+from dfgrasp.types import Message
 
 
 class _Message(BaseModel):
@@ -60,7 +66,7 @@ class OpenAIChat:
     def complete(self, request: ProviderRequest, post: PostJson) -> ProviderReply:
         body = {
             "model": request.model_id,
-            "messages": [{"role": m.role, "content": m.content} for m in request.messages],
+            "messages": [{"role": m.role, "content": _content(m)} for m in request.messages],
             "temperature": request.temperature,
             "seed": request.seed,
             "max_tokens": request.max_tokens,
@@ -73,3 +79,11 @@ class OpenAIChat:
             output_tokens=usage.completion_tokens or 0,
             truncated=choice.finish_reason == "length",
         )
+
+
+def _content(message: Message) -> str | list[dict[str, Any]]:
+    if not message.images:
+        return message.content
+    return [{"type": "text", "text": message.content}] + [
+        {"type": "image_url", "image_url": {"url": f"data:image/png;base64,{image_base64(i)}"}}
+        for i in message.images]

@@ -10,6 +10,7 @@ reply that does not fit says which field is wrong instead of failing somewhere i
 
 from __future__ import annotations
 
+import base64
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,7 +20,7 @@ from urllib.parse import urlsplit, urlunsplit
 from pydantic import BaseModel, Field, ValidationError
 
 from dfgrasp.errors import ModelError, ReplyParseError
-from dfgrasp.types import Message
+from dfgrasp.types import Message, PromptImage
 
 # post(url, headers, json_body) -> decoded JSON response; raises RetryableError or ModelError.
 PostJson = Callable[[str, dict[str, str], dict[str, Any]], Any]
@@ -62,12 +63,25 @@ class RetryableError(ModelError):
         return self.status is None or self.status >= 500
 
 
+class RejectedError(ModelError):
+    """A server's 4xx answer that asking again would not change (``status``: its HTTP status)."""
+
+    def __init__(self, message: str, status: int) -> None:
+        super().__init__(message)
+        self.status = status
+
+
 class Provider(Protocol):
     # False for offline models: their answers cost nothing and come from files in the
     # repository, so a cache could only serve stale answers after those files change.
     cacheable: bool
 
     def complete(self, request: ProviderRequest, post: PostJson) -> ProviderReply: ...
+
+
+def image_base64(image: PromptImage) -> str:
+    """The image's PNG bytes as base64 text, what both wire formats carry."""
+    return base64.b64encode(image.png).decode("ascii")
 
 
 def endpoint_url(base_url: str, path: str) -> str:

@@ -3,7 +3,8 @@
 Models are defined in ``models.toml``. A name resolves to an :class:`Endpoint` (the spec
 plus the base URL and key in effect): the base URL from ``DFGRASP_<NAME>_BASE_URL`` or the
 spec's default, the key from ``DFGRASP_<NAME>_API_KEY`` or the provider's usual variable.
-A model that needs a key it cannot find fails here, before any run starts.
+A model that needs a key it cannot find fails here, before any run starts. ``vision``
+marks the models that take images (the vision methods need one; :func:`vision_models`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ class ModelSpec:
     max_tokens: int = 1024  # replies are one JSON object; this leaves room for prose around it
     price_input_usd_per_mtok: float = 0.0
     price_output_usd_per_mtok: float = 0.0
+    vision: bool = False  # takes images with its prompts
     notes: str = ""
 
     @property
@@ -74,6 +76,7 @@ class ModelStatus:
     model_id: str
     ready: bool
     reason: str  # why not ready, or where the endpoint and key come from
+    vision: bool = False
 
 
 @cache
@@ -87,6 +90,9 @@ def models() -> Registry[ModelSpec]:
                 f"models.toml [{name}]: unknown provider {spec.provider!r}; "
                 f"known: {', '.join(sorted(PROVIDERS))}"
             )
+        if spec.vision and spec.offline:
+            raise ConfigError(f"models.toml [{name}]: the offline {spec.provider} model reads "
+                              "text only; vision = true needs a model behind an API")
         reg.add(name, spec, aliases=spec.aliases)
     return reg
 
@@ -116,7 +122,16 @@ def spec_for(name: str) -> tuple[ModelSpec, str]:
 
 
 def known_names() -> list[str]:
-    return [f"{GENERIC}:<model-id>" if n == GENERIC else n for n in models().names()]
+    return [_shown(n) for n in models().names()]
+
+
+def vision_models() -> list[str]:
+    """The models that take images, as ``--models`` names them."""
+    return [_shown(n) for n, spec in models().items() if spec.vision]
+
+
+def _shown(name: str) -> str:
+    return f"{GENERIC}:<model-id>" if name == GENERIC else name
 
 
 def resolve(name: str) -> Endpoint:
@@ -162,20 +177,20 @@ def list_models() -> list[ModelStatus]:
     """Every registered model with whether it is ready to run and why not."""
     rows = []
     for name, spec in models().items():
-        shown = f"{GENERIC}:<model-id>" if name == GENERIC else name
+        shown = _shown(name)
         try:
             endpoint = _endpoint(spec, shown)
         except ConfigError as exc:  # a missing key or base URL, or a malformed one
-            rows.append(
-                ModelStatus(shown, spec.aliases, spec.provider, spec.model_id, False, str(exc))
-            )
+            rows.append(ModelStatus(shown, spec.aliases, spec.provider, spec.model_id, False,
+                                    str(exc), spec.vision))
             continue
         if spec.offline:
             reason = "offline, no network"
         else:
             key = f"key from {endpoint.key_source}" if endpoint.key_source else "no key"
             reason = f"{endpoint.public_url}, {key} (configured; the server is not contacted)"
-        rows.append(ModelStatus(shown, spec.aliases, spec.provider, spec.model_id, True, reason))
+        rows.append(ModelStatus(shown, spec.aliases, spec.provider, spec.model_id, True, reason,
+                                spec.vision))
     return rows
 
 
