@@ -47,8 +47,10 @@ def list_models() -> str:
     from dfgrasp.reasoning.models import list_models as models
 
     rows = [[m.name, ",".join(m.aliases) or None, m.provider, m.model_id or None,
-             "yes" if m.ready else "no", m.reason] for m in models()]
-    return table(["model", "aliases", "provider", "model id", "ready", "endpoint and key"], rows)
+             "yes" if m.vision else "no", "yes" if m.ready else "no", m.reason]
+            for m in models()]
+    return table(["model", "aliases", "provider", "model id", "images", "ready",
+                  "endpoint and key"], rows)
 
 
 def list_methods() -> str:

@@ -28,7 +28,7 @@ from dfgrasp.produce.catalog import CATEGORIES, catalog
 from dfgrasp.produce.generate import TRAINING_SEED_BASE
 from dfgrasp.reasoning.force_laws import FORCE_LAWS
 from dfgrasp.reasoning.models import ClientSettings
-from dfgrasp.reasoning.models.registry import spec_for
+from dfgrasp.reasoning.models.registry import spec_for, vision_models
 from dfgrasp.sim import deformable
 from dfgrasp.sim.scene import SCENES
 from dfgrasp.types import ExecutionConfig
@@ -90,6 +90,8 @@ SUITE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]*")
 # keys whose empty list would silently mean "all" (or nothing): a suite file must leave them out
 NONEMPTY_KEYS = ("produce", "models", "methods")
 
+# every method that runs with the offline models; the vision methods (vlm, paper-vlm) need a
+# model that takes images, so a suite names them
 ALL_METHODS = ("paper", "reasoning-only", "deligrasp", "learned", "fixed-force", "oracle")
 
 
@@ -180,6 +182,14 @@ class Suite:
                              f"do: {soft}")
         if not self.models and any(METHODS.get(m).uses_model for m in self.methods):
             raise ValueError("the suite's LLM methods need at least one model")
+        seeing = [m for m in self.methods if METHODS.get(m).sees]
+        blind = [m for m in self.models if not spec_for(m)[0].vision]
+        if seeing and blind:
+            raise ValueError(
+                f"{', '.join(seeing)} {'shows' if len(seeing) == 1 else 'show'} the model the "
+                f"camera's image of the item, and "
+                f"{', '.join(blind)} {'takes' if len(blind) == 1 else 'take'} no images; "
+                f"models that do: {', '.join(vision_models())}")
 
     def produce_types(self) -> list[str]:
         """The suite's types; a deformable suite keeps those with a soft-body variant."""

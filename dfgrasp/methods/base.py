@@ -13,11 +13,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import Field
 
 from dfgrasp.env.policies import Policy, load_policy_factory, plan_policy
 from dfgrasp.errors import NoGraspError
 from dfgrasp.reasoning.force_laws import force_for
+from dfgrasp.reasoning.images import LONG_SIDE_PX, MAX_LONG_SIDE_PX, MIN_LONG_SIDE_PX
 from dfgrasp.registry import Registry
 from dfgrasp.types import (GraspPlan, GraspPose, GripperSpec, Observation, Perception,
                            ProduceInstance)
@@ -38,6 +41,8 @@ class MethodSettings:
     deligrasp_step_fraction: float = 0.2  # force added on each detected slip, x initial force
     deligrasp_max_factor: float = 3.0  # adaptive force never exceeds this x initial force
     deligrasp_slip_speed_m_s: float = 0.01  # pad-relative speed that counts as slip
+    # long side in pixels of the crop the vision methods send, the same for every provider
+    image_px: Annotated[int, Field(ge=MIN_LONG_SIDE_PX, le=MAX_LONG_SIDE_PX)] = LONG_SIDE_PX
 
 
 @dataclass(frozen=True)
@@ -60,6 +65,8 @@ class Method:
     needs_truth: bool = False
     own_law: bool = False  # the law is part of the method (DeliGrasp): suites cannot swap it
     description: str = ""
+    sees: bool = False  # sends the model the camera's crop of the target: needs a vision model
+    text_counterpart: str = ""  # a seeing method's method without the image (the report pairs them)
     policy: Callable[[GraspPlan, GripperSpec], Policy] = plan_policy
 
 

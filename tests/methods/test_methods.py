@@ -1,6 +1,8 @@
 """Every registered grasp method on one observation of each of the 26 produce types, with both
-offline models: a plan with a positive force from its force law, a pose, and a complete record.
-Only the oracle is handed ground truth. The force laws on hand-computed cases."""
+offline models: a plan with a positive force from its force law, a pose, and a complete record
+(the vision methods, which the offline models cannot serve, against a loopback vision model
+that decodes the crop it is sent). Only the oracle is handed ground truth. The force laws on
+hand-computed cases."""
 
 from __future__ import annotations
 
@@ -8,6 +10,8 @@ import math
 import re
 from dataclasses import replace
 
+import cv2
+import numpy as np
 import pytest
 
 from dfgrasp.bench.episodes import InstanceTask, iter_instance
@@ -17,18 +21,23 @@ from dfgrasp.errors import ConfigError
 from dfgrasp.methods import METHODS, MethodContext, MethodSettings
 from dfgrasp.methods.base import law_force
 from dfgrasp.perception import perceive
+from dfgrasp.perception.detection import mask_box
 from dfgrasp.produce.catalog import label
+from dfgrasp.reasoning.images import target_image
 from dfgrasp.reasoning.models import get_client
 from dfgrasp.sim.scene import Placement
 from dfgrasp.types import AdaptiveForce, GraspPlan, GraspPose
 from tests.bench.hermetic import offline_env
 from tests.conftest import TYPES
 from tests.primitives import observed
+from tests.reasoning.conftest import SeeingServer
 
 G = 9.81
 MODELS = ("table", "naive")
 AGENTS = {"paper": ["friction", "adjust", "density"], "reasoning-only": ["mass", "friction"],
-          "deligrasp": ["deligrasp"], "learned": ["friction", "density"]}
+          "deligrasp": ["deligrasp"], "learned": ["friction", "density"],
+          "paper-vlm": ["friction", "adjust", "density"], "vlm": ["vlm"]}
+SEEING = ("paper-vlm", "vlm")
 LAWS = {"paper": lambda m, mu: mu * m * G, "deligrasp": lambda m, mu: m * G / mu,
         "coulomb": lambda m, mu: m * G / (2 * mu)}
 SETTINGS = MethodSettings()
@@ -58,8 +67,9 @@ def clients(tmp_path_factory):
 def test_the_registered_methods_and_who_sees_truth():
     # the methods package's own, then the learned plugin's (it registers from the layer above)
     assert METHODS.names() == ["fixed-force", "oracle", "paper", "reasoning-only", "deligrasp",
-                               "learned"]
-    assert set(ALL_METHODS) == set(METHODS.names())
+                               "paper-vlm", "vlm", "learned"]
+    assert [n for n, m in METHODS.items() if m.sees] == list(SEEING)
+    assert set(ALL_METHODS) == set(METHODS.names()) - set(SEEING)  # what the offline models run
     assert [n for n, m in METHODS.items() if m.needs_truth] == ["oracle"]
     assert sorted(n for n, m in METHODS.items() if m.uses_model) == sorted(AGENTS)
 
@@ -81,6 +91,12 @@ def test_every_method_plans_every_type(produce, generated, scenes, clients):
     obs, perception = scenes(produce)
     assert perception.grasp is not None, perception.no_grasp_reason
     for name, method in METHODS.items():
+        if method.sees:  # the offline models read text only
+            ctx = MethodContext("table", clients["table"], lambda _obs, p=perception: p,
+                                method.default_force_law, SETTINGS, seed=7)
+            with pytest.raises(ConfigError, match="table takes no images"):
+                method.run(obs, ctx)
+            continue
         for model in MODELS if method.uses_model else ("-",):
             ctx = MethodContext(
                 model=model, client=clients[model] if method.uses_model else None,
@@ -124,6 +140,60 @@ def test_every_method_plans_every_type(produce, generated, scenes, clients):
                 assert plan.adaptive is None, where
 
 
+@pytest.fixture
+def seeing(monkeypatch, tmp_path):
+    """A gpt4o client whose server decodes each image it is sent and answers from it."""
+    offline_env(monkeypatch, tmp_path)
+    server = SeeingServer()
+    monkeypatch.setenv("DFGRASP_GPT4O_BASE_URL", server.url)
+    monkeypatch.setenv("DFGRASP_GPT4O_API_KEY", "test-key")
+    with get_client("gpt4o", cache_dir=tmp_path / "cache") as client:
+        yield server, client
+    server.close()
+
+
+@pytest.mark.parametrize("produce", ["apple", "banana"])
+def test_the_vision_methods_show_the_model_the_camera_crop_of_the_target(produce, scenes,
+                                                                        seeing):
+    server, client = seeing
+    obs, perception = scenes(produce)
+    assert perception.box_px == mask_box(perception.mask)  # the segmentation detector's box
+    crop = target_image(obs.frames[0].rgb, perception.box_px, SETTINGS.image_px)
+    expected = cv2.cvtColor(cv2.imdecode(np.frombuffer(crop.png, np.uint8), cv2.IMREAD_COLOR),
+                            cv2.COLOR_BGR2RGB)
+    for name, law in (("vlm", "deligrasp"), ("vlm", "coulomb"), ("paper-vlm", "paper")):
+        sent = len(server.images)
+        ctx = MethodContext("gpt4o", client, lambda _obs, p=perception: p, law, SETTINGS, seed=7)
+        plan = METHODS.get(name).run(obs, ctx)
+        est = plan.estimate
+        _check_llm_record(plan, "gpt4o", obs.target_label)
+        assert plan.pose == perception.grasp and plan.force_law == law
+        safety = SETTINGS.coulomb_safety if law == "coulomb" else 1.0
+        assert plan.force_n == pytest.approx(LAWS[law](est.mass_kg, est.friction) * safety)
+        received = server.images[sent:]
+        assert len(received) == len(AGENTS[name])  # every agent was shown it
+        for rgb in received:  # exactly the camera's pixels around the target, at 512 px
+            np.testing.assert_array_equal(rgb, expected)
+        assert max(expected.shape[:2]) == 512
+        for call in est.calls:
+            user = next(m for m in call.messages if m.role == "user")
+            assert user.images == (crop,) and call.prompt_version.endswith("+image.v1")
+            assert user.content.startswith("The attached image is the robot's overhead RGB")
+        if name == "vlm":  # one question; the mass is what the server read off the crop
+            assert est.mass_kg == pytest.approx(SeeingServer.mass_of(expected), rel=1e-3)
+            asked = law == "deligrasp"
+            assert (est.spring_constant_n_m is not None) == asked
+            assert (plan.adaptive is not None) == asked
+            if asked:
+                assert plan.adaptive.step_n == pytest.approx(
+                    SETTINGS.deligrasp_step_fraction * plan.force_n)
+                assert plan.adaptive.stiffness_n_m == est.spring_constant_n_m
+        else:  # the paper's m = rho k V on the same box volume as paper's
+            assert est.volume_m3 == perception.volume(SETTINGS.estimator).volume_m3
+            assert est.mass_kg == pytest.approx(
+                est.density_kg_m3 * est.correction_factor * est.volume_m3)
+
+
 def test_naive_model_is_label_blind(scenes, clients):
     forces = []
     for produce in ("strawberry", "lettuce"):
@@ -149,8 +219,10 @@ def test_the_runner_hands_ground_truth_to_the_oracle_only(generated, monkeypatch
             raise Seen  # planning is all this test needs; the row records the error
 
         monkeypatch.setitem(METHODS._items, name, replace(method, run=spy))
+    monkeypatch.setenv("DFGRASP_GPT4O_API_KEY", "test-key")  # a client is made, never asked
     inst = generated["apple"]
-    suite = Suite(produce=("apple",), instances=1, force_laws=("coulomb",))
+    suite = Suite(produce=("apple",), instances=1, models=("gpt4o",),
+                  methods=tuple(METHODS.names()), force_laws=("coulomb",))
     specs = episode_specs(suite, [inst])
     rows = list(iter_instance(InstanceTask(inst.directory, "test", tuple(specs), suite)))
     assert [r.key for r in rows] == [s.key for s in specs]
