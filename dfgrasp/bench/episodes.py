@@ -154,7 +154,9 @@ def run_episode(spec: EpisodeSpec, inst: ProduceInstance, split: str, env: Grasp
     except NoGraspError as exc:
         row.update(outcome=Outcome.NO_GRASP.value, reason=str(exc))
     except ReplyParseError as exc:
-        talk = "\n".join(f"[{m.role}] {m.content}" for m in exc.messages)
+        talk = "\n".join(f"[{m.role}] {m.content}"
+                         + "".join(f" [image sha256 {i.sha256}]" for i in m.images)
+                         for m in exc.messages)
         row.update(outcome=Outcome.ERROR.value, reason=f"unparseable reply: {exc}",
                    error=f"{exc}\n--- conversation ---\n{talk}\n--- raw reply ---\n{exc.raw_reply}")
     except DfgraspError as exc:

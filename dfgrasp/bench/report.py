@@ -15,7 +15,8 @@ from pathlib import Path
 from dfgrasp.bench import plots
 from dfgrasp.bench.paper import PAPER_MASS_PARADIGM, paper_force, paper_mass, paper_models
 from dfgrasp.bench.results import EPISODES_FILE
-from dfgrasp.bench.run_metrics import MAX_LISTED, RunMetrics, line_list, load_run
+from dfgrasp.bench.run_metrics import MAX_LISTED, Key, RunMetrics, line_list, load_run
+from dfgrasp.methods import METHODS
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.records import Outcome
 from dfgrasp.tables import MISSING, Table, num, pct, rate
@@ -182,6 +183,32 @@ def law_table(rm: RunMetrics) -> Table | None:
     return Table(tuple(columns), tuple(rows))
 
 
+def vision_table(rm: RunMetrics) -> Table | None:
+    """Each seeing method beside its text-only counterpart (``paper-vlm`` and ``paper``,
+    ``vlm`` and ``deligrasp``) for the same model, force law and category, or None when the
+    run has no such pair."""
+    counterpart = {n: m.text_counterpart for n, m in METHODS.items() if m.text_counterpart}
+    rows = []
+    for (model, method, law, cat), seen in rm.outcomes.items():
+        text_key: Key = (model, counterpart.get(method, ""), law, cat)
+        if text_key not in rm.outcomes:
+            continue
+        cells: tuple[str, ...] = (model, text_key[1], method, _law(law), cat,
+                                  str(rm.outcomes[text_key].n), str(seen.n))
+        for key in (text_key, (model, method, law, cat)):
+            cells += (rate(rm.success_rate(key)),)
+        for key in (text_key, (model, method, law, cat)):
+            cells += (rate(rm.hit_rate(key)),)
+        for key in (text_key, (model, method, law, cat)):
+            cells += (pct(rm.mass_mape(key)),)
+        rows.append(cells)
+    if not rows:
+        return None
+    return Table(("model", "text method", "vision method", "force law", "category", "text n",
+                  "vision n", "text success", "vision success", "text hit rate",
+                  "vision hit rate", "text mass MAPE %", "vision mass MAPE %"), tuple(rows))
+
+
 def damage_table(rm: RunMetrics) -> Table:
     rows = tuple((k[0], k[1], _law(k[2]), k[3], str(d.n), rate(d.crush_by_force),
                   rate(d.crush_by_deformation), num(d.indentation_ratio),
@@ -237,6 +264,13 @@ def sections(rm: RunMetrics) -> list[Section]:
         out.append(Section("Force laws compared on executed outcomes", "force_laws",
                            "Each method and model that ran under more than one force law, "
                            "side by side per category.", laws))
+    seeing = vision_table(rm)
+    if seeing is not None:
+        out.append(Section("What seeing adds", "vision",
+                           "Each vision method beside the same method without the image "
+                           "(`paper-vlm` beside `paper`, `vlm` beside `deligrasp`), same "
+                           "model, force law and category; the metrics are those above.",
+                           seeing))
     imported = imported_table(rm)
     if imported is not None:
         out.append(Section("Imported instances", "imported",
@@ -276,9 +310,13 @@ def _setting(suite) -> str:
     """Where the episodes ran and what perceived them: what a run's rows do not say."""
     p = suite.perception
     body = ("soft produce as flex bodies" if suite.deformable else "rigid produce")
-    return (f"scene {suite.scene}, {body}; perception: {p.detector} detector, "
+    text = (f"scene {suite.scene}, {body}; perception: {p.detector} detector, "
             f"{p.grasp_planner} grasp planner, {p.width} x {p.height} RGB-D "
             f"{'with' if p.noise else 'without'} depth noise")
+    if any(m in METHODS.names() and METHODS.get(m).sees for m in suite.methods):
+        text += (f"; vision methods shown the target's RGB crop at "
+                 f"{suite.method_settings.image_px} px on its long side")
+    return text
 
 
 def _header(rm: RunMetrics) -> str:

@@ -1,5 +1,9 @@
 """Run folders: ``run.json`` (config, versions, commit, seeds) and append-only ``episodes.jsonl``.
 
+``llm_calls.jsonl`` keeps every prompt and reply; an image a prompt carried is written there
+as its SHA-256, size and file (``{"sha256": ..., "width": ..., "height": ...,
+"file": "images/<sha256>.png"}``), and its PNG once per run under ``images/``, never inline.
+
 Each episode row is one JSON line carrying ``schema_version``; a row is flushed and fsynced as
 soon as it is written, so a run killed at any moment keeps every finished episode, and a
 truncated last line (the kill landed mid-write) is dropped on resume.
@@ -22,16 +26,27 @@ from dfgrasp.provenance import git_commit, versions
 from dfgrasp.readers import read_json, read_jsonl
 from dfgrasp.records import EpisodeResult
 from dfgrasp.redact import redact_data
+from dfgrasp.types import PromptImage
 
 SCHEMA_VERSION = 1
 RUN_FILE = "run.json"
 EPISODES_FILE = "episodes.jsonl"
 CALLS_FILE = "llm_calls.jsonl"  # every prompt and reply, one line per call, keyed by episode
+IMAGES_DIR = "images"  # the PNG of every image a prompt carried, named by its SHA-256
+
+
+def image_file(image: PromptImage) -> str:
+    """Where the run folder keeps ``image``, relative to it."""
+    return f"{IMAGES_DIR}/{image.sha256}.png"
 
 
 def _plain(value: Any) -> Any:
+    if isinstance(value, PromptImage):  # named, not inlined: its PNG is a file of the run
+        return {"sha256": value.sha256, "width": value.width, "height": value.height,
+                "file": image_file(value)}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {k: _plain(v) for k, v in dataclasses.asdict(value).items()}
+        # field by field (not dataclasses.asdict, which would turn an image into its bytes)
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, dict):
         return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -170,10 +185,14 @@ class EpisodeWriter:
     """
 
     def __init__(self, run_dir: Path) -> None:
-        self._rows = _open_append(Path(run_dir) / EPISODES_FILE)
-        self._calls = _open_append(Path(run_dir) / CALLS_FILE)
+        self._dir = Path(run_dir)
+        self._rows = _open_append(self._dir / EPISODES_FILE)
+        self._calls = _open_append(self._dir / CALLS_FILE)
 
     def write(self, result: EpisodeResult) -> None:
+        for image in {i.sha256: i for c in result.calls for m in c.messages
+                      for i in m.images}.values():
+            self._save(image)  # before the lines that name them
         # redact_data: the last line of defence, should a key have slipped past the client
         for call in result.calls:
             line = redact_data({"episode": result.key, **_plain(call)})
@@ -183,6 +202,18 @@ class EpisodeWriter:
         self._rows.flush()
         os.fsync(self._calls.fileno())
         os.fsync(self._rows.fileno())
+
+    def _save(self, image: PromptImage) -> None:
+        path = self._dir / image_file(image)
+        if path.exists():  # the same crop, asked again (another agent, law or resume)
+            return
+        path.parent.mkdir(exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        with open(tmp, "wb") as fh:
+            fh.write(image.png)
+            fh.flush()
+            os.fsync(fh.fileno())
+        tmp.replace(path)
 
     def close(self, discard: bool = False) -> None:
         """Close both files; ``discard``: after a failed write, drop what could not be flushed

@@ -7,7 +7,7 @@ import dataclasses
 
 import pytest
 
-from dfgrasp.bench.report import write_report
+from dfgrasp.bench.report import sections, vision_table, write_report
 from dfgrasp.bench.run_metrics import load_run
 from dfgrasp.tables import MISSING, Table
 
@@ -143,3 +143,42 @@ def test_deformable_runs_report_what_crushed_them(tmp_path, report):
     assert by_cat["all"]["max indentation / limit"] == "1.50"
     assert by_cat["all"]["strain / limit"] == "0.50"
     assert "## Damage from deformation" in damage.markdown.read_text()
+
+
+def test_each_vision_method_stands_beside_its_text_counterpart(tmp_path):
+    """`paper-vlm` beside `paper` under each law, `vlm` beside `deligrasp` under deligrasp's;
+    `vlm` under a law deligrasp never ran under has no pair. The cells are the run's metrics."""
+    text = [r for r in synthetic_rows(instances=3, models=("gpt4o",),
+                                      categories=("berries", "round-fruits"))
+            if r.method in ("paper", "deligrasp")]
+    seeing = {"paper": "paper-vlm", "deligrasp": "vlm"}
+
+    def sighted(r, law):  # the same episode, seen: a better mass, so a hit where it was a slip
+        key = r.key.replace(f"|{r.method}|{r.force_law}|", f"|{seeing[r.method]}|{law}|")
+        return dataclasses.replace(r, key=key, method=seeing[r.method], force_law=law,
+                                   est_mass_kg=r.true_mass_kg * 1.05,
+                                   outcome="success" if r.outcome == "slip" else r.outcome)
+
+    rows = text + [sighted(r, r.force_law) for r in text]
+    rows += [sighted(r, "coulomb") for r in text if r.method == "deligrasp"]
+    suite = dataclasses.replace(suite_for(rows), models=("gpt4o",),
+                                methods=("paper", "paper-vlm", "deligrasp", "vlm"),
+                                force_laws=("paper", "coulomb", "deligrasp"))
+    rm = load_run(write_run(tmp_path / "run", rows, suite))
+    (section,) = [s for s in sections(rm) if s.name == "vision"]
+    assert section.title == "What seeing adds"
+    table = list(csv.DictReader(section.table.csv().splitlines()))
+    pairs = {(r["text method"], r["vision method"], r["force law"]) for r in table}
+    assert pairs == {("paper", "paper-vlm", "paper"), ("paper", "paper-vlm", "coulomb"),
+                     ("deligrasp", "vlm", "deligrasp")}
+    assert len(table) == len(pairs) * 3  # two categories and "all"
+    for r in table:
+        cat = r["category"]
+        text_key = ("gpt4o", r["text method"], r["force law"], cat)
+        seen_key = ("gpt4o", r["vision method"], r["force law"], cat)
+        assert r["text n"] == str(rm.outcomes[text_key].n) == r["vision n"]
+        assert r["text success"] == f"{rm.success_rate(text_key):.3f}"
+        assert r["vision success"] == f"{rm.success_rate(seen_key):.3f}"
+        assert float(r["vision mass MAPE %"]) == pytest.approx(5.0, abs=0.06)
+        assert float(r["text mass MAPE %"]) == pytest.approx(rm.mass_mape(text_key), abs=0.06)
+    assert vision_table(load_run(write_run(tmp_path / "text", text, suite_for(text)))) is None
