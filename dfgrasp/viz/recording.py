@@ -2,8 +2,9 @@
 
 A recording holds the primary view's RGB, depth and target mask with the grasp rectangle,
 the perceived point cloud and its oriented box, the produce and gripper moving through the
-episode, pad forces against F_crush and F_min, the LLM prompts and replies and the outcome,
-laid out by a default blueprint. RGB is stored as JPEG, depth as millimetres, meshes are
+episode, pad forces against F_crush and F_min, the LLM prompts and replies (and, for a vision
+method, the image the model was sent, beside them) and the outcome, laid out by a default
+blueprint. RGB is stored as JPEG, depth as millimetres, meshes are
 decimated and series kept to ``MAX_SAMPLES`` so that a recording stays small.
 """
 
@@ -40,6 +41,7 @@ JPEG_QUALITY = 85
 DEPTH_STRIDE = 2
 IMAGE = "world/camera/image"
 DEPTH = "world/camera/depth"
+LLM_IMAGES = "llm/images"  # each image the prompts carried, as the PNG the model was sent
 COLOURS = {"left": (31, 119, 180), "right": (255, 127, 14), "command": (120, 120, 120),
            "F_crush": (198, 40, 40), "F_min": (46, 125, 50), "planned": (106, 27, 154)}
 
@@ -50,12 +52,17 @@ Recorder = Callable[[EpisodeSpec, Observation, GraspPlan | None, ExecutionTrace 
 EYE_DIRECTION = np.array([0.65, -0.55, 0.52]) / np.linalg.norm([0.65, -0.55, 0.52])
 
 
-def blueprint(focus_m: np.ndarray, size_m: float) -> rrb.Blueprint:
+def blueprint(focus_m: np.ndarray, size_m: float, llm_images: bool = False) -> rrb.Blueprint:
     """3D scene and forces on the left; camera images and the text panels on the right. The
     3D eye looks at ``focus_m`` from far enough to frame an item ``size_m`` across and the
     lift above it (the scene's bounds, parked gripper and cameras included, would make a
-    strawberry a dot)."""
+    strawberry a dot). ``llm_images``: the prompts carried images, shown beside them."""
     distance = max(0.3, 5.0 * size_m)
+    prompts = rrb.TextDocumentView(origin="text/llm", name="prompts and replies")
+    if llm_images:
+        prompts = rrb.Horizontal(prompts, rrb.Spatial2DView(origin=LLM_IMAGES,
+                                                            name="image the model saw"),
+                                 column_shares=[3, 2], name="prompts, image and replies")
     eye = rrb.EyeControls3D(position=np.asarray(focus_m) + distance * EYE_DIRECTION,
                             look_target=focus_m)
     return rrb.Blueprint(
@@ -72,7 +79,7 @@ def blueprint(focus_m: np.ndarray, size_m: float) -> rrb.Blueprint:
                     rrb.Spatial2DView(origin=IMAGE, contents=["$origin/rgb", "$origin/mask"],
                                       name="target mask")),
                 rrb.Tabs(rrb.TextDocumentView(origin="text/outcome", name="outcome"),
-                         rrb.TextDocumentView(origin="text/llm", name="prompts and replies"),
+                         prompts,
                          rrb.TextLogView(origin="text/phases", name="phases")),
                 row_shares=[2, 1, 2]),
             column_shares=[3, 2]),
@@ -229,7 +236,9 @@ def record_episode(path: Path, g: geo.SceneGeometry, spec: EpisodeSpec, obs: Obs
     """Write one episode's recording to ``path``."""
     rec = rr.RecordingStream("dfgrasp", recording_id=spec.key)
     focus = np.asarray(g.target.pos_m) + [0.0, 0.0, 0.05]  # the item and its 10 cm lift
-    rec.save(path, default_blueprint=blueprint(focus, g.target.size_m))
+    calls = plan.estimate.calls if plan is not None and plan.estimate is not None else ()
+    images = {i.sha256: i for c in calls for m in c.messages for i in m.images}
+    rec.save(path, default_blueprint=blueprint(focus, g.target.size_m, bool(images)))
     _log_scene(rec, g)
     if obs.frames:
         _log_camera(rec, obs.frames[0])
@@ -241,7 +250,9 @@ def record_episode(path: Path, g: geo.SceneGeometry, spec: EpisodeSpec, obs: Obs
         _log_trace(rec, g, trace, row)
     else:  # the episode ended before the grasp: the produce rests where it settled
         _log_resting(rec, "world/produce", g.target)
-    calls = plan.estimate.calls if plan is not None and plan.estimate is not None else ()
+    for sha, image in images.items():
+        rec.log(f"{LLM_IMAGES}/{sha[:12]}", rr.EncodedImage(contents=image.png,
+                                                          media_type="image/png"), static=True)
     rec.log("text/outcome", rr.TextDocument(outcome_markdown(row, trace),
                                             media_type=rr.MediaType.MARKDOWN), static=True)
     rec.log("text/llm", rr.TextDocument(llm_markdown(calls, spec.method),

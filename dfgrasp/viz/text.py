@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from dfgrasp.records import ExecutionTrace
-from dfgrasp.types import LLMCall
+from dfgrasp.types import LLMCall, PromptImage
 
 # (row field, label, scale, unit) of the outcome table
 OUTCOME_FIELDS = (
@@ -60,6 +60,13 @@ def llm_markdown(calls: Sequence[LLMCall], method: str) -> str:
         head = (f"## {call.agent}: {parsed}\n\n{call.model}, prompt {call.prompt_version}"
                 f", {call.input_tokens} + {call.output_tokens} tokens"
                 + (", cached" if call.cached else "") + f", {call.latency_s:.2f} s")
-        body = [f"**{m.role}**\n\n{_fence(m.content)}" for m in call.messages]
+        body = [f"**{m.role}**{_image_note(m.images)}\n\n{_fence(m.content)}"
+                for m in call.messages]
         parts.append("\n\n".join([head, *body, f"**reply**\n\n{_fence(call.raw_reply)}"]))
     return "\n\n".join(parts)
+
+
+def _image_note(images: Sequence[PromptImage]) -> str:
+    """What a message's images were (the image panel shows them), never their bytes."""
+    return "".join(f" + image `{i.sha256[:12]}` ({i.width} x {i.height} px, beside)"
+                   for i in images)
