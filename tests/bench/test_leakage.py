@@ -24,6 +24,7 @@ import pytest
 from dfgrasp.bench.results import read_calls, read_rows
 from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import Suite
+from dfgrasp.env.reference import REFERENCE_VERSION
 from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance, write_meta
 from dfgrasp.types import ProduceInstance
@@ -92,8 +93,10 @@ def _stand_in_reference_forces(instances: dict[str, ProduceInstance]) -> None:
     so each instance gets a stand-in at full precision, stored where the measurement goes."""
     for inst in instances.values():
         force = 1.05 * inst.mass_kg * G / (2 * inst.friction)
+        # the current version, or the runner measures it again (and the stand-in saves nothing)
         write_meta(dataclasses.replace(inst, ref_force_n=force),
-                   extra={"reference_force": {"force_n": force, "reason": "leakage stand-in"}})
+                   extra={"reference_force": {"force_n": force, "reason": "leakage stand-in",
+                                              "version": REFERENCE_VERSION}})
 
 
 @pytest.fixture(scope="module")
