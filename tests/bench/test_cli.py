@@ -59,8 +59,13 @@ def test_list_prints_one_line_per_name(capsys, what, names):
 
 
 def test_list_models_says_which_are_ready_and_why_not(capsys, monkeypatch):
-    rows = _rows(_bench(capsys, "list", "models")[1])
+    out = _bench(capsys, "list", "models")[1]
+    rows = _rows(out)
     assert "offline" in rows["table"] and "offline" in rows["naive"]
+    images = out.splitlines()[0].index("images")  # the column saying which models see
+    assert {n: rows[n][images:images + 3].strip() for n in ("gpt4o", "qwen2.5-vl-7b", "table",
+                                                            "qwen14b")} == \
+        {"gpt4o": "yes", "qwen2.5-vl-7b": "yes", "table": "no", "qwen14b": "no"}
     assert "no" in rows["gpt4o"].split() and "DFGRASP_GPT4O_API_KEY or OPENAI_API_KEY" in \
         rows["gpt4o"]
     monkeypatch.setenv("DFGRASP_CLAUDE_3_5_SONNET_API_KEY", "sk-ant-secret-123")

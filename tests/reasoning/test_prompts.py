@@ -16,10 +16,14 @@ from dfgrasp.reasoning.agents import (
     DENSITY_AGENT,
     FRICTION_AGENT,
     MASS_AGENT,
+    VLM_AGENT,
+    VLM_STIFFNESS_AGENT,
 )
-from dfgrasp.reasoning.prompts import PromptInputs, load_prompt
+from dfgrasp.reasoning.prompts import IMAGE_NOTE, PromptInputs, load_prompt
+from dfgrasp.types import PromptImage
 
-AGENTS = (FRICTION_AGENT, ADJUST_AGENT, DENSITY_AGENT, MASS_AGENT, DELIGRASP_AGENT)
+AGENTS = (FRICTION_AGENT, ADJUST_AGENT, DENSITY_AGENT, MASS_AGENT, DELIGRASP_AGENT, VLM_AGENT,
+          VLM_STIFFNESS_AGENT)
 NUMBER = re.compile(r"\d+(?:\.\d+)?")
 EXTENTS = (0.0731, 0.0912, 0.0687)  # deliberately odd lengths, unlike any catalog number
 
@@ -30,7 +34,7 @@ def prompt_files() -> list[str]:
 
 
 def test_every_agent_prompt_file_exists_and_every_file_is_used():
-    used = {a.prompt_version for a in AGENTS} | {"correction.v1"}
+    used = {a.prompt_version for a in AGENTS} | {"correction.v1", IMAGE_NOTE}
     assert set(prompt_files()) == used
 
 
@@ -62,6 +66,23 @@ def test_prompts_contain_only_label_pad_and_box(agent, name):
     ptype = catalog().get(name)
     for fact in (ptype.shape, ptype.category, ptype.sources):
         assert fact not in text
+
+
+def test_an_image_rides_on_the_user_message_opened_by_the_image_note():
+    image = PromptImage(b"\x89PNG not really", 512, 384)
+    plain = load_prompt("friction.v1").render(PromptInputs("apple", "silicone"))
+    system, user = load_prompt("friction.v1").render(PromptInputs("apple", "silicone",
+                                                                  image=image))
+    assert system == plain[0] and not system.images
+    assert user.images == (image,) and plain[1].images == ()
+    assert user.content == ("The attached image is the robot's overhead RGB camera view of this "
+                            "apple, cut out around it with a small margin.\n" + plain[1].content)
+    assert "PNG" not in user.content  # the text never holds the image
+    assert PromptInputs("apple", "silicone", image=image).version("friction.v1") == \
+        "friction.v1+image.v1"
+    assert PromptInputs("apple", "silicone").version("friction.v1") == "friction.v1"
+    with pytest.raises(ConfigError, match="image must be a PromptImage, got bytes"):
+        PromptInputs("apple", "silicone", image=b"\x89PNG")
 
 
 def test_box_extents_longest_first_in_mm():

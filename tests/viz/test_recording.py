@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import trimesh
@@ -10,7 +12,8 @@ from dfgrasp.records import ExecutionTrace
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import (CameraFrame, CameraIntrinsics, EpisodeSpec, GraspPlan, GraspPose,
                            GraspRect, GripperSpec, LLMCall, MassProperties, Message, Observation,
-                           OrientedBox, Perception, PhysicalEstimate, ProduceInstance, VisualPart)
+                           OrientedBox, Perception, PhysicalEstimate, ProduceInstance, PromptImage,
+                           VisualPart)
 from dfgrasp.viz import view
 from dfgrasp.viz.view import recording_path, view_episode
 
@@ -101,6 +104,7 @@ def test_records_an_episode_with_every_panel(scene, tmp_path):
             "/world/table", "/forces/pads", "/forces/limits",
             "/text/llm", "/text/outcome", "/text/phases"} <= _entities(path)
     assert rr_chunk.RrdReader(path).blueprints()  # the default layout travels with the file
+    assert "image the model saw" not in _views(path)  # no image was sent
     series = [c for c in rr_chunk.RrdReader(path).stream()
               if c.entity_path == "/forces/pads" and "episode" in c.timeline_names]
     assert sum(c.num_rows for c in series) <= 300  # 800 samples, decimated
@@ -108,6 +112,41 @@ def test_records_an_episode_with_every_panel(scene, tmp_path):
     llm = _text(path, "/text/llm")
     assert "Density of an apple?" in llm and "density_kg_m3 = 850" in llm
     assert path.stat().st_size < 300_000  # about 200 KB, a third of it rerun's index
+
+
+def test_the_image_a_model_was_sent_is_shown_beside_the_prompts(scene, tmp_path):
+    import cv2
+
+    ok, png = cv2.imencode(".png", np.full((30, 40, 3), (20, 20, 200), np.uint8))
+    image = PromptImage(png.tobytes(), 40, 30)
+    plan = _plan()
+    (call,) = plan.estimate.calls
+    system, user = call.messages
+    seen = replace(call, messages=(system, replace(user, images=(image,))))
+    plan = replace(plan, estimate=replace(plan.estimate, calls=(seen, seen)))  # two agents, one crop
+    episode_recorder(tmp_path, scene, scene.target)(SPEC, _observation(), plan, _trace(), ROW)
+    path = recording_path(tmp_path, SPEC.key)
+    entity = f"/llm/images/{image.sha256[:12]}"
+    assert [e for e in _entities(path) if e.startswith("/llm/images/")] == [entity]
+    chunk = next(c for c in rr_chunk.RrdReader(path).stream() if c.entity_path == entity)
+    blob = chunk.to_record_batch().column("EncodedImage:blob").to_pylist()[0][0]
+    assert bytes(blob) == image.png  # the PNG as sent, not re-encoded
+    assert f"**user** + image `{image.sha256[:12]}` (40 x 30 px, beside)" in _text(path,
+                                                                                  "/text/llm")
+    assert _views(path)["image the model saw"] == "llm/images"
+
+
+def _views(path) -> dict[str, str]:
+    """Display name -> space origin of every view in the recording's default blueprint."""
+    reader = rr_chunk.RrdReader(path)
+    (blueprint,) = reader.blueprints()
+    views = {}
+    for chunk in reader.stream(store=blueprint):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:display_name" in batch.column_names:
+            name = batch.column("ViewBlueprint:display_name").to_pylist()[0][0]
+            views[name] = batch.column("ViewBlueprint:space_origin").to_pylist()[0][0]
+    return views
 
 
 def test_episode_that_failed_before_planning(scene, tmp_path):

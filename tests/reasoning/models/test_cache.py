@@ -11,7 +11,7 @@ import pytest
 from dfgrasp.reasoning.models import get_client
 from dfgrasp.reasoning.models.cache import CacheEntry, ResponseCache, cache_key
 from dfgrasp.reasoning.prompts import PromptInputs, load_prompt
-from dfgrasp.types import Message
+from dfgrasp.types import Message, PromptImage
 
 MESSAGES = load_prompt("friction.v1").render(PromptInputs("apple", "silicone"))
 KEY_FIELDS = dict(
@@ -44,6 +44,19 @@ ENTRY = CacheEntry("{}", 10, 2, False, 0.5)
 )
 def test_key_covers_every_deciding_field(field, other):
     assert cache_key(**KEY_FIELDS) != cache_key(**{**KEY_FIELDS, field: other})
+
+
+def test_key_covers_each_image_by_its_hash_and_text_keys_stay_as_they_were():
+    def with_image(png: bytes) -> tuple[Message, ...]:
+        return (MESSAGES[0], dataclasses.replace(MESSAGES[1], images=(PromptImage(png, 2, 2),)))
+
+    keys = {cache_key(**{**KEY_FIELDS, "messages": with_image(png)}) for png in (b"a", b"b")}
+    assert len(keys) == 2 and cache_key(**KEY_FIELDS) not in keys
+    assert cache_key(**{**KEY_FIELDS, "messages": with_image(b"a")}) == \
+        cache_key(**{**KEY_FIELDS, "messages": with_image(b"a")})
+    # the key of these text-only messages before images existed: cached replies stay valid
+    assert cache_key(**KEY_FIELDS) == \
+        "1141c840b44cf0d6c1bd5e386f661553994b9117e3c6c05d5498e4c065170530"
 
 
 def test_key_is_stable_and_ignores_a_trailing_slash():

@@ -6,7 +6,8 @@ import pytest
 
 from dfgrasp.errors import ConfigError, CredentialsError, UnknownNameError
 from dfgrasp.reasoning.models import check_ready, get_client, list_models
-from dfgrasp.reasoning.models.registry import env_prefix, models, resolve
+from dfgrasp.reasoning.models import registry
+from dfgrasp.reasoning.models.registry import env_prefix, models, resolve, vision_models
 
 PAPER_MODELS = [
     "gpt4o",
@@ -17,10 +18,57 @@ PAPER_MODELS = [
     "deepseek-r1",
     "claude-3.5-sonnet",
 ]
+# the vision models beyond the paper's: DashScope's, and two served locally (vLLM, Ollama)
+VISION_MODELS = ["qwen-vl-max", "qwen2.5-vl-7b", "llama3.2-vision"]
 
 
 def test_registered_names():
-    assert set(PAPER_MODELS) | {"openai-compatible", "table", "naive"} == set(models().names())
+    assert set(PAPER_MODELS) | set(VISION_MODELS) | {"openai-compatible", "table", "naive"} == \
+        set(models().names())
+
+
+def test_which_models_take_images_and_where_they_are_served():
+    assert vision_models() == ["gpt4o", "qwen-vl-max", "qwen2.5-vl-7b", "llama3.2-vision",
+                               "claude-3.5-sonnet", "openai-compatible:<model-id>"]
+    assert not any(models().get(n).vision for n in ("qwen14b", "qwen-max", "deepseek-v3",
+                                                   "table", "naive"))
+    endpoints = {n: (models().get(n).base_url, models().get(n).model_id) for n in VISION_MODELS}
+    assert endpoints == {
+        "qwen-vl-max": ("https://dashscope.aliyuncs.com/compatible-mode/v1", "qwen-vl-max"),
+        "qwen2.5-vl-7b": ("http://127.0.0.1:8000/v1", "Qwen/Qwen2.5-VL-7B-Instruct"),  # vLLM
+        "llama3.2-vision": ("http://127.0.0.1:11434/v1", "llama3.2-vision"),  # Ollama
+    }
+    rows = {row.name: row for row in list_models()}
+    assert rows["qwen2.5-vl-7b"].vision and not rows["qwen14b"].vision
+
+
+def test_an_offline_model_marked_vision_is_refused(monkeypatch):
+    text = "[table]\nprovider = \"table\"\nmodel_id = \"t\"\nkey_required = false\nvision = true\n"
+    monkeypatch.setattr(registry, "resources", _Files(text))
+    models.cache_clear()
+    try:
+        with pytest.raises(ConfigError, match=r"models.toml \[table\]: the offline table model "
+                                              r"reads text only"):
+            models()
+    finally:
+        monkeypatch.undo()
+        models.cache_clear()
+
+
+class _Files:
+    """``importlib.resources`` as far as ``models()`` reads it, serving ``text``."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+    def files(self, package: str):
+        return self
+
+    def joinpath(self, path: str):
+        return self
+
+    def read_text(self) -> str:
+        return self.text
 
 
 @pytest.mark.parametrize(
@@ -142,7 +190,8 @@ def test_check_ready_names_every_missing_variable(monkeypatch):
 def test_list_models(monkeypatch):
     monkeypatch.setenv("ANTHROPIC_API_KEY", "k")
     rows = {row.name: row for row in list_models()}
-    assert set(rows) == {*PAPER_MODELS, "openai-compatible:<model-id>", "table", "naive"}
+    assert set(rows) == {*PAPER_MODELS, *VISION_MODELS, "openai-compatible:<model-id>", "table",
+                         "naive"}
     assert rows["table"].ready and rows["naive"].ready and rows["qwen14b"].ready
     assert rows["claude-3.5-sonnet"].ready
     assert "ANTHROPIC_API_KEY" in rows["claude-3.5-sonnet"].reason
@@ -165,7 +214,7 @@ def test_env_prefix(name, prefix):
 
 
 def test_prices_are_set_for_hosted_models():
-    for name in PAPER_MODELS:
+    for name in PAPER_MODELS + VISION_MODELS:
         spec = models().get(name)
         hosted = spec.base_url.startswith("https://")
         assert (spec.price_input_usd_per_mtok > 0) == hosted, name
