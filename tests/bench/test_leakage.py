@@ -8,6 +8,9 @@ friction, crush force, reference force, in the units a prompt would plausibly us
 the digits the number shows. Numbers followed by a length unit are box edges from perception
 (an estimate the paper's AdjustAgent is meant to see) and are not compared. The scanner is
 shown to catch leaks planted in a prompt and one planted in a method, through the runner.
+The vision methods, which need a vision model, have their prompts scanned by the same
+``scan_run`` in tests/bench/test_vision.py, and tests/methods/test_methods.py shows that their
+image is the camera's RGB around the target, pixel for pixel.
 """
 
 from __future__ import annotations
