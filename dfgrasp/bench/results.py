@@ -26,7 +26,7 @@ from dfgrasp.provenance import git_commit, versions
 from dfgrasp.readers import read_json, read_jsonl
 from dfgrasp.records import EpisodeResult
 from dfgrasp.redact import redact_data
-from dfgrasp.types import PromptImage
+from dfgrasp.types import Message, PromptImage
 
 SCHEMA_VERSION = 1
 RUN_FILE = "run.json"
@@ -44,6 +44,8 @@ def _plain(value: Any) -> Any:
     if isinstance(value, PromptImage):  # named, not inlined: its PNG is a file of the run
         return {"sha256": value.sha256, "width": value.width, "height": value.height,
                 "file": image_file(value)}
+    if isinstance(value, Message) and not value.images:  # a text message, logged as before
+        return {"role": value.role, "content": value.content}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         # field by field (not dataclasses.asdict, which would turn an image into its bytes)
         return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}

@@ -111,6 +111,7 @@ def test_every_episode_ran_and_each_call_carried_one_image(vision_run):
         agents.setdefault(rows[call["episode"]]["method"], []).append(call["agent"])
         assert sum(len(m.get("images", [])) for m in call["messages"]) == 1
         assert len(_image_of(call)) == 4  # sha256, width, height, file: no pixels
+        assert set(call["messages"][0]) == {"role", "content"}  # a text message, as it was
     assert sorted(agents["vlm"]) == ["vlm"] * len(PRODUCE)
     assert sorted(agents["paper-vlm"]) == sorted(["adjust", "density", "friction"] * len(PRODUCE))
     # one image per call reached the server; the one that rejects images was sent them too
