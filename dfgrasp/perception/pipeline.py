@@ -81,21 +81,13 @@ def clean_view(frame: CameraFrame, mask: np.ndarray, table_z_m: float, cfg: Perc
     return pts
 
 
-def perceive(obs: Observation, detector: str | Detector = "segmentation",
-             estimators: Sequence[str] | None = None,
-             config: PerceptionConfig = PerceptionConfig()) -> Perception:
-    """Perceive the task's target. ``estimators``: volume estimator names (None: all).
-
-    Raises ``NoGraspError`` when the primary view shows no target or too few points of it;
-    a target too wide for the gripper comes back with ``grasp=None`` and the reason.
-    """
-    det = make_detector(detector) if isinstance(detector, str) else detector
-    planner = GRASP_PLANNERS.get(config.grasp_planner)
-    names = ESTIMATORS.names() if estimators is None else [ESTIMATORS.canonical(n) for n in estimators]
-    rng = np.random.default_rng(config.seed)
-    watch = Stopwatch()
+def _target_views(obs: Observation, det: Detector, config: PerceptionConfig,
+                  rng: np.random.Generator, watch: Stopwatch):
+    """Each view's target mask and cleaned cloud (a view that shows too little of it is left
+    out; the primary view must show it), and the primary view's detection box."""
     views: list[MaskedView] = []
     clouds: list[np.ndarray] = []
+    box_px = None
     frames = obs.frames if config.fuse_views else obs.frames[:1]
     for i, frame in enumerate(frames):
         with watch("detect"):
@@ -112,6 +104,25 @@ def perceive(obs: Observation, detector: str | Detector = "segmentation",
             continue
         views.append(MaskedView(frame, target.mask))
         clouds.append(points)
+        if i == 0:
+            box_px = target.box_px
+    return views, clouds, box_px
+
+
+def perceive(obs: Observation, detector: str | Detector = "segmentation",
+             estimators: Sequence[str] | None = None,
+             config: PerceptionConfig = PerceptionConfig()) -> Perception:
+    """Perceive the task's target. ``estimators``: volume estimator names (None: all).
+
+    Raises ``NoGraspError`` when the primary view shows no target or too few points of it;
+    a target too wide for the gripper comes back with ``grasp=None`` and the reason.
+    """
+    det = make_detector(detector) if isinstance(detector, str) else detector
+    planner = GRASP_PLANNERS.get(config.grasp_planner)
+    names = ESTIMATORS.names() if estimators is None else [ESTIMATORS.canonical(n) for n in estimators]
+    rng = np.random.default_rng(config.seed)
+    watch = Stopwatch()
+    views, clouds, box_px = _target_views(obs, det, config, rng, watch)
     with watch("fuse"):
         fused = pc.voxel_downsample(np.vstack(clouds), voxel_size(clouds[0], config))
     target_clouds = TargetClouds(clouds[0], fused, obs.table_z_m, tuple(views))
@@ -140,4 +151,5 @@ def perceive(obs: Observation, detector: str | Detector = "segmentation",
         no_grasp_reason=grasp.reason,
         grasp_quality=grasp.quality,
         timings_s=watch.timings(),
+        box_px=box_px,
     )

@@ -42,6 +42,9 @@ ADJUST_AGENT = Agent("adjust", "adjust.v1", (CORRECTION_FACTOR,))
 DENSITY_AGENT = Agent("density", "density.v1", (DENSITY,))
 MASS_AGENT = Agent("mass", "mass.v1", (MASS,))
 DELIGRASP_AGENT = Agent("deligrasp", "deligrasp.v1", (MASS, FRICTION, SPRING_CONSTANT))
+# the vision method's one question, with the crop and the box; stiffness where it is asked
+VLM_AGENT = Agent("vlm", "vlm.v1", (MASS, FRICTION))
+VLM_STIFFNESS_AGENT = Agent("vlm", "vlm-stiffness.v1", (MASS, FRICTION, SPRING_CONSTANT))
 
 
 @dataclass(frozen=True)
@@ -50,31 +53,20 @@ class Answer:
     call: LLMCall
 
 
-def ask(
-    client: LLMClient,
-    agent: Agent,
-    inputs: PromptInputs,
-    *,
-    sample: int = 0,
-    temperature: float = 0.0,
-    seed: int = 0,
-    max_parse_retries: int = 2,
-) -> Answer:
-    """Ask ``agent`` about ``inputs``; raises ReplyParseError after the bounded re-asks."""
+def ask(client: LLMClient, agent: Agent, inputs: PromptInputs, *, sample: int = 0,
+        temperature: float = 0.0, seed: int = 0, max_parse_retries: int = 2) -> Answer:
+    """Ask ``agent`` about ``inputs`` (with their image, if any); raises ReplyParseError
+    after the bounded re-asks."""
     messages = load_prompt(agent.prompt_version).render(inputs)
+    version = inputs.version(agent.prompt_version)
     input_tokens = output_tokens = 0
     cost_usd = latency_s = 0.0
     all_cached = True
     attempt = 0
     while True:
         attempt += 1
-        reply = client.complete(
-            messages,
-            temperature=temperature,
-            seed=seed,
-            sample=sample,
-            prompt_version=agent.prompt_version,
-        )
+        reply = client.complete(messages, temperature=temperature, seed=seed, sample=sample,
+                                prompt_version=version)
         input_tokens += reply.input_tokens
         output_tokens += reply.output_tokens
         cost_usd += reply.cost_usd
@@ -90,27 +82,15 @@ def ask(
                 raise ReplyParseError(
                     f"{client.name} gave no usable {agent.name} answer for {inputs.label!r} "
                     f"after {attempt} attempts: {reason}; last reply: {_clip(reply.text)!r}",
-                    raw_reply=reply.text,
-                    messages=messages,
-                ) from None
+                    raw_reply=reply.text, messages=messages) from None
             messages = (*messages, Message("assistant", reply.text), _correction(reason, agent))
             continue
         call = LLMCall(
-            agent=agent.name,
-            model=client.name,
-            prompt_version=agent.prompt_version,
-            messages=messages,
-            raw_reply=reply.text,
-            value=values[0],  # the agent's main quantity
+            agent=agent.name, model=client.name, prompt_version=version, messages=messages,
+            raw_reply=reply.text, value=values[0],  # the agent's main quantity
             values=tuple((q.key, v) for q, v in zip(agent.quantities, values)),
-            input_tokens=input_tokens,
-            output_tokens=output_tokens,
-            cost_usd=cost_usd,
-            cached=all_cached,
-            latency_s=latency_s,
-            attempts=attempt,
-            sample=sample,
-        )
+            input_tokens=input_tokens, output_tokens=output_tokens, cost_usd=cost_usd,
+            cached=all_cached, latency_s=latency_s, attempts=attempt, sample=sample)
         return Answer(values, call)
 
 

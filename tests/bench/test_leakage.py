@@ -8,6 +8,9 @@ friction, crush force, reference force, in the units a prompt would plausibly us
 the digits the number shows. Numbers followed by a length unit are box edges from perception
 (an estimate the paper's AdjustAgent is meant to see) and are not compared. The scanner is
 shown to catch leaks planted in a prompt and one planted in a method, through the runner.
+The vision methods, which need a vision model, have their prompts scanned by the same
+``scan_run`` in tests/bench/test_vision.py, and tests/methods/test_methods.py shows that their
+image is the camera's RGB around the target, pixel for pixel.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import pytest
 from dfgrasp.bench.results import read_calls, read_rows
 from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import Suite
+from dfgrasp.env.reference import REFERENCE_VERSION
 from dfgrasp.methods import METHODS
 from dfgrasp.produce.store import load_instance, write_meta
 from dfgrasp.types import ProduceInstance
@@ -92,8 +96,10 @@ def _stand_in_reference_forces(instances: dict[str, ProduceInstance]) -> None:
     so each instance gets a stand-in at full precision, stored where the measurement goes."""
     for inst in instances.values():
         force = 1.05 * inst.mass_kg * G / (2 * inst.friction)
+        # the current version, or the runner measures it again (and the stand-in saves nothing)
         write_meta(dataclasses.replace(inst, ref_force_n=force),
-                   extra={"reference_force": {"force_n": force, "reason": "leakage stand-in"}})
+                   extra={"reference_force": {"force_n": force, "reason": "leakage stand-in",
+                                              "version": REFERENCE_VERSION}})
 
 
 @pytest.fixture(scope="module")
