@@ -167,6 +167,8 @@ def _add_assets(sub) -> None:
     imp.add_argument("--force", action="store_true", help="replace earlier imports of the same name")
 
     per = sub.add_parser("perception", help="volume-estimation report over produce types")
+    per.add_argument("--suite", help="the instances of a suite (name or TOML path): real-scans "
+                                     "imports the repository's scans on first use")
     _add_selection(per)
     _add_names(per)
     per.add_argument("--out", type=Path, help="report folder (default: <runs>/perception)")

@@ -63,6 +63,26 @@ def benchmarks_dir() -> Path:
     return path
 
 
+def scans_manifest(given: str) -> Path:
+    """A suite's scans manifest (its ``scans`` key): an absolute path as it is, a relative one
+    inside the checkout, where ``data/scans/`` ships the real scans (an installed wheel has no
+    ``data/``). A missing manifest is an error naming the folder and the fix."""
+    path = Path(given)
+    if not path.is_absolute():
+        if not in_checkout():
+            raise AssetError(f"the scans manifest {given} is in the dfgrasp repository, not in the "
+                             "installed package; clone the repository and install it from there "
+                             "(pip install -e .), or give the manifest's absolute path in the "
+                             "suite's scans key")
+        path = REPO_ROOT / path
+    if not path.is_file():
+        raise AssetError(f"the scans manifest {path} does not exist (its folder {path.parent} "
+                         "holds it beside the scans); restore it (`git checkout -- "
+                         f"{path.parent}` in a checkout) or point the suite's scans key at a "
+                         "manifest that exists")
+    return path
+
+
 def _xdg(variable: str, default: str) -> Path:
     return Path(os.environ.get(variable) or Path.home() / default) / "dfgrasp"
 

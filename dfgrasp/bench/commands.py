@@ -300,20 +300,41 @@ def _import_manifest(args: argparse.Namespace) -> int:
     return 0 if len(done) == len(outcomes) else 1
 
 
+def _perception_selection(args: argparse.Namespace):
+    """The instances `bench perception` measures: a suite's (``--suite``, its scans imported
+    where missing; ``--instance-names`` picks among them), named ones, or generated ones."""
+    from dfgrasp.bench.assets import Selection, suite_refs
+    from dfgrasp.bench.suite import load_suite
+    from dfgrasp.env.instances import generated_refs, named_refs
+
+    if args.suite is not None:
+        given = [f"--{k}" for k in ("produce", "categories", "instances", "imported")
+                 if getattr(args, k)]
+        if given:
+            raise ConfigError(f"--suite {args.suite} selects the instances itself; drop "
+                              f"{', '.join(given)} (--instance-names picks among them)")
+        suite = load_suite(args.suite)
+        if args.instance_names:
+            suite = suite.replace(instance_names=args.instance_names)
+        return suite_refs(suite, progress=True)
+    names = _instance_names(args)
+    if names is not None:
+        return Selection(named_refs(names))
+    suite = _selection(args)
+    return Selection(generated_refs(suite.produce_types(), suite.instances))
+
+
 def cmd_perception(args: argparse.Namespace) -> int:
     from dfgrasp.bench.perception_report import perception_report
-    from dfgrasp.env.instances import ensure, generated_refs, named_refs
+    from dfgrasp.env.instances import ensure
     from dfgrasp.sim.depth_noise import D435
 
-    names = _instance_names(args)
-    if names is None:
-        suite = _selection(args)
-        refs = generated_refs(suite.produce_types(), suite.instances)
-    else:
-        refs = named_refs(names)
-    out = args.out if args.out is not None else _runs_parent(None) / "perception"
     _check_learned_checkpoint()
-    table = perception_report(ensure(refs), out, depth_noise=None if args.no_depth_noise else D435)
+    selection = _perception_selection(args)
+    out = args.out if args.out is not None else _runs_parent(None) / "perception"
+    refused = tuple((r.name, r.reason) for r in selection.refused)
+    table = perception_report(ensure(selection.refs, measure=set()), out,
+                              depth_noise=None if args.no_depth_noise else D435, refused=refused)
     print(table)
     return 0
 

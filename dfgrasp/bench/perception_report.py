@@ -24,6 +24,7 @@ from dfgrasp.sim.camera import Cameras
 from dfgrasp.sim.depth_noise import DepthNoise
 from dfgrasp.sim.observe import observe
 from dfgrasp.sim.scene import Placement, Scene
+from dfgrasp.tables import MISSING, Table, pct
 from dfgrasp.types import ProduceInstance
 
 @dataclass(frozen=True)
@@ -31,6 +32,7 @@ class PerceptionReport:
     rows: tuple[VolumeRow, ...]
     summary: tuple[SummaryRow, ...]
     failures: tuple[tuple[str, str], ...]  # (instance, why perception gave up)
+    refused: tuple[tuple[str, str], ...] = ()  # (scan, why it was refused on import)
 
     def best(self, group: str = ALL) -> SummaryRow:
         """The estimator with the lowest MAPE in ``group``."""
@@ -65,10 +67,32 @@ class PerceptionReport:
                       for r in imported]
         for name, why in self.failures:
             lines.append(f"- {name}: no perception ({why})")
+        for name, why in self.refused:
+            lines.append(f"- {name}: refused on import, not measured ({why})")
         return "\n".join(lines)
 
     def __str__(self) -> str:
         return self.markdown()
+
+
+def side_by_side(reports: dict[str, PerceptionReport], group: str = ALL) -> Table:
+    """Every estimator of ``reports`` (label -> report) in ``group``: its n, MAPE, STD and median
+    APE in each report, side by side (generated instances beside real scans)."""
+    cells = {label: {s.estimator: s for s in rep.summary if s.group == group}
+             for label, rep in reports.items()}
+    estimators = list(dict.fromkeys(e for by_estimator in cells.values() for e in by_estimator))
+    columns = ["estimator"]
+    for label in reports:
+        columns += [f"{label} n", f"{label} MAPE %", f"{label} STD %", f"{label} median APE %"]
+    rows = []
+    for estimator in estimators:
+        row = [estimator]
+        for label in reports:
+            s = cells[label].get(estimator)
+            row += ([str(s.n), pct(s.mape_pct), pct(s.std_pct), pct(s.median_ape_pct)] if s
+                    else [MISSING] * 4)
+        rows.append(tuple(row))
+    return Table(tuple(columns), tuple(rows))
 
 
 def measure(inst: ProduceInstance, yaw_rad: float, detector: str, depth_noise: DepthNoise | None,
@@ -103,11 +127,13 @@ def _write_csv(path: Path, rows: list, kind: type) -> None:
 
 def perception_report(instances: list[ProduceInstance], out_dir: Path, detector: str = "segmentation",
                       depth_noise: DepthNoise | None = None, seed: int = 0, width: int = 640,
-                      height: int = 480) -> PerceptionReport:
+                      height: int = 480,
+                      refused: tuple[tuple[str, str], ...] = ()) -> PerceptionReport:
     """Measure every estimator on ``instances`` and write the report into ``out_dir``.
 
     Each instance rests at the table centre with a yaw drawn from ``seed``; the same seed gives
-    the same report. An instance perception gives up on is listed, not counted.
+    the same report. An instance perception gives up on is listed, not counted; so are the
+    ``refused`` scans (name, reason) of a suite's manifest, which could not be imported.
     """
     yaws = np.random.default_rng(seed).uniform(0, 2 * np.pi, len(instances))
     noise_rng = np.random.default_rng([seed, 1])  # apart, so noise on or off keeps the poses
@@ -119,7 +145,7 @@ def perception_report(instances: list[ProduceInstance], out_dir: Path, detector:
         except DfgraspError as exc:
             failures.append((inst.name, f"{type(exc).__name__}: {exc}"))
     summary = summarise(rows)
-    report = PerceptionReport(tuple(rows), tuple(summary), tuple(failures))
+    report = PerceptionReport(tuple(rows), tuple(summary), tuple(failures), tuple(refused))
     out_dir.mkdir(parents=True, exist_ok=True)
     _write_csv(out_dir / "perception_volumes.csv", rows, VolumeRow)
     _write_csv(out_dir / "perception_summary.csv", summary, SummaryRow)

@@ -9,12 +9,13 @@ of ``plots.py``. The runner calls ``write_report`` at the end of every run and p
 
 from __future__ import annotations
 
+from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
 from dfgrasp.bench import plots
 from dfgrasp.bench.paper import PAPER_MASS_PARADIGM, paper_force, paper_mass, paper_models
-from dfgrasp.bench.results import EPISODES_FILE
+from dfgrasp.bench.results import EPISODES_FILE, refused_scans
 from dfgrasp.bench.run_metrics import MAX_LISTED, RunMetrics, line_list, load_run
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.records import Outcome
@@ -158,6 +159,47 @@ def imported_table(rm: RunMetrics) -> Table | None:
                   "planned N", "F_min N", "F_crush N", "est. mass g", "mass g"), tuple(rows))
 
 
+def _window(row) -> str:
+    """Whether an item's safe window [F_min, F_crush] is empty, and why."""
+    if row.ref_force_n is None:
+        return "empty: no holding force found"
+    if row.ref_force_n > row.crush_force_n:
+        return "empty: F_min above F_crush"
+    return "ok"
+
+
+def item_table(rm: RunMetrics) -> Table | None:
+    """One line per imported item (truth, F_min, F_crush, the safe window, each method's mass
+    estimate, successes), then one per scan refused on import with its reason; None when the
+    run has neither."""
+    rows = [r for r in rm.rows if r.source == "imported"]
+    refused = refused_scans(rm.meta)
+    if not rows and not refused:
+        return None
+    estimates = list(dict.fromkeys((r.model, r.method) for r in rows if r.est_mass_kg is not None))
+    one_model = len({model for model, _ in estimates}) <= 1
+    by_item: dict[str, list] = defaultdict(list)
+    for r in rows:
+        by_item[r.instance].append(r)
+    lines = []
+    for name, group in by_item.items():
+        first = group[0]
+        mass = {(r.model, r.method): r.est_mass_kg * 1e3 for r in reversed(group)
+                if r.est_mass_kg is not None}
+        lines.append((name, first.produce, num(first.true_mass_kg * 1e3, 1),
+                      num(first.ref_force_n), num(first.crush_force_n, 1), _window(first),
+                      *(num(mass.get(k), 1) for k in estimates),
+                      f"{sum(r.outcome == Outcome.SUCCESS.value for r in group)} of {len(group)}"))
+    for scan in refused:
+        lines.append((scan.get("name", "?"), scan.get("produce", "?"), MISSING, MISSING, MISSING,
+                      f"refused on import: {str(scan.get('reason', ''))[:MAX_REASON]}",
+                      *(MISSING,) * len(estimates), MISSING))
+    labels = [f"{method if one_model else f'{model} {method}'} est. g"
+              for model, method in estimates]
+    return Table(("item", "produce", "mass g", "F_min N", "F_crush N", "safe window", *labels,
+                  "success"), tuple(lines))
+
+
 def law_table(rm: RunMetrics) -> Table | None:
     """The same method and model under each force law, on executed outcomes."""
     laws: dict[tuple[str, str], list[str]] = {}
@@ -237,12 +279,23 @@ def sections(rm: RunMetrics) -> list[Section]:
         out.append(Section("Force laws compared on executed outcomes", "force_laws",
                            "Each method and model that ran under more than one force law, "
                            "side by side per category.", laws))
+    items = item_table(rm)
+    if items is not None:
+        out.append(Section("Per item", "items",
+                           "One line per imported item: its true mass (the scan's volume times "
+                           "its type's density, unless a mass was given), F_min and F_crush, "
+                           "whether the safe window [F_min, F_crush] is empty, each method's "
+                           "mass estimate and how many of the item's episodes succeeded; a scan "
+                           "refused on import ran no episode and is listed with the reason. The "
+                           "planned force and outcome of every episode are in the next table.",
+                           items))
     imported = imported_table(rm)
     if imported is not None:
-        out.append(Section("Imported instances", "imported",
-                           "Every episode on a scan brought in with `bench assets import` "
-                           "(marked `(imported)`); they are pooled with the generated instances "
-                           "of their category in the tables above.", imported))
+        out.append(Section("Imported instances, per episode", "imported",
+                           "Every episode on a scan brought in with `bench assets import` or a "
+                           "suite's scans (marked `(imported)`); they are pooled with the "
+                           "generated instances of their category in the tables above.",
+                           imported))
     if rm.volumes:
         out.append(Section("Volume estimation", "volumes", "Each perception volume estimator "
                            "against the true volume, one estimate per instance.",
@@ -262,6 +315,12 @@ def health(rm: RunMetrics) -> list[str]:
     if rm.scan.repeated:
         lines.append(f"REPEATED: line {line_list(rm.scan.repeated)} of {EPISODES_FILE} repeat "
                      "an episode of an earlier line; only the first is counted")
+    refused = refused_scans(rm.meta)
+    if refused:
+        lines.append(f"REFUSED: {len(refused)} scan(s) of the suite's manifest could not be "
+                     "imported and ran no episode:")
+        lines += [f"  {r.get('name', '?')} ({r.get('file', '?')}, line {r.get('line', '?')}): "
+                  f"{str(r.get('reason', ''))[:MAX_REASON]}" for r in refused]
     errors = [r for r in rm.rows if r.outcome == Outcome.ERROR.value]
     if errors:
         reasons = list(dict.fromkeys(r.reason.splitlines()[0][:MAX_REASON] if r.reason else "?"

@@ -27,6 +27,7 @@ SCHEMA_VERSION = 1
 RUN_FILE = "run.json"
 EPISODES_FILE = "episodes.jsonl"
 CALLS_FILE = "llm_calls.jsonl"  # every prompt and reply, one line per call, keyed by episode
+REFUSED_KEY = "scans_refused"  # run.json: the suite's scans that could not be imported
 
 
 def _plain(value: Any) -> Any:
@@ -226,15 +227,31 @@ def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None,
     return meta
 
 
-def set_expected(run_dir: Path, episodes: int) -> None:
-    """Record in ``run.json`` how many episodes the run has when complete."""
+def _update_run_json(run_dir: Path, key: str, value: Any) -> None:
     meta = read_run_json(run_dir)
-    meta["episodes_expected"] = episodes
+    meta[key] = _plain(value)
     _write_json(Path(run_dir) / RUN_FILE, meta)
 
 
+def set_expected(run_dir: Path, episodes: int) -> None:
+    """Record in ``run.json`` how many episodes the run has when complete."""
+    _update_run_json(run_dir, "episodes_expected", episodes)
+
+
+def set_refused(run_dir: Path, refused: Any) -> None:
+    """Record in ``run.json`` the scans of the suite's manifest that were refused (each a name,
+    type, file, manifest line and reason; ``bench.assets.Refused``): the report lists them."""
+    _update_run_json(run_dir, REFUSED_KEY, list(refused))
+
+
+def refused_scans(meta: dict[str, Any]) -> list[dict[str, Any]]:
+    """The refused scans a ``run.json`` records (none for a suite without scans)."""
+    return meta.get(REFUSED_KEY, [])
+
+
 # run.json keys a reader relies on, with their JSON types
-_RUN_KEYS = {"suite": dict, "created": str, "resumed": list, "episodes_expected": int}
+_RUN_KEYS = {"suite": dict, "created": str, "resumed": list, "episodes_expected": int,
+             REFUSED_KEY: list}
 
 
 def read_run_json(run_dir: Path) -> dict[str, Any]:

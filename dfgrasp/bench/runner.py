@@ -22,11 +22,12 @@ from pathlib import Path
 from tqdm import tqdm
 
 from dfgrasp.bench import endpoints
-from dfgrasp.bench.assets import suite_refs
+from dfgrasp.bench.assets import Refused, suite_refs
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
 from dfgrasp.bench.ray_models import RayModels
 from dfgrasp.bench.results import (EPISODES_FILE, EpisodeWriter, create_run_dir, drop_orphan_calls,
-                                   drop_rows, open_run_dir, read_rows, set_expected, write_run_json)
+                                   drop_rows, open_run_dir, read_rows, set_expected, set_refused,
+                                   write_run_json)
 from dfgrasp.bench.suite import ExecutorSettings, Suite
 from dfgrasp.env.instances import InstanceRef, ensure
 from dfgrasp.errors import ConfigError, RunStoppedError
@@ -51,6 +52,7 @@ class RunOutcome:
     skipped: int  # already in episodes.jsonl (resume)
     interrupted: int  # the signal that stopped the run (SIGINT, SIGTERM), 0 if none
     unreachable: dict[str, str] = field(default_factory=dict)  # model -> why its breaker opened
+    refused: tuple[Refused, ...] = ()  # scans of the suite's manifest that could not be imported
 
 
 def episode_specs(suite: Suite, instances: list[InstanceRef]) -> list[EpisodeSpec]:
@@ -231,9 +233,13 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
     check_ready(models)  # a missing key fails here, before any work
     # a changed endpoint on resume or an unreachable server fails here too
     used_endpoints = endpoints.prepare(suite, run_dir, allow_endpoint_change)
-    refs = suite_refs(suite, asset_root)  # an unknown instance name too
+    # an unknown instance name fails here too; a suite's scans are imported where missing
+    selection = suite_refs(suite, asset_root, progress)
+    refs = selection.refs
     run_dir = open_run_dir(run_dir) if run_dir is not None else create_run_dir(out, suite.name)
     write_run_json(run_dir, suite, endpoints=used_endpoints)
+    if suite.scans:
+        set_refused(run_dir, selection.refused)
     split_of = splits(refs, suite.calibration_fraction)
     specs = episode_specs(suite, refs)
     set_expected(run_dir, len(specs))
@@ -253,7 +259,7 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
         try:
             _prepare(refs, tasks, suite, asset_root, workers, progress, cluster)
         except KeyboardInterrupt:  # the run folder exists: a resume makes what is missing
-            return RunOutcome(run_dir, 0, skipped, stop.signal)
+            return RunOutcome(run_dir, 0, skipped, stop.signal, refused=selection.refused)
     # The run's circuit breakers, shared by every process that talks to a model: once one
     # gives up on a dead server, the others stop sending to it.
     with breaker.run_scope() as breakers:
@@ -271,7 +277,8 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
             f"cannot write {run_dir / EPISODES_FILE}: {write_error.strerror or write_error}; "
             f"the {len(done) + len(written)} episodes written before are kept; make room and "
             f"continue with: bench run --resume {run_dir}")
-    return RunOutcome(run_dir, len(written), skipped, interrupted, unreachable)
+    return RunOutcome(run_dir, len(written), skipped, interrupted, unreachable,
+                      selection.refused)
 
 
 def _execute(executor: Executor, tasks: list[InstanceTask], run_dir: Path, pending: int,

@@ -1,8 +1,9 @@
 """Benchmark suites: TOML files in ``dfgrasp/bench/suites/`` over defaults defined here.
 
-A suite names the produce, instances per type, models, methods, force laws, the calibration
-split, the per-category hit-rate tolerances, the episode phases and how long and how often to
-try an LLM (``[llm]``: timeout, attempts, circuit breaker). Unknown keys are errors.
+A suite names the produce and instances per type (or named instances, or a manifest of scans),
+models, methods, force laws, the calibration split, the per-category hit-rate tolerances, the
+episode phases and how long and how often to try an LLM (``[llm]``: timeout, attempts, circuit
+breaker). Unknown keys are errors.
 """
 
 from __future__ import annotations
@@ -149,6 +150,11 @@ class Suite:
     instances: Annotated[int, Field(ge=1, le=TRAINING_SEED_BASE)] = 3
     # these instances (generated or imported, by name) instead of produce x instances
     instance_names: InstanceNames = ()
+    # a scans manifest (CSV: file, type, mass_g, name, as `bench assets import --manifest`
+    # reads): its rows are the instances, imported into the store on first use and reused
+    # after; a relative path is the checkout's (`paths.scans_manifest`). instance_names then
+    # picks rows by name.
+    scans: str = ""
     models: ModelNames = ("table",)
     methods: MethodNames = ALL_METHODS
     force_laws: ForceLawNames = ()  # empty: each method's own law
@@ -169,6 +175,9 @@ class Suite:
         default_factory=lambda: dict(DEFAULT_TOLERANCES))
 
     def __post_init__(self) -> None:
+        if self.scans and (self.produce or self.categories):
+            raise ValueError(f"scans = {self.scans!r} selects the instances (the manifest's "
+                             "rows): drop produce and categories (instance_names picks rows)")
         soft = ", ".join(n for n in catalog() if deformable.supports(n))
         rigid = [n for n in self.produce if not deformable.supports(n)] if self.deformable else []
         if rigid:

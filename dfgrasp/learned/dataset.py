@@ -8,7 +8,9 @@ resampled to ``POINTS`` points, world frame), the label, the table height and th
 (volume, mass, the paper box's occupancy). Seeds are training seeds (from
 ``TRAINING_SEED_BASE`` on), apart from every suite's instance seeds (checked). The arrays come
 out in job order, so the same arguments give the same file for any number of workers. Instances and each instance's observations are kept in
-``DIR/instances`` and ``DIR/parts``, so a stopped build resumes without redoing them.
+``DIR/instances`` and ``DIR/parts``, so a stopped build resumes without redoing them. Training
+never sees a real scan: a ``DIR/instances`` holding an imported instance is refused
+(:func:`refuse_scans`).
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ from dfgrasp.perception.pipeline import Stopwatch
 from dfgrasp.perception.volume import PAPER_ESTIMATOR
 from dfgrasp.produce.catalog import catalog, label
 from dfgrasp.produce.generate import TRAINING_SEED_BASE, generate_set
-from dfgrasp.readers import read_json, read_npz, read_pickle
+from dfgrasp.produce.store import list_instances, read_meta
+from dfgrasp.readers import read_json, read_npz, read_pickle, shown
 from dfgrasp.sim.camera import Cameras
 from dfgrasp.sim.depth_noise import D435
 from dfgrasp.sim.observe import observe
@@ -60,6 +63,18 @@ class DatasetSpec:
         if clash:
             raise ValueError(f"dataset seeds {clash[:5]} are benchmark instance seeds; "
                              f"training seeds start at {TRAINING_SEED_BASE}")
+
+
+def refuse_scans(root: Path) -> None:
+    """Training never sees a real scan: a builder's instance folder (``DIR/instances``) that
+    holds an imported instance (``source`` "imported", e.g. copied from the benchmark's store)
+    is refused before any work. The builders generate every instance they use."""
+    scans = [d.name for d in list_instances(root) if read_meta(d).get("source") == "imported"]
+    if scans:
+        raise ConfigError(f"{shown(root)} holds imported instance(s) {', '.join(scans)}: scans "
+                          "are evaluation data only and no training set holds one; a dataset's "
+                          f"instances are generated (seeds from {TRAINING_SEED_BASE}): remove "
+                          "them, or build into another --out")
 
 
 def resample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -199,6 +214,7 @@ def build_dataset(out_dir: Path, spec: DatasetSpec, workers: int = 1,
     from tqdm import tqdm
 
     out_dir = Path(out_dir)
+    refuse_scans(out_dir / "instances")
     out_dir.mkdir(parents=True, exist_ok=True)
     # seed-major: a build stopped early has every type's first seeds
     jobs = [(t, s, spec, out_dir) for s in spec.seeds for t in spec.types]

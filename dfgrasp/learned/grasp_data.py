@@ -1,11 +1,12 @@
 """`bench dataset grasp`: depth crops of generated produce with simulator-labelled pinches.
 
-Each (type, seed) instance (seeds apart from the suites', as for the volume dataset) is placed
-alone and in the clutter scene, settled and rendered with the D435 depth noise. Around the
-target the primary view is cropped to ``CROP_PX`` square; ``candidates`` antipodal pinch
-candidates are drawn over the target's pixels (centre pixel, random pinch-axis angle) and each
-pinch is set on the target's true geometry (``geometry.pinch_at`` over its collision hulls:
-centre on the chord, opening the column the fingers sweep plus the clearance).
+Each (type, seed) instance (seeds apart from the suites', and never an imported scan, as for
+the volume dataset) is placed alone and in the clutter scene, settled and rendered with the D435
+depth noise. Around the target the primary view is cropped to ``CROP_PX`` square;
+``candidates`` antipodal pinch candidates are drawn over the target's pixels (centre pixel,
+random pinch-axis angle) and each pinch is set on the target's true geometry
+(``geometry.pinch_at`` over its collision hulls: centre on the chord, opening the column the
+fingers sweep plus the clearance).
 
 **The label is the benchmark's episode.** A pinch whose pads' band misses the target or that
 needs more than the gripper's opening is a negative as it stands; every other pinch runs the
@@ -43,7 +44,7 @@ from pydantic import Field
 
 from dfgrasp.config import known, settings
 from dfgrasp.errors import ConfigError, DfgraspError
-from dfgrasp.learned.dataset import DatasetSpec, map_jobs
+from dfgrasp.learned.dataset import DatasetSpec, map_jobs, refuse_scans
 from dfgrasp.learned.grasp_crop import CROP_PX, CropView, crop_box
 from dfgrasp.learned.grasp_labels import (LABEL_MARGIN, Truth, episode_force, episode_label,
                                           label_environment, label_force, label_pinch, scene_truth)
@@ -323,6 +324,7 @@ def build_grasp_dataset(out_dir: Path, spec: GraspDatasetSpec, workers: int = 1,
     held = _held_seeds(out_dir, spec)
     new_seeds = [s for s in spec.seeds if s not in held]
     root = out_dir / "instances"
+    refuse_scans(root)  # training never sees a real scan
     generate_set(list(spec.types), new_seeds, root, workers=workers, progress=progress,
                  cluster=cluster)
     jobs = [(t, s, scene, k, spec, root, spec.types) for t in spec.types for s in new_seeds

@@ -17,6 +17,7 @@ generated instances are reserved, and an earlier import is replaced only with ``
 
 from __future__ import annotations
 
+import hashlib
 import re
 import shutil
 from pathlib import Path
@@ -262,6 +263,12 @@ def check_name(name: str) -> str:
     return name
 
 
+def scan_digest(path: Path) -> str:
+    """The SHA-256 of a scan file: ``meta.json`` keeps it (``import.sha256``), so that a suite
+    tells its own scan, already imported, from another file imported under the same name."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def default_name(path: Path, type_name: str) -> str:
     slug = re.sub(r"[^a-z0-9]+", "-", path.stem.lower()).strip("-") or "scan"
     return f"{type_name}-import-{slug}"[:64].rstrip("-")
@@ -351,8 +358,9 @@ def import_mesh(
         coacd_seed=0,
         keep_design_pose=False,
         notes=notes,
-        extra={"import": {"file": path.name, "units": unit, "size": unit_line,
-                          "warnings": warnings, "colour": colour_note, "mass_g": mass_g}},
+        extra={"import": {"file": path.name, "sha256": scan_digest(path), "units": unit,
+                          "size": unit_line, "warnings": warnings, "colour": colour_note,
+                          "mass_g": mass_g}},
     )
     if previous is not None and previous != target:  # forced over an import of another type
         shutil.rmtree(previous)

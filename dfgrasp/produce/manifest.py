@@ -107,13 +107,12 @@ def read_manifest(manifest: Path, folder: Path) -> list[ManifestRow]:
     return rows
 
 
-def import_manifest(manifest: Path, folder: Path,
-                    import_row: Callable[[ManifestRow], ProduceInstance],
-                    on_row: Callable[[ImportOutcome], None] | None = None) -> list[ImportOutcome]:
-    """Import every row of a checked manifest through ``import_row``; a row it refuses (any
-    error: a scan that is no mesh, a flat one) is reported with the reason and the next goes on."""
+def import_rows(rows: list[ManifestRow], import_row: Callable[[ManifestRow], ProduceInstance],
+                on_row: Callable[[ImportOutcome], None] | None = None) -> list[ImportOutcome]:
+    """Import checked rows through ``import_row``; a row it refuses (any error: a scan that is
+    no mesh, a flat one) is reported with the reason and the next goes on."""
     outcomes = []
-    for row in read_manifest(manifest, folder):
+    for row in rows:
         try:
             outcome = ImportOutcome(row, import_row(row))
         except DfgraspError as exc:
@@ -124,3 +123,10 @@ def import_manifest(manifest: Path, folder: Path,
         if on_row is not None:
             on_row(outcome)
     return outcomes
+
+
+def import_manifest(manifest: Path, folder: Path,
+                    import_row: Callable[[ManifestRow], ProduceInstance],
+                    on_row: Callable[[ImportOutcome], None] | None = None) -> list[ImportOutcome]:
+    """Import every row of a checked manifest (:func:`read_manifest`, :func:`import_rows`)."""
+    return import_rows(read_manifest(manifest, folder), import_row, on_row)

@@ -94,3 +94,35 @@ def write_run(run_dir: Path, rows: list[EpisodeResult], suite: Suite | None = No
 @pytest.fixture
 def synthetic_run(tmp_path: Path) -> Path:
     return write_run(tmp_path / "run", synthetic_rows())
+
+
+# The real-scans suite's CI subset: the scans its baseline (benchmarks/baselines/real-scans.json)
+# was written from (`bench run --suite real-scans --instance-names ycb-strawberry,ycb-pear`).
+REAL_SCANS_SUBSET = ("ycb-strawberry", "ycb-pear")
+
+
+@pytest.fixture(scope="session")
+def real_scans_run(tmp_path_factory) -> tuple[Path, Path, list[str]]:
+    """The real-scans suite over its CI subset, run once on an empty store: the store, the run
+    folder and the names the run imported (in order)."""
+    from dfgrasp.bench import assets
+    from dfgrasp.bench.runner import run
+    from dfgrasp.bench.suite import load_suite
+    from tests.bench.hermetic import offline_env
+
+    root = tmp_path_factory.mktemp("real-scans")
+    imported: list[str] = []
+    importer = assets.import_mesh
+
+    def counted(*args, **kwargs):
+        inst = importer(*args, **kwargs)
+        imported.append(inst.name)
+        return inst
+
+    with pytest.MonkeyPatch.context() as mp:
+        offline_env(mp, root)
+        mp.setattr(assets, "import_mesh", counted)
+        suite = load_suite("real-scans").replace(instance_names=REAL_SCANS_SUBSET)
+        # one process: two workers would spend longer starting than the 20 episodes take
+        run(suite, root / "run", workers=1, progress=False, asset_root=root / "store")
+    return root / "store", root / "run", imported

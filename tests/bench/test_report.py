@@ -143,3 +143,32 @@ def test_deformable_runs_report_what_crushed_them(tmp_path, report):
     assert by_cat["all"]["max indentation / limit"] == "1.50"
     assert by_cat["all"]["strain / limit"] == "0.50"
     assert "## Damage from deformation" in damage.markdown.read_text()
+
+
+def test_the_per_item_table_says_which_safe_windows_are_empty_and_lists_refused_scans(tmp_path):
+    from dfgrasp.bench.results import set_refused
+
+    empty = {"strawberry-s0000": None, "strawberry-s0001": 9.0}  # no F_min; F_min above F_crush
+    rows = [dataclasses.replace(r, source="imported", ref_force_n=empty.get(r.instance,
+                                                                           r.ref_force_n))
+            for r in synthetic_rows(instances=3, models=("table",), categories=("berries",))]
+    run_dir = write_run(tmp_path / "run", rows)
+    set_refused(run_dir, [{"name": "bad-scan", "produce": "apple", "file": "bad.obj", "line": 3,
+                           "reason": "bad.obj holds no triangles"}])
+    report = write_report(run_dir)
+    items = {r["item"]: r for r in _csv(report, "items")}
+    assert list(items) == ["strawberry-s0000", "strawberry-s0001", "strawberry-s0002", "bad-scan"]
+    assert items["strawberry-s0000"]["safe window"] == "empty: no holding force found"
+    assert items["strawberry-s0000"]["F_min N"] == ""  # absent, not zero
+    assert items["strawberry-s0001"]["safe window"] == "empty: F_min above F_crush"
+    assert items["strawberry-s0002"]["safe window"] == "ok"
+    third = [r for r in rows if r.instance == "strawberry-s0002"]
+    paper = next(r for r in third if r.method == "paper")
+    assert items["strawberry-s0002"]["paper est. g"] == f"{paper.est_mass_kg * 1e3:.1f}"
+    assert items["strawberry-s0002"]["mass g"] == f"{paper.true_mass_kg * 1e3:.1f}"
+    wins = sum(r.outcome == "success" for r in third)
+    assert items["strawberry-s0002"]["success"] == f"{wins} of {len(third)}"
+    assert items["bad-scan"]["safe window"] == "refused on import: bad.obj holds no triangles"
+    assert items["bad-scan"]["success"] == "" and items["bad-scan"]["mass g"] == ""
+    assert "REFUSED: 1 scan(s)" in report.summary_text
+    assert "bad-scan (bad.obj, line 3): bad.obj holds no triangles" in report.summary_text

@@ -75,3 +75,28 @@ def test_dataset_seeds_never_meet_the_suites_instance_seeds():
 def test_a_folder_without_a_dataset_names_the_command(tmp_path):
     with pytest.raises(ConfigError, match="bench dataset volume --out"):
         load_dataset(tmp_path)
+
+
+def test_the_dataset_builders_refuse_an_imported_scan_before_any_work(tmp_path):
+    """Training never sees a real scan: a builder whose instance folder holds an imported
+    instance stops before generating or observing anything, naming it."""
+    import shutil
+
+    import trimesh
+
+    from dfgrasp.learned.grasp_data import GraspDatasetSpec, build_grasp_dataset
+    from dfgrasp.produce.importer import import_mesh
+    from dfgrasp.produce.store import list_instances
+
+    mesh = tmp_path / "apple.ply"
+    trimesh.creation.icosphere(subdivisions=3, radius=0.038).export(mesh)
+    scan = import_mesh(mesh, "apple", name="my-apple", root=tmp_path / "store")
+    grasp = GraspDatasetSpec(types=("apple",), seeds=(1000,), scenes=("tabletop",), candidates=2)
+    for build, spec in ((build_dataset, TINY), (build_grasp_dataset, grasp)):
+        out = tmp_path / build.__name__
+        shutil.copytree(scan.directory, out / "instances" / "apple" / "my-apple")
+        with pytest.raises(ConfigError, match="instances holds imported instance.s. my-apple: "
+                                              "scans are evaluation data only"):
+            build(out, spec, progress=False)
+        assert [d.name for d in list_instances(out / "instances")] == ["my-apple"]
+        assert sorted(p.name for p in out.iterdir()) == ["instances"]  # nothing built
