@@ -16,7 +16,7 @@ from pathlib import Path
 from dfgrasp.bench import plots
 from dfgrasp.bench.paper import PAPER_MASS_PARADIGM, paper_force, paper_mass, paper_models
 from dfgrasp.bench.results import EPISODES_FILE, refused_scans
-from dfgrasp.bench.run_metrics import MAX_LISTED, RunMetrics, line_list, load_run
+from dfgrasp.bench.run_metrics import MAX_LISTED, RunMetrics, category_rank, line_list, load_run
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.records import Outcome
 from dfgrasp.tables import MISSING, Table, num, pct, rate
@@ -146,13 +146,20 @@ def outcome_table(rm: RunMetrics) -> Table:
                   "safe window"), tuple(rows))
 
 
+def _imported_rows(rm: RunMetrics) -> list:
+    """The episodes on imported instances, item by item (category, then name), each item's in
+    the order they ran: the same order whichever worker finished first."""
+    return sorted((r for r in rm.rows if r.source == "imported"),
+                  key=lambda r: (category_rank(r.category), r.instance))
+
+
 def imported_table(rm: RunMetrics) -> Table | None:
     """One line per episode on an imported scan (marked), or None when the run has none."""
     rows = [(f"{r.instance} (imported)", r.produce, r.split, r.model, r.method,
              _law(r.force_law or "-"), r.outcome, num(r.predicted_force_n), num(r.ref_force_n),
              num(r.crush_force_n, 1), num(None if r.est_mass_kg is None else r.est_mass_kg * 1e3, 1),
              num(r.true_mass_kg * 1e3, 1))
-            for r in rm.rows if r.source == "imported"]
+            for r in _imported_rows(rm)]
     if not rows:
         return None
     return Table(("instance", "produce", "split", "model", "method", "force law", "outcome",
@@ -172,7 +179,7 @@ def item_table(rm: RunMetrics) -> Table | None:
     """One line per imported item (truth, F_min, F_crush, the safe window, each method's mass
     estimate, successes), then one per scan refused on import with its reason; None when the
     run has neither."""
-    rows = [r for r in rm.rows if r.source == "imported"]
+    rows = _imported_rows(rm)
     refused = refused_scans(rm.meta)
     if not rows and not refused:
         return None
