@@ -1,5 +1,6 @@
-"""The CI regression of hit and success rates: the smoke suite, run end to end, must hold the
-committed baseline ``benchmarks/baselines/smoke.json`` (written by `bench check --write`)."""
+"""The CI regression of hit and success rates: the smoke suite and the real-scans suite's CI
+subset (two of its nine scans), run end to end, must hold the committed baselines
+``benchmarks/baselines/smoke.json`` and ``real-scans.json`` (written by `bench check --write`)."""
 
 from __future__ import annotations
 
@@ -11,9 +12,11 @@ from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import load_suite
 from dfgrasp.paths import benchmarks_dir
 from dfgrasp.produce.catalog import produce_type
+from tests.bench.conftest import REAL_SCANS_SUBSET
 from tests.bench.hermetic import copy_instances, offline_env
 
 BASELINE = benchmarks_dir() / "baselines" / "smoke.json"
+REAL_SCANS_BASELINE = benchmarks_dir() / "baselines" / "real-scans.json"
 # (model, method, force law) as the report names them: "-" for no model or the method's own law
 SERIES = {("table", "paper", "paper"), ("table", "paper", "coulomb"),
           ("table", "reasoning-only", "paper"), ("table", "reasoning-only", "coulomb"),
@@ -48,3 +51,24 @@ def test_smoke_suite_holds_its_baseline(generated, tmp_path, monkeypatch):
     result = check_run(tmp_path / "run", BASELINE)
     assert result.passed, result.text
 
+
+
+def test_the_real_scans_subset_holds_its_baseline(real_scans_run):
+    _, run_dir, _ = real_scans_run
+    doc = json.loads(REAL_SCANS_BASELINE.read_text())
+    assert doc["suite"] == "real-scans" and doc["default_tolerance"] == 0.1
+    series = {("table", m, law) for m in ("paper", "reasoning-only", "learned")
+              for law in ("coulomb", "deligrasp")} | {("table", "deligrasp", "deligrasp"),
+                                                      ("-", "fixed-force", "-"),
+                                                      ("-", "oracle", "coulomb"),
+                                                      ("-", "oracle", "deligrasp")}
+    categories = {"berries", "elliptical-fruits", "all"}  # the strawberry and the pear
+    assert {(e["model"], e["method"], e["force_law"], e["category"])
+            for e in doc["entries"]} == {(*s, c) for s in series for c in categories}
+    rows = read_rows(run_dir)
+    assert len(rows) == len(REAL_SCANS_SUBSET) * len(series)
+    assert {r["instance"] for r in rows} == set(REAL_SCANS_SUBSET)
+    failed = [(r["key"], r["reason"]) for r in rows if r["outcome"] in ("error", "no_grasp")]
+    assert not failed, failed
+    result = check_run(run_dir, REAL_SCANS_BASELINE)
+    assert result.passed, result.text
