@@ -165,9 +165,10 @@ def test_perception_renders_with_the_d435_noise_unless_told_not_to(capsys, monke
     from dfgrasp.sim.depth_noise import D435
 
     seen = {}
-    monkeypatch.setattr(instances, "ensure", lambda refs: [])
+    monkeypatch.setattr(instances, "ensure", lambda refs, **_: [])
     monkeypatch.setattr(perception_report, "perception_report",
-                        lambda insts, out, depth_noise=None: seen.setdefault("noise", depth_noise))
+                        lambda insts, out, depth_noise=None, **_: seen.setdefault("noise",
+                                                                                   depth_noise))
     code, _, err = _bench(capsys, "perception", "--produce", "apple", "--out", str(tmp_path), *flag)
     assert code == 0, err
     assert seen["noise"] is (D435 if noise else None)

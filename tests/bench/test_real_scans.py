@@ -15,6 +15,7 @@ from dfgrasp.bench.report import write_report
 from dfgrasp.bench.results import read_rows, read_run_json
 from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import ALL_METHODS, Suite, load_suite
+from dfgrasp.cli import main
 from dfgrasp.errors import AssetError, ConfigError, UnknownNameError
 from dfgrasp.produce.manifest import read_manifest
 from tests.bench.conftest import REAL_SCANS_SUBSET
@@ -109,3 +110,18 @@ def test_a_missing_scans_folder_is_named_with_its_fix_before_any_work(tmp_path, 
                        "dfgrasp repository, not in the installed package; clone the repository"):
         run(load_suite("real-scans"), out=tmp_path / "runs", progress=False)
     assert not (tmp_path / "runs").exists()
+
+
+def test_perception_measures_a_suites_scans_and_refuses_a_second_selection(real_scans_run,
+                                                                          capsys, monkeypatch,
+                                                                          tmp_path):
+    store, _, _ = real_scans_run
+    monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(store))
+    code = main(["perception", "--suite", "real-scans", "--produce", "apple"])
+    assert code == 2 and "--suite real-scans selects the instances itself; drop --produce" \
+        in capsys.readouterr().err
+    code = main(["perception", "--suite", "real-scans", "--instance-names", "ycb-strawberry",
+                 "--out", str(tmp_path / "per")])
+    out = capsys.readouterr().out
+    assert code == 0 and "| ycb-strawberry (imported) | strawberry | learned |" in out
+    assert sorted(d.name for d in store.glob("*/*")) == sorted(REAL_SCANS_SUBSET)  # reused
