@@ -1,7 +1,8 @@
 """Where the benchmark's files live: shipped models and suites, instances, caches, runs.
 
 The MJCF models (``dfgrasp/mjcf/``) and the suites (``dfgrasp/bench/suites/``) are package
-data, so an installed wheel finds them wherever it runs. What the benchmark writes goes to:
+data, so an installed wheel finds them wherever it runs. The real scans (``data/scans/``) and
+``benchmarks/`` are the repository's, found in a checkout only. What the benchmark writes goes to:
 
 - instances: ``$DFGRASP_ASSETS_DIR``, else ``<checkout>/assets/produce_meshes`` in a checkout,
   else ``<data>/produce_meshes``;
