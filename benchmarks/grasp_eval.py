@@ -44,10 +44,13 @@ dozen episodes per instance), as in any run.
 With ``--imported``: the same runs over every imported instance of the store
 (``$DFGRASP_ASSETS_DIR``, filled by ``bench assets import``) instead of ``--produce``, with the
 rates also per instance. Imported instances are shapes the grasp dataset's generator did not
-make: for the learned planner they are unseen shapes of seen types.
+make: for the learned planner they are unseen shapes of seen types. The real scans shipped in
+``data/scans`` (docs/learned_grasp.md, "The real scans"):
 
-    DFGRASP_ASSETS_DIR=STORE python benchmarks/grasp_eval.py --imported \
-        --scenes tabletop,clutter --out runs/grasp-imported
+    DFGRASP_ASSETS_DIR=runs/scans-store bench assets import data/scans \
+        --manifest data/scans/scans.csv
+    DFGRASP_ASSETS_DIR=runs/scans-store python benchmarks/grasp_eval.py --imported \
+        --scenes tabletop,clutter --workers 2 --out runs/grasp-scans
 """
 
 from __future__ import annotations

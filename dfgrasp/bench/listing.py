@@ -65,8 +65,10 @@ def list_suites() -> str:
     rows = []
     for name in suite_names():
         s = load_suite(name)
-        rows.append([name, len(s.produce_types()), s.instances, ",".join(s.models),
-                     ",".join(s.methods), s.description])
+        # a scans suite runs its manifest's rows, not instances per type
+        types, per_type = ("scans", "-") if s.scans else (len(s.produce_types()), s.instances)
+        rows.append([name, types, per_type, ",".join(s.models), ",".join(s.methods),
+                     s.description])
     return table(["suite", "types", "inst/type", "models", "methods", "description"], rows)
 
 

@@ -11,6 +11,7 @@ import pytest
 from dfgrasp import paths
 from dfgrasp.bench import assets
 from dfgrasp.bench.assets import suite_refs
+from dfgrasp.bench.listing import list_suites
 from dfgrasp.bench.report import write_report
 from dfgrasp.bench.results import read_rows, read_run_json
 from dfgrasp.bench.runner import run
@@ -42,6 +43,8 @@ def test_the_suite_is_every_shipped_scan_under_coulomb_and_deligrasp():
     assert suite.models == ("table",) and suite.calibration_fraction == 0
     for shipped in ("README.md", "ycb/LICENSE.md", "drake/LICENSE"):  # sources and licences
         assert (SCANS / shipped).is_file(), shipped
+    listed = next(line for line in list_suites().splitlines() if line.startswith("real-scans"))
+    assert listed.split()[1:3] == ["scans", "-"]  # no types x instances
 
 
 def test_the_first_run_imports_each_scan_once_and_a_second_reuses_them(real_scans_run, tmp_path,
