@@ -1,7 +1,8 @@
 """Where the benchmark's files live: shipped models and suites, instances, caches, runs.
 
 The MJCF models (``dfgrasp/mjcf/``) and the suites (``dfgrasp/bench/suites/``) are package
-data, so an installed wheel finds them wherever it runs. What the benchmark writes goes to:
+data, so an installed wheel finds them wherever it runs. The real scans (``data/scans/``) and
+``benchmarks/`` are the repository's, found in a checkout only. What the benchmark writes goes to:
 
 - instances: ``$DFGRASP_ASSETS_DIR``, else ``<checkout>/assets/produce_meshes`` in a checkout,
   else ``<data>/produce_meshes``;
@@ -60,6 +61,26 @@ def benchmarks_dir() -> Path:
     if not in_checkout() or not path.is_dir():
         raise AssetError("benchmarks/ (speed scripts and the CI baseline) is in the dfgrasp "
                          "repository, not in the installed package; clone the repository")
+    return path
+
+
+def scans_manifest(given: str) -> Path:
+    """A suite's scans manifest (its ``scans`` key): an absolute path as it is, a relative one
+    inside the checkout, where ``data/scans/`` ships the real scans (an installed wheel has no
+    ``data/``). A missing manifest is an error naming the folder and the fix."""
+    path = Path(given)
+    if not path.is_absolute():
+        if not in_checkout():
+            raise AssetError(f"the scans manifest {given} is in the dfgrasp repository, not in the "
+                             "installed package; clone the repository and install it from there "
+                             "(pip install -e .), or give the manifest's absolute path in the "
+                             "suite's scans key")
+        path = REPO_ROOT / path
+    if not path.is_file():
+        raise AssetError(f"the scans manifest {path} does not exist (its folder {path.parent} "
+                         "holds it beside the scans); restore it (`git checkout -- "
+                         f"{path.parent}` in a checkout) or point the suite's scans key at a "
+                         "manifest that exists")
     return path
 
 

@@ -44,6 +44,7 @@ EXPECTED_FILE = "expected.txt"  # the key of every episode of the complete run, 
 SET_ASIDE_FILE = "episodes.unreadable.jsonl"  # unreadable lines a resume moved out of the way
 LOCK_FILE = ".lock"  # held by the process writing the folder; holds its process id
 IMAGES_DIR = "images"  # the PNG of every image a prompt carried, named by its SHA-256
+REFUSED_KEY = "scans_refused"  # run.json: the suite's scans that could not be imported
 
 
 def image_file(image: PromptImage) -> str:
@@ -288,6 +289,22 @@ def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None,
     return meta
 
 
+def _update_run_json(run_dir: Path, key: str, value: Any) -> None:
+    meta = read_run_json(run_dir)
+    meta[key] = plain(value)
+    _write_json(Path(run_dir) / RUN_FILE, meta)
+
+
+def set_refused(run_dir: Path, refused: Any) -> None:
+    """Record in ``run.json`` the scans of the suite's manifest that were refused (each a name,
+    type, file, manifest line and reason; ``bench.assets.Refused``): the report lists them."""
+    _update_run_json(run_dir, REFUSED_KEY, list(refused))
+
+
+def refused_scans(meta: dict[str, Any]) -> list[dict[str, Any]]:
+    """The refused scans a ``run.json`` records (none for a suite without scans)."""
+    return meta.get(REFUSED_KEY, [])
+
 def set_expected(run_dir: Path, keys: list[str]) -> None:
     """Record the episodes of the complete run: their keys in ``expected.txt``, the one source
     a report counts against, and their number in ``run.json``."""
@@ -295,9 +312,7 @@ def set_expected(run_dir: Path, keys: list[str]) -> None:
     tmp = path.with_suffix(".tmp")
     tmp.write_text("".join(f"{key}\n" for key in keys))
     tmp.replace(path)
-    meta = read_run_json(run_dir)
-    meta["episodes_expected"] = len(keys)
-    _write_json(Path(run_dir) / RUN_FILE, meta)
+    _update_run_json(run_dir, "episodes_expected", len(keys))
 
 
 def read_expected(run_dir: Path) -> frozenset[str] | None:
@@ -341,7 +356,8 @@ def locked(run_dir: Path) -> Iterator[None]:
 
 
 # run.json keys a reader relies on, with their JSON types
-_RUN_KEYS = {"suite": dict, "created": str, "resumed": list, "episodes_expected": int}
+_RUN_KEYS = {"suite": dict, "created": str, "resumed": list, "episodes_expected": int,
+             REFUSED_KEY: list}
 
 
 def read_run_json(run_dir: Path) -> dict[str, Any]:
