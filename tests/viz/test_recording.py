@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from dfgrasp.records import ExecutionTrace
+from dfgrasp.records import EpisodeResult, ExecutionTrace
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import (CameraFrame, CameraIntrinsics, EpisodeSpec, GraspPlan, GraspPose,
                            GraspRect, GripperSpec, LLMCall, MassProperties, Message, Observation,
@@ -78,9 +78,12 @@ def _trace(n: int = 800) -> ExecutionTrace:
         dropped=False, final_force_n=2.0)
 
 
-ROW = {"key": SPEC.key, "outcome": "success", "reason": "held through lift and shake",
-       "method": "paper", "model": "table", "force_law": "coulomb", "predicted_force_n": 2.0,
-       "ref_force_n": 1.0, "crush_force_n": 20.0}
+ROW = EpisodeResult(
+    key=SPEC.key, instance=SPEC.instance, produce="apple", category="round-fruits",
+    model="table", method="paper", force_law="coulomb", seed=SPEC.seed, repeat=0, split="test",
+    deformable=False, outcome="success", reason="held through lift and shake",
+    true_volume_m3=1.13e-4, true_mass_kg=0.1, true_density_kg_m3=850.0, true_friction=0.5,
+    ref_force_n=1.0, crush_force_n=20.0, predicted_force_n=2.0)
 
 
 def _entities(path) -> set[str]:
@@ -150,7 +153,7 @@ def _views(path) -> dict[str, str]:
 
 
 def test_episode_that_failed_before_planning(scene, tmp_path):
-    row = {**ROW, "outcome": "error", "reason": "unparseable reply", "error": "no JSON"}
+    row = replace(ROW, outcome="error", reason="unparseable reply", error="no JSON")
     episode_recorder(tmp_path, scene, scene.target)(SPEC, _observation(), None, None, row)
     path = recording_path(tmp_path, SPEC.key)
     entities = _entities(path)
