@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from dfgrasp.bench.results import RUN_FILE, read_run_json
+from dfgrasp.bench.run_folder import RUN_FILE, read_run_json
 from dfgrasp.bench.suite import Suite
 from dfgrasp.errors import ConfigError
 from dfgrasp.reasoning.models import check_reachable

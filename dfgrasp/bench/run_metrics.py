@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dfgrasp.bench.results import (EPISODES_FILE, EXPECTED_FILE, RowScan, read_expected,
-                                   read_run_json, scan_rows)
+from dfgrasp.bench.results import EPISODES_FILE, RowScan, scan_rows
+from dfgrasp.bench.run_folder import EXPECTED_FILE, read_expected, read_run_json
 from dfgrasp.bench.suite import Suite, suite_of_run
 from dfgrasp.produce.catalog import CATEGORIES
 from dfgrasp.records import EpisodeResult

@@ -25,10 +25,10 @@ from dfgrasp.bench import endpoints, identity
 from dfgrasp.bench.assets import Refused, Selection, suite_refs
 from dfgrasp.bench.episodes import InstanceTask, episode_seed, error_row
 from dfgrasp.bench.ray_models import RayModels
-from dfgrasp.bench.results import (EPISODES_FILE, RUN_FILE, SET_ASIDE_FILE, EpisodeWriter,
-                                   create_run_dir, drop_orphan_calls, drop_rows, locked,
-                                   open_run_dir, read_rows, read_run_json, set_aside_unreadable,
-                                   set_expected, set_refused, write_run_json)
+from dfgrasp.bench.results import (EPISODES_FILE, SET_ASIDE_FILE, EpisodeWriter, drop_orphan_calls,
+                                   drop_rows, read_rows, set_aside_unreadable)
+from dfgrasp.bench.run_folder import (RUN_FILE, create_run_dir, locked, open_run_dir, read_run_json,
+                                      set_expected, set_refused, write_run_json)
 from dfgrasp.bench.suite import ExecutorSettings, Suite
 from dfgrasp.env.instances import InstanceRef, ensure
 from dfgrasp.errors import ConfigError, RunStoppedError

@@ -18,6 +18,7 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, Field
 
+from dfgrasp.bench.run_folder import read_run_json
 from dfgrasp.config import build, check_known, known, load_toml, override, settings
 from dfgrasp.errors import ConfigError, UnknownNameError
 from dfgrasp.methods import METHODS, MethodSettings
@@ -257,6 +258,4 @@ def suite_from_dict(data: dict, where: str) -> Suite:
 
 def suite_of_run(run_dir: Path) -> Suite:
     """The suite a run was started with, from its ``run.json``."""
-    from dfgrasp.bench.results import read_run_json
-
     return suite_from_dict(read_run_json(run_dir)["suite"], where=f"{run_dir}/run.json")

@@ -304,15 +304,9 @@ def _density(ptype: ProduceType, mass_g: float | None, volume: float,
     return density, f"from the given mass {mass_g:g} g over the mesh volume"
 
 
-def import_mesh(
-    path: Path | str,
-    type_name: str,
-    mass_g: float | None = None,
-    name: str | None = None,
-    root: Path | None = None,
-    units: str | None = None,
-    force: bool = False,
-) -> ProduceInstance:
+def import_mesh(path: Path | str, type_name: str, mass_g: float | None = None,
+                name: str | None = None, root: Path | None = None, units: str | None = None,
+                force: bool = False) -> ProduceInstance:
     """Import a scan of one ``type_name`` item; ``mass_g`` (weighed) sets the density, else the catalog's.
 
     ``units`` (m, cm, mm, in) overrides the detected unit; ``force`` replaces an earlier import
@@ -337,13 +331,7 @@ def import_mesh(
     colours = None if scan_colours is None else _surface_colours(scan_colours, mesh)
     rgba = spec.rgba if colours is None else tuple(round(float(c), 4) for c in colours.rgba.mean(axis=0))
     hull_ratio = float(mesh.convex_hull.volume / volume)
-    notes = (
-        unit_line,
-        *warnings,
-        *repairs,
-        *decimated,
-        f"density: {density_note}",
-    )
+    notes = (unit_line, *warnings, *repairs, *decimated, f"density: {density_note}")
     if len(mesh.vertices) < 2500:
         notes += (f"only {len(mesh.vertices)} vertices (generated produce has at least 2,500)",)
     target = store.instance_dir(name, ptype.name, root)

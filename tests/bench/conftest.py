@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from dfgrasp.bench import identity
-from dfgrasp.bench.results import EpisodeWriter, set_expected, write_run_json
+from dfgrasp.bench.results import EpisodeWriter
+from dfgrasp.bench.run_folder import set_expected, write_run_json
 from dfgrasp.bench.suite import Suite
 from dfgrasp.reasoning.models.registry import resolve, spec_for
 from dfgrasp.records import EpisodeResult

@@ -7,7 +7,8 @@ import os
 
 import pytest
 
-from dfgrasp.bench.results import CALLS_FILE, EPISODES_FILE, RUN_FILE, read_calls
+from dfgrasp.bench.results import CALLS_FILE, EPISODES_FILE, read_calls
+from dfgrasp.bench.run_folder import RUN_FILE
 from dfgrasp.cli import main
 from dfgrasp.errors import ConfigError
 from tests.bench.conftest import synthetic_rows, write_run

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from dfgrasp.bench.results import read_rows, read_run_json
+from dfgrasp.bench.results import read_rows
+from dfgrasp.bench.run_folder import read_run_json
 from dfgrasp.cli import main
 from tests.bench.hermetic import copy_instances, offline_env
 from tests.reasoning.conftest import FakeServer

@@ -13,7 +13,8 @@ from dfgrasp.bench import assets
 from dfgrasp.bench.assets import suite_refs
 from dfgrasp.bench.listing import list_suites
 from dfgrasp.bench.report import write_report
-from dfgrasp.bench.results import read_rows, read_run_json
+from dfgrasp.bench.results import read_rows
+from dfgrasp.bench.run_folder import read_run_json
 from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import ALL_METHODS, Suite, load_suite
 from dfgrasp.cli import main

@@ -20,7 +20,8 @@ import pytest
 
 from dfgrasp.bench import results
 from dfgrasp.env.instances import ensure_instances
-from dfgrasp.bench.results import EPISODES_FILE, create_run_dir, open_run_dir, read_rows
+from dfgrasp.bench.results import EPISODES_FILE, read_rows
+from dfgrasp.bench.run_folder import create_run_dir, open_run_dir
 from dfgrasp.cli import main
 from dfgrasp.errors import ConfigError
 from dfgrasp.paths import REPO_ROOT

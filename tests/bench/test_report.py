@@ -7,7 +7,8 @@ import dataclasses
 
 import pytest
 
-from dfgrasp.bench.report import sections, vision_table, write_report
+from dfgrasp.bench.report import sections, write_report
+from dfgrasp.bench.report_tables import vision_table
 from dfgrasp.bench.run_metrics import load_run
 from dfgrasp.tables import MISSING, Table
 
@@ -185,7 +186,7 @@ def test_each_vision_method_stands_beside_its_text_counterpart(tmp_path):
 
 
 def test_the_per_item_table_says_which_safe_windows_are_empty_and_lists_refused_scans(tmp_path):
-    from dfgrasp.bench.results import set_refused
+    from dfgrasp.bench.run_folder import set_refused
 
     empty = {"strawberry-s0000": None, "strawberry-s0001": 9.0}  # no F_min; F_min above F_crush
     rows = [dataclasses.replace(r, source="imported", ref_force_n=empty.get(r.instance,

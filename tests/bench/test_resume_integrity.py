@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from dfgrasp.bench.report import write_report
-from dfgrasp.bench.results import (EPISODES_FILE, EXPECTED_FILE, RUN_FILE, SET_ASIDE_FILE,
-                                   locked, read_rows, read_run_json)
+from dfgrasp.bench.results import EPISODES_FILE, SET_ASIDE_FILE, read_rows
+from dfgrasp.bench.run_folder import EXPECTED_FILE, RUN_FILE, locked, read_run_json
 from dfgrasp.bench.run_metrics import load_run
 from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import Suite, suite_of_run

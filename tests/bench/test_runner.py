@@ -19,7 +19,8 @@ import pytest
 
 import dfgrasp
 from dfgrasp.bench import runner
-from dfgrasp.bench.results import CALLS_FILE, EPISODES_FILE, read_calls, read_rows, read_run_json
+from dfgrasp.bench.results import CALLS_FILE, EPISODES_FILE, read_calls, read_rows
+from dfgrasp.bench.run_folder import read_run_json
 from dfgrasp.bench.runner import episode_specs, run
 from dfgrasp.bench.suite import ALL_METHODS, Suite, suite_of_run
 from dfgrasp.cli import main

@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 
 from dfgrasp.bench import runner
-from dfgrasp.bench.results import CALLS_FILE, IMAGES_DIR, read_calls, read_rows, read_run_json
+from dfgrasp.bench.results import CALLS_FILE, IMAGES_DIR, read_calls, read_rows
+from dfgrasp.bench.run_folder import read_run_json
 from dfgrasp.cli import main
 from dfgrasp.jobs.executor import InProcess
 from tests.bench.hermetic import copy_instances, offline_env
