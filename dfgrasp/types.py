@@ -20,6 +20,7 @@ import numpy as np
 from pydantic import Field
 
 from dfgrasp.config import settings
+from dfgrasp.errors import UnknownNameError
 
 Vec3 = tuple[float, float, float]
 Positive = Annotated[float, Field(gt=0)]
@@ -273,8 +274,6 @@ class Perception:
             if est.estimator == estimator:
                 return est
         known = ", ".join(e.estimator for e in self.volumes)
-        from dfgrasp.errors import UnknownNameError
-
         raise UnknownNameError(f"no volume estimate {estimator!r}; computed: {known}")
 
 

@@ -1,5 +1,6 @@
 """What several `bench` subcommands read from their arguments: the instance selection, the
-runs folder, the Ray cluster, and the learned checkpoint every perception needs."""
+runs folder, the Ray cluster, and the learned checkpoint every perception needs. Each imports
+what it uses inside it, as the handlers do (``commands.py``)."""
 
 from __future__ import annotations
 

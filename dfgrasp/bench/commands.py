@@ -1,4 +1,10 @@
-"""The handlers behind each `bench` subcommand: build the configuration, call the bench modules."""
+"""The handlers behind each `bench` subcommand: build the configuration, call the bench modules.
+
+Each handler imports the modules its command uses inside it: a command then loads only what
+it needs (importing this module takes 0.55 s; with every handler's imports, the simulator,
+torch and open3d among them, 8.8 s: `python -c "import dfgrasp.bench.commands"` against the
+same with `dfgrasp.bench.runner`, `.report`, `.check`, `.perception_report`, `dfgrasp.viz.view`
+and `dfgrasp.learned.estimator`, on the loaded 2-core machine)."""
 
 from __future__ import annotations
 

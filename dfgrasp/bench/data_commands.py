@@ -1,5 +1,6 @@
 """The handlers of the `bench` subcommands that make data: instances and scans (`assets`),
-perception reports, training sets, trainings and the damage calibration."""
+perception reports, training sets, trainings and the damage calibration. Like the other
+handlers (``commands.py``), each imports what its command uses inside it."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Text listings for `bench list ...` and `bench assets ...`."""
+"""Text listings for `bench list ...` and `bench assets ...`; each imports what its listing
+reads inside it, as the command handlers do (``commands.py``)."""
 
 from __future__ import annotations
 

@@ -38,6 +38,7 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
+from dfgrasp.env.policies import HoldForce
 from dfgrasp.errors import ConfigError, SimulationError
 from dfgrasp.produce.catalog import catalog, label
 from dfgrasp.records import EpisodeScore, ExecutionTrace, Outcome
@@ -302,8 +303,6 @@ class GraspEnvironment(control.Environment):
 def hold(scene: Scene, pose: GraspPose, force_n: float, cfg: ExecutionConfig | None = None,
          record: bool = True) -> ExecutionTrace:
     """One episode that holds ``force_n`` from the scene's current (settled) state."""
-    from dfgrasp.env.policies import HoldForce
-
     setup = EpisodeSetup(scene, scene.state(), pose, label(scene.target.produce), scene.target)
     return run_policy(GraspEnvironment(setup, cfg, record=record), HoldForce(force_n))
 

@@ -11,6 +11,7 @@ import csv
 from functools import cache
 from importlib import resources
 
+from dfgrasp.errors import UnknownNameError
 from dfgrasp.registry import Registry
 from dfgrasp.types import ProduceType, Range
 
@@ -69,8 +70,6 @@ def produce_type(name: str) -> ProduceType:
 
 
 def types_in(categories: tuple[str, ...] | list[str]) -> list[ProduceType]:
-    from dfgrasp.errors import UnknownNameError
-
     for cat in categories:
         if cat not in CATEGORIES:
             raise UnknownNameError(f"unknown category {cat!r}; known: {', '.join(CATEGORIES)}")

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dfgrasp.produce.generate import generate_set
 from dfgrasp.types import ProduceInstance
 
 
@@ -86,8 +87,6 @@ def contact_sheet(
 
 
 def main(argv: list[str] | None = None) -> None:
-    from dfgrasp.produce.generate import generate_set
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path)
     parser.add_argument("types", nargs="+")

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from dfgrasp.errors import ConfigError
+from dfgrasp.learned.grasp_data import cornell_corners
 from dfgrasp.records import EpisodeResult, ExecutionTrace
 from dfgrasp.sim.scene import Scene
 from dfgrasp.types import (CameraFrame, CameraIntrinsics, EpisodeSpec, GraspPlan, GraspRect,
@@ -120,8 +121,6 @@ def _log_scene(rec: rr.RecordingStream, g: geo.SceneGeometry) -> None:
 
 def _rect_corners(rect: GraspRect) -> np.ndarray:
     """(5, 2) closed outline: w along the pinch axis, h across it (image pixels)."""
-    from dfgrasp.learned.grasp_data import cornell_corners
-
     corners = cornell_corners(np.array([rect.x_px, rect.y_px, rect.theta_rad, rect.h_px,
                                         rect.w_px]))
     return np.vstack([corners, corners[:1]])
