@@ -10,9 +10,6 @@
   during the hold, the frame a `--record` recording shows at that time;
 - ``force_vs_reference.png`` (with ``--run``): the run report's safe-window plot, drawn again
   from the run's rows (`bench report DIR` draws the same into DIR/report/).
-
-``recording.png`` is a screenshot of rerun's web viewer (`bench run --suite smoke --produce
-apple --instances 1 --record`, then `bench view`), which no script draws.
 """
 
 from __future__ import annotations
