@@ -4,7 +4,8 @@ The limit is a real-time interval timer (``SIGALRM``): when it expires, :class:`
 is raised in the thread that set it, between two Python bytecodes or out of a blocking call,
 so a policy stuck in a loop or a ``sleep`` is ended and the process goes on. Signals reach the
 main thread only: elsewhere (a thread of the caller's own) the block runs without a limit.
-The process-pool workers and the in-process executor run their tasks on the main thread.
+The process-pool workers, the in-process executor and Ray's workers (tasks and actor methods
+alike, Ray 2.61) run their tasks on the main thread.
 """
 
 from __future__ import annotations
