@@ -67,16 +67,17 @@ from dfgrasp.bench.results import read_rows
 from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import PerceptionSettings, Suite
 from dfgrasp.errors import DfgraspError
+from dfgrasp.records import EpisodeResult
 from dfgrasp.learned.grasp_eval import (PLANNERS, convert_positives, evaluate_loco,
                                         evaluate_planners, planner_table)
 
 
-def rates(rows: list[dict], key: str = "category") -> dict[str, dict[str, float]]:
-    """no_grasp, slip and success rates per value of ``key`` and over all rows."""
+def rates(rows: list[EpisodeResult], key: str = "category") -> dict[str, dict[str, float]]:
+    """no_grasp, slip and success rates per value of the row field ``key`` and over all rows."""
     by: dict[str, list[str]] = defaultdict(list)
     for r in rows:
-        by[r[key]].append(r["outcome"])
-        by["all"].append(r["outcome"])
+        by[getattr(r, key)].append(r.outcome)
+        by["all"].append(r.outcome)
     return {k: {"n": len(o), **{x: o.count(x) / len(o) for x in ("no_grasp", "slip", "success")}}
             for k, o in sorted(by.items())}
 
