@@ -18,12 +18,13 @@ import gymnasium
 from dfgrasp.env.environment import (LABELS, OBSERVATIONS, PERCEIVED, EpisodeSetup,
                                      GraspEnvironment, hold, run_policy)
 from dfgrasp.env.policies import HoldForce, SlipStepForce, load_policy_factory, plan_policy
-from dfgrasp.env.setup import make, prepare_scene
+from dfgrasp.env.settings import EnvSettings
+from dfgrasp.env.setup import make, make_from, prepare_scene
 
 GYM_ID = "dfgrasp/Grasp-v0"
 if GYM_ID not in gymnasium.registry:
     gymnasium.register(id=GYM_ID, entry_point="dfgrasp.env.gym:GraspGymEnv")
 
-__all__ = ["GYM_ID", "LABELS", "OBSERVATIONS", "PERCEIVED", "EpisodeSetup", "GraspEnvironment",
-           "HoldForce", "SlipStepForce", "load_policy_factory", "make", "plan_policy",
-           "prepare_scene", "run_policy"]
+__all__ = ["GYM_ID", "LABELS", "OBSERVATIONS", "PERCEIVED", "EnvSettings", "EpisodeSetup",
+           "GraspEnvironment", "HoldForce", "SlipStepForce", "load_policy_factory", "make",
+           "make_from", "plan_policy", "prepare_scene", "run_policy"]

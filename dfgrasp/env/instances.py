@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+import logging
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,7 @@ from dfgrasp.produce.store import (FLEX_REFERENCE_KEY, META_FILE, instance_dir, 
                                    load_instance, read_meta, write_meta)
 from dfgrasp.types import ProduceInstance
 
+log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class WindowReport:
@@ -126,16 +128,16 @@ def generated_name(name: str) -> tuple[str, int] | None:
     return (type_name, seed) if instance_name(type_name, seed) == name else None
 
 
+def generated_ref(type_name: str, seed: int, root: Path | None = None) -> InstanceRef:
+    """The generated instance ``<type>-<seed>``, whether or not it exists yet."""
+    canonical = catalog().get(type_name).name
+    name = instance_name(canonical, seed)
+    return InstanceRef(name, canonical, seed, instance_dir(name, canonical, root), "generated")
+
+
 def generated_refs(types: list[str], count: int, root: Path | None = None) -> list[InstanceRef]:
     """``<type>-000 .. <type>-<count-1>`` of each type, whether or not they exist yet."""
-    out = []
-    for type_name in types:
-        canonical = catalog().get(type_name).name
-        for seed in range(count):
-            name = instance_name(canonical, seed)
-            out.append(InstanceRef(name, canonical, seed, instance_dir(name, canonical, root),
-                                   "generated"))
-    return out
+    return [generated_ref(t, seed, root) for t in types for seed in range(count)]
 
 
 def stored_refs(root: Path | None = None) -> dict[str, InstanceRef]:
@@ -203,6 +205,9 @@ def ensure(refs: list[InstanceRef], root: Path | None = None, workers: int = 1,
     for flex in passes:
         todo = [i.directory for i in instances
                 if (measure is None or i.name in measure) and _needs_reference(i, flex)]
+        if todo:
+            log.info("measuring the %sF_min of %d instance(s): %s", "flex " if flex else "",
+                     len(todo), ", ".join(d.name for d in todo))
         bar = tqdm(total=len(todo), desc="flex reference forces" if flex else "reference forces",
                    unit="inst", disable=not progress or not todo)
         done: dict[Path, ProduceInstance] = {}

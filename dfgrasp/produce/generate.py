@@ -9,6 +9,7 @@ instance's notes say so (``data/DECISIONS.md`` sums this up).
 
 from __future__ import annotations
 
+import logging
 import tempfile
 import zlib
 from dataclasses import dataclass, replace
@@ -33,6 +34,7 @@ from dfgrasp.types import ProduceInstance, ProduceType
 # Generated instances from this seed on are training data (the learned stages' datasets); the
 # benchmark's suites run seeds below it, so no model is trained on an instance it is scored on.
 TRAINING_SEED_BASE = 1000
+log = logging.getLogger(__name__)
 OVERALL_SIGMA, OVERALL_LIMIT = 0.04, 0.10  # whole-item size: sigma and truncation, as fractions
 AXIS_SIGMA, AXIS_LIMIT = 0.025, 0.06  # per-axis proportions on top of it
 PROPERTY_SPREAD = 0.25  # density, friction, crush force: sigma as a fraction of the catalog range
@@ -191,6 +193,9 @@ def generate_jobs(
     writes each into the store as it comes, so a stopped generation keeps what was made."""
     dirs = {job: store.instance_dir(instance_name(*job), job[0], root) for job in jobs}
     todo = [job for job in dict.fromkeys(jobs) if not _current(dirs[job])]
+    if todo:
+        log.info("generating %d instance(s): %s", len(todo),
+                 ", ".join(instance_name(*job) for job in todo))
     bar = tqdm(
         total=len(dirs), initial=len(dirs) - len(todo), desc="produce", unit="inst", disable=not progress
     )

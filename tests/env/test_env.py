@@ -166,7 +166,7 @@ def test_palm_control_hands_the_lift_to_the_policy(assets):
 def test_bad_input_gets_errors_that_name_what_is_valid(apple, assets):
     with pytest.raises(UnknownNameError, match="unknown produce type 'appel'; known: .*apple"):
         make("appel", root=assets)
-    with pytest.raises(ConfigError, match="instance must be"):
+    with pytest.raises(ConfigError, match="instance = -1: must be >= 0"):
         make("apple", instance=-1, root=assets)
     fresh = GraspEnvironment(apple.setup)
     with pytest.raises(SimulationError, match="call reset"):
@@ -184,3 +184,31 @@ def test_bad_input_gets_errors_that_name_what_is_valid(apple, assets):
     assert clipping.episode.command == 100.0
     with pytest.raises(ConfigError, match="unknown reward 'dense'; known: outcome, shaped"):
         GraspEnvironment(apple.setup, reward="dense")
+
+
+def test_make_refuses_bad_arguments_before_any_work(tmp_path):
+    store = tmp_path / "store"
+    with pytest.raises(UnknownNameError, match="produce = \"appel\": unknown produce type"):
+        make("appel", root=store)
+    with pytest.raises(ConfigError, match="colour = \"red\": unknown key; valid keys: produce"):
+        make("apple", root=store, colour="red")
+    with pytest.raises(ConfigError, match="control timestep 0.003 s must be a whole multiple"):
+        make("apple", root=store, control_timestep=0.003)
+    assert not store.exists()  # nothing generated, nothing rendered
+
+
+def test_make_prepares_one_instance_and_logs_each_stage(assets, caplog):
+    """A training seed is made alone (not the seeds below it), and the first make of a seed
+    says what it prepares."""
+    import shutil
+
+    root = assets.parent / "one-instance"
+    shutil.copytree(assets, root, dirs_exist_ok=True)
+    with caplog.at_level("INFO", logger="dfgrasp"):
+        make("lemon", instance=1001, seed=3, root=root, record=False)
+    assert sorted(p.name for p in (root / "lemon").iterdir()) == ["lemon-000", "lemon-1001"]
+    said = caplog.text
+    for stage in ("generating 1 instance(s): lemon-1001", "measuring the F_min of 1 instance(s): "
+                  "lemon-1001", "lemon-1001: placing (seed 3), settling and rendering",
+                  "lemon-1001: perceiving", "lemon-1001 seed 3 ready in"):
+        assert stage in said

@@ -1,4 +1,5 @@
-"""The Gymnasium adapter: registered on import, passes check_env, runs vectorised (async)."""
+"""The Gymnasium adapter: registered on import, checked when made, passes check_env, runs
+vectorised (async)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,11 @@ import sys
 
 import gymnasium
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 
 import dfgrasp.env  # noqa: F401  (registers dfgrasp/Grasp-v0)
+from dfgrasp.errors import ConfigError, UnknownNameError
 from dfgrasp.paths import REPO_ROOT
 
 
@@ -25,6 +28,28 @@ def test_registered_env_passes_the_gymnasium_checker(assets, monkeypatch):
         assert not truncated
     assert reward == 1.0 and info["outcome"] == "success"
     env.close()
+
+
+@pytest.mark.parametrize(("kwargs", "error", "message"), [
+    (dict(produce="appel"), UnknownNameError,
+     "produce = \"appel\": unknown produce type 'appel'; known: grape, .*apple"),
+    (dict(colour="red"), ConfigError, "colour = \"red\": unknown key; valid keys: produce, "),
+    (dict(instance=-2), ConfigError, "instance = -2: must be >= 0"),
+    (dict(width=2000), ConfigError, "width = 2000: must be >= 1 and <= 1280"),
+    (dict(reward="dense"), UnknownNameError, "reward = \"dense\": unknown name; known: outcome"),
+    (dict(scene="kitchen"), UnknownNameError, "unknown scene 'kitchen'; known: tabletop"),
+    (dict(distractors=("apple", "pear")), UnknownNameError,
+     r"distractors\[1\] = \"pear\": unknown produce type"),
+    (dict(control_timestep=0.003), ConfigError, "must be a whole multiple"),
+])
+def test_bad_arguments_are_refused_by_make_before_any_work(kwargs, error, message, tmp_path,
+                                                           monkeypatch):
+    monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(tmp_path / "store"))
+    with pytest.raises(error, match=message):
+        gymnasium.make("dfgrasp/Grasp-v0", **kwargs)
+    with pytest.raises(error, match=message):
+        dfgrasp.env.make(**kwargs)
+    assert not (tmp_path / "store").exists()  # nothing generated, nothing rendered
 
 
 VECTOR_SCRIPT = """
