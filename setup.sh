@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Install everything dfgrasp needs on a fresh Debian/Ubuntu machine into ./.venv:
 # system libraries (EGL/Mesa for offscreen MuJoCo rendering, libusb for open3d), then the
-# package with its rerun, test, Ray and docs extras (the Ray and site tests then run too). Safe
-# to run again.
+# package with its rerun, test, Ray, docs and RL extras (the Ray, site and RL tests then run
+# too). Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -24,4 +24,4 @@ PYTHON="${PYTHON:-python3}"
 # torch first, pinned: 2.13.0 installs as the CPU build (about 870 MB); an unpinned torch
 # resolves to a CUDA build and gigabytes of CUDA libraries. README: how to use a GPU build.
 .venv/bin/python -m pip install -q "torch==2.13.0"
-.venv/bin/python -m pip install -q -e ".[viz,dev,ray,docs]"
+.venv/bin/python -m pip install -q -e ".[viz,dev,ray,docs,rl]"

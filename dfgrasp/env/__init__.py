@@ -18,13 +18,13 @@ import gymnasium
 from dfgrasp.env.environment import (LABELS, OBSERVATIONS, PERCEIVED, EpisodeSetup,
                                      GraspEnvironment, hold, run_policy)
 from dfgrasp.env.policies import HoldForce, SlipStepForce, load_policy_factory, plan_policy
-from dfgrasp.env.settings import EnvSettings
+from dfgrasp.env.settings import EnvSettings, GymSettings
 from dfgrasp.env.setup import make, make_from, prepare_scene
 
 GYM_ID = "dfgrasp/Grasp-v0"
 if GYM_ID not in gymnasium.registry:
-    gymnasium.register(id=GYM_ID, entry_point="dfgrasp.env.gym:GraspGymEnv")
+    gymnasium.register(id=GYM_ID, entry_point="dfgrasp.env.gym:make_gym_env")
 
 __all__ = ["GYM_ID", "LABELS", "OBSERVATIONS", "PERCEIVED", "EnvSettings", "EpisodeSetup",
-           "GraspEnvironment", "HoldForce", "SlipStepForce", "load_policy_factory", "make",
-           "make_from", "plan_policy", "prepare_scene", "run_policy"]
+           "GraspEnvironment", "GymSettings", "HoldForce", "SlipStepForce", "load_policy_factory",
+           "make", "make_from", "plan_policy", "prepare_scene", "run_policy"]

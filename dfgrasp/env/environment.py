@@ -17,8 +17,9 @@ a `GraspTask` turns actions into commands and the schedule's sensors into observ
 - Reward: 0 until the last step, then +1 success, -1 crush, 0 slip or no grasp. With
   ``reward="shaped"`` every holding step also pays ``-(slip growth / slip tolerance)`` and
   ``-(peak force growth / crush force)``, so slipping and squeezing cost as they happen.
-- `step` after the last step raises until `reset`; `reset` restores the settled scene, so every
-  episode from one environment with the same actions is the same, bit for bit.
+- `step` on a fresh environment, or after the last step, starts a new episode and ignores its
+  action (as dm_env specifies); `reset` restores the settled scene, so every episode from one
+  environment with the same actions is the same, bit for bit.
 - `repeat(action, n)` is ``n`` steps of one action in one call (to the episode's end by
   default): the same episode, bit for bit, as the loop of `step`, without building the
   observations in between. `run_policy` uses it for a policy that says its action never
@@ -242,12 +243,6 @@ class GraspEnvironment(control.Environment):
         per scene and aims it at each method's perceived grasp)."""
         self.setup = self._task.setup = replace(self.setup, pose=pose)
         self._reset_next_step = True
-
-    def step(self, action):
-        if self._reset_next_step:
-            raise SimulationError("the episode has ended (or never began): call reset() "
-                                  "before step()")
-        return super().step(action)
 
     def repeat(self, action, control_steps: int | None = None):
         """`step` with ``action`` ``control_steps`` times (None: until the episode ends) in

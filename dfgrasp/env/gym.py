@@ -1,11 +1,22 @@
 """Gymnasium adapter of the grasp environment: ``gymnasium.make("dfgrasp/Grasp-v0", ...)``.
 
-The keyword arguments are `dfgrasp.env.make`'s (`dfgrasp.env.settings.EnvSettings`), checked
-when the env is made: an unknown produce, key or value is refused there, not at ``reset``.
+The keyword arguments are `dfgrasp.env.settings.GymSettings`'s: `make`'s, checked when the
+env is made (an unknown produce, key or value is refused there, not at ``reset``), and two
+options for learners such as stable-baselines3:
+
+- ``normalised_actions=True``: the action space is ``[-1, 1]`` per action (``float32``, as
+  stable-baselines3 recommends), mapped linearly onto the action's bounds (``[0, 100]`` N, and
+  ``+-0.2`` m/s with ``palm_control``);
+- ``flat_observations=True``: one Box in place of the ``Dict``, through Gymnasium's
+  ``FlattenObservation``: every observation in the order of ``OBSERVATIONS`` (and
+  ``PERCEIVED``), the phase and the label one-hot. ``MlpPolicy`` takes it as it is; without
+  it, SB3's ``MultiInputPolicy`` takes the ``Dict``.
+
 Spaces follow the dm_env specs: a ``Box`` per float observation and for the action,
-``Discrete`` for the phase and the label. ``reset(seed=s)`` with a new seed places the item
-anew (``make(..., seed=s)``); the same seed gives the same episode. ``info`` carries the ground truth and the outcome (`GraspEnvironment.extras`), never
-the observation.
+``Discrete`` for the phase and the label. ``reset(seed=s)`` with a new seed places the item anew
+(``make(..., seed=s)``, logging what it prepares); a reset without a new seed restores the
+settled scene, without rendering or perceiving again. ``info`` carries the ground truth and the outcome
+(`GraspEnvironment.extras`), never the observation.
 """
 
 from __future__ import annotations
@@ -16,9 +27,10 @@ from collections import OrderedDict
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from gymnasium.wrappers import FlattenObservation
 
 from dfgrasp.env.environment import action_spec, observation_spec
-from dfgrasp.env.settings import EnvSettings
+from dfgrasp.env.settings import GymSettings
 from dfgrasp.env.setup import make_from
 from dfgrasp.errors import SimulationError
 
@@ -33,10 +45,14 @@ def _space(spec) -> spaces.Space:
 
 
 class GraspGymEnv(gymnasium.Env):
+    """The environment of `GymSettings` (``normalised_actions`` and ``flat_observations`` are
+    the wrappers `make_gym_env` adds)."""
+
     metadata = {"render_modes": []}
 
-    def __init__(self, **kwargs) -> None:
-        self.settings = s = EnvSettings(**kwargs)  # bad arguments are refused here, at make
+    def __init__(self, render_mode: str | None = None, **kwargs) -> None:
+        self.settings = s = GymSettings(**kwargs)
+        self.render_mode = render_mode  # none is rendered: gymnasium.make warns of any asked
         # The scene is built at the first reset, not here: a vector env makes one of these in
         # its own process for the spaces, then forks its workers, and a process that has
         # rendered (EGL) or run perception (OpenMP) before forking hangs its children.
@@ -64,3 +80,27 @@ class GraspGymEnv(gymnasium.Env):
         step = self.env.step(action)
         return (self._obs(step.observation), float(step.reward or 0.0), step.last(), False,
                 self.env.extras())
+
+
+class NormalisedActions(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
+    """Actions in ``[-1, 1]`` (``float32``), mapped linearly onto the env's bounds."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        gymnasium.utils.RecordConstructorArgs.__init__(self)
+        gymnasium.ActionWrapper.__init__(self, env)
+        self.low, self.high = env.action_space.low, env.action_space.high
+        self.action_space = spaces.Box(-1.0, 1.0, env.action_space.shape, np.float32)
+
+    def action(self, action):
+        return self.low + (np.asarray(action, np.float64) + 1) * (self.high - self.low) / 2
+
+
+def make_gym_env(render_mode: str | None = None, **kwargs) -> gymnasium.Env:
+    """`GraspGymEnv`, wrapped as its ``normalised_actions`` and ``flat_observations`` say
+    (the registered entry point of ``dfgrasp/Grasp-v0``)."""
+    env: gymnasium.Env = GraspGymEnv(render_mode, **kwargs)
+    if env.settings.normalised_actions:
+        env = NormalisedActions(env)
+    if env.unwrapped.settings.flat_observations:
+        env = FlattenObservation(env)
+    return env

@@ -43,7 +43,8 @@ def _path(value: object) -> object:
 
 @settings
 class EnvSettings:
-    """The keyword arguments of `dfgrasp.env.make` and of the Gymnasium env.
+    """The keyword arguments of `dfgrasp.env.make` (and of the Gymnasium env, with
+    `GymSettings`'s two more).
 
     - ``produce``, ``instance``: the generated instance ``<produce>-<instance>`` (made in the
       store ``root`` if missing, its F_min measured); ``seed`` places it and draws the depth
@@ -88,3 +89,15 @@ class EnvSettings:
         return dict(cfg=self.cfg, control_timestep=self.control_timestep, reward=self.reward,
                     palm_control=self.palm_control, clip_actions=self.clip_actions,
                     perceived=self.perceived, record=self.record)
+
+
+@settings
+class GymSettings(EnvSettings):
+    """`EnvSettings` and the Gymnasium env's own two: ``normalised_actions`` (the action
+    space is ``[-1, 1]`` per action, mapped linearly onto its bounds in newtons and m/s, as
+    stable-baselines3 expects) and ``flat_observations`` (one ``float32`` Box of every
+    observation concatenated in the order of the ``Dict`` space, the phase and the label
+    one-hot, in place of that ``Dict``: ``MlpPolicy`` takes it as it is)."""
+
+    normalised_actions: bool = False
+    flat_observations: bool = False

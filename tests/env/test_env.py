@@ -6,7 +6,8 @@ import dataclasses
 
 import numpy as np
 import pytest
-from dm_env import StepType, specs
+from absl.testing import absltest
+from dm_env import StepType, specs, test_utils
 
 from dfgrasp.env import (LABELS, OBSERVATIONS, PERCEIVED, GraspEnvironment, HoldForce, make,
                          run_policy)
@@ -168,16 +169,10 @@ def test_bad_input_gets_errors_that_name_what_is_valid(apple, assets):
         make("appel", root=assets)
     with pytest.raises(ConfigError, match="instance = -1: must be >= 0"):
         make("apple", instance=-1, root=assets)
-    fresh = GraspEnvironment(apple.setup)
-    with pytest.raises(SimulationError, match="call reset"):
-        fresh.step([1.0])
     apple.reset()
     for bad in ([150.0], [-1.0], [float("nan")], [1.0, 2.0]):
         with pytest.raises(ConfigError, match="grip_force"):
             apple.step(bad)
-    _episode(apple, HoldForce(3.0))
-    with pytest.raises(SimulationError, match="episode has ended"):
-        apple.step([3.0])
     clipping = GraspEnvironment(apple.setup, clip_actions=True)
     clipping.reset()
     clipping.step([500.0])
@@ -212,3 +207,31 @@ def test_make_prepares_one_instance_and_logs_each_stage(assets, caplog):
                   "lemon-1001", "lemon-1001: placing (seed 3), settling and rendering",
                   "lemon-1001: perceiving", "lemon-1001 seed 3 ready in"):
         assert stage in said
+
+
+@pytest.fixture(scope="class")
+def conformance_env(request, assets):
+    request.cls.setup_under_test = make("lemon", root=assets, record=False).setup
+
+
+@pytest.mark.usefixtures("conformance_env")
+class TestDmEnvConformance(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    """dm_env's own conformance tests: a fresh environment's step starts an episode (its
+    action ignored), a step after the last one starts the next."""
+
+    def make_object_under_test(self):
+        return GraspEnvironment(self.setup_under_test)
+
+    def make_action_sequence(self):
+        for _ in range(700):  # past the end of an episode (~630 control steps) and on
+            yield np.array([3.0])
+
+
+def test_step_without_reset_starts_an_episode_and_ignores_its_action(apple):
+    fresh = GraspEnvironment(apple.setup)
+    first = fresh.step([150.0])  # out of bounds, but ignored: it only starts the episode
+    assert first.first() and first.reward is None
+    ended = _episode(apple, HoldForce(3.0))[-1]
+    assert ended.last()
+    again = apple.step([150.0])
+    assert again.first() and apple.episode.step_count == 0

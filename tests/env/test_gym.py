@@ -1,10 +1,12 @@
-"""The Gymnasium adapter: registered on import, checked when made, passes check_env, runs
-vectorised (async)."""
+"""The Gymnasium adapter: registered on import, checked when made, passes Gymnasium's and
+stable-baselines3's checkers (normalised actions, flat observations), runs vectorised."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+import warnings
 
 import gymnasium
 import numpy as np
@@ -12,8 +14,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import dfgrasp.env  # noqa: F401  (registers dfgrasp/Grasp-v0)
+from dfgrasp.env import LABELS, OBSERVATIONS, PERCEIVED
 from dfgrasp.errors import ConfigError, UnknownNameError
 from dfgrasp.paths import REPO_ROOT
+from dfgrasp.sim.episode import PHASES
 
 
 def test_registered_env_passes_the_gymnasium_checker(assets, monkeypatch):
@@ -41,40 +45,81 @@ def test_registered_env_passes_the_gymnasium_checker(assets, monkeypatch):
     (dict(distractors=("apple", "pear")), UnknownNameError,
      r"distractors\[1\] = \"pear\": unknown produce type"),
     (dict(control_timestep=0.003), ConfigError, "must be a whole multiple"),
+    (dict(normalised_actions="yes"), ConfigError, "normalised_actions = \"yes\": must be true"),
 ])
 def test_bad_arguments_are_refused_by_make_before_any_work(kwargs, error, message, tmp_path,
                                                            monkeypatch):
     monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(tmp_path / "store"))
     with pytest.raises(error, match=message):
         gymnasium.make("dfgrasp/Grasp-v0", **kwargs)
-    with pytest.raises(error, match=message):
-        dfgrasp.env.make(**kwargs)
+    if not {"normalised_actions", "flat_observations"} & set(kwargs):  # the gym env's own
+        with pytest.raises(error, match=message):
+            dfgrasp.env.make(**kwargs)
     assert not (tmp_path / "store").exists()  # nothing generated, nothing rendered
 
 
+def test_normalised_flat_env_passes_both_checkers_and_maps_actions_to_newtons(assets,
+                                                                             monkeypatch):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
+    env = gymnasium.make("dfgrasp/Grasp-v0", produce="apple", record=False,
+                         normalised_actions=True, flat_observations=True)
+    assert env.action_space == gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    width = sum(int(np.prod(s[0])) for s in {**OBSERVATIONS, **PERCEIVED}.values()
+                if s[0] != ()) + len(PHASES) + len(LABELS)
+    assert env.observation_space.shape == (width,)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # SB3's checker warns of anything it would not take
+        sb3_checker.check_env(env, warn=True, skip_render_check=True)
+    check_env(env, skip_render_check=True)
+    env.reset(seed=0)
+    env.step(np.array([-0.94]))  # 3 N of [0, 100]
+    assert env.unwrapped.env.episode.command == pytest.approx(3.0)
+    env.close()
+
+
 VECTOR_SCRIPT = """
+import json
 import gymnasium, numpy as np
 import dfgrasp.env
-vec = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=2, vectorization_mode="async",
-                         produce="lemon", record=False)
+from dfgrasp.types import ExecutionConfig
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import SubprocVecEnv
+
+short = ExecutionConfig(lift_s=0.3, hold_s=0.2, shake_cycles=0, release=False)
+kwargs = dict(produce="lemon", record=False, cfg=short)
+vec = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=2, vectorization_mode="async", **kwargs)
 obs, _ = vec.reset(seed=[0, 1])
 assert obs["pad_force"].shape == (2, 2)
-ended = np.zeros(2, dtype=bool)
-for _ in range(700):  # an episode is ~630 control steps of 10 ms
+ended = np.zeros(2, dtype=int)
+for _ in range(400):  # an episode of this schedule is ~150 control steps of 10 ms
     obs, reward, terminated, _, info = vec.step(np.array([[3.0], [0.2]]))
-    ended |= terminated
-    if ended.all():
-        break
+    ended += terminated
 vec.close()
-print("ended", ended.tolist())
+print("make_vec", json.dumps(ended.tolist()))
+
+# "module:id" imports dfgrasp.env (which registers the id) in each worker process
+sb3 = make_vec_env("dfgrasp.env:dfgrasp/Grasp-v0", n_envs=2, vec_env_cls=SubprocVecEnv,
+                   env_kwargs=dict(flat_observations=True, normalised_actions=True, **kwargs))
+sb3.reset()
+ends = np.zeros(2, dtype=int)
+for _ in range(400):
+    obs, reward, done, info = sb3.step(np.full((2, 1), -0.94))
+    ends += done
+sb3.close()
+print("SubprocVecEnv", json.dumps(ends.tolist()))
 """
 
 
-def test_async_vector_env_runs_two_episodes_side_by_side(assets, monkeypatch):
-    """As a program would: a fresh interpreter (the vector env forks its workers)."""
+def test_async_vector_env_and_sb3_subprocesses_run_episodes_side_by_side(assets, monkeypatch):
+    """As a program would: a fresh interpreter (the vector env forks its workers); episodes
+    end and reset themselves (autoreset) in both."""
+    pytest.importorskip("stable_baselines3")
     monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
     monkeypatch.setenv("PYTHONPATH", str(REPO_ROOT))
     done = subprocess.run([sys.executable, "-c", VECTOR_SCRIPT], capture_output=True, text=True,
                           timeout=900, cwd=REPO_ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert "ended [True, True]" in done.stdout  # both episodes reached their end
+    ended = dict(line.split(" ", 1) for line in done.stdout.splitlines())
+    assert min(json.loads(ended["make_vec"])) >= 2, done.stdout
+    assert min(json.loads(ended["SubprocVecEnv"])) >= 2, done.stdout
