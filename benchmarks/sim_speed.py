@@ -7,11 +7,17 @@ benchmark's planned-force methods and the reference-force search run it (`run_po
 `step` per control step of 10 ms = 5 physics steps, as a closed-loop policy (DeliGrasp, a
 user's) runs. The baseline replays exactly the episode's controls from its first step's state,
 so all do the same contact work: once with `mujoco.rollout` (all in C) and once as a bare
-Python loop of `mj_step`. The figures are episode time over rollout time (goal at most 1.3).
-Then the reference-force search per instance, and the Gymnasium env's steps per second alone
-and as `make_vec(num_envs=2, "async")` (resets included: every episode is ~600 control steps).
+Python loop of `mj_step`. The figures are episode time over rollout time (goals: held 1.3,
+stepped 1.5); *no series* is the stepped episode without the recorded series (``record=False``,
+as a learner runs it). Then the reference-force search per instance, and the Gymnasium env's
+steps per second alone and as `make_vec(num_envs=N, "async")`, in the steady state: timed after
+every env has ended an episode and reset itself (autoreset), so neither process start-up nor
+scene building is counted. When N envs give less than N times one, it prints where the time of
+a vector step goes: the envs' own step, the vector machinery (the same vector over idle envs of
+the same spaces) and the rest, waiting for a core (other processes: the load average).
 
     python benchmarks/sim_speed.py [--produce apple,strawberry,banana,lettuce] [--repeats 5]
+                                   [--vector-steps 2000] [--num-envs 2,4]
 """
 
 from __future__ import annotations
@@ -80,20 +86,26 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
     force = 2.0 * inst.mass_kg * 9.81 / (2 * inst.friction)
     env = GraspEnvironment(EpisodeSetup(scene, start, pose, label(name), inst), cfg,
                            control_timestep=control_timestep)
+    bare = GraspEnvironment(env.setup, cfg, control_timestep=control_timestep, record=False)
     trace, (first, warm), controls = _recorded(env, force)
-    held_s, episode_s, rollout_s, loop_s, control_steps = [], [], [], [], 0
+    held_s, episode_s, bare_s, rollout_s, loop_s = [], [], [], [], []
     m, d = scene.model, scene.data
+
+    def stepped(environment) -> tuple[float, int]:
+        t0, n = time.perf_counter(), 0
+        step = environment.reset()
+        while not step.last():
+            step = environment.step(np.array([force]))
+            n += 1
+        return time.perf_counter() - t0, n
+
     for _ in range(repeats):
         t0 = time.perf_counter()
         run_policy(env, HoldForce(force))
         held_s.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        step = env.reset()
-        control_steps = 0
-        while not step.last():
-            step = env.step(np.array([force]))
-            control_steps += 1
-        episode_s.append(time.perf_counter() - t0)
+        seconds, control_steps = stepped(env)
+        episode_s.append(seconds)
+        bare_s.append(stepped(bare)[0])
         t0 = time.perf_counter()
         rollout.rollout(m, d, first, controls[None], initial_warmstart=warm[None])
         rollout_s.append(time.perf_counter() - t0)
@@ -107,32 +119,82 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
     t0 = time.perf_counter()
     ref = find_reference_force(inst)
     ref_s = time.perf_counter() - t0
-    held, ep, roll, loop = (float(np.median(x)) for x in (held_s, episode_s, rollout_s, loop_s))
+    held, ep, bare, roll, loop = (float(np.median(x)) for x in
+                                  (held_s, episode_s, bare_s, rollout_s, loop_s))
     return {"steps": len(controls), "held_s": held, "episode_s": ep, "rollout_s": roll,
             "loop_s": loop, "held_ratio": held / roll, "ratio": ep / roll,
-            "env_steps_per_s": control_steps / ep, "ref_s": ref_s, "ref_evals": ref.evaluations}
+            "bare_ratio": bare / roll, "env_steps_per_s": control_steps / ep, "ref_s": ref_s,
+            "ref_evals": ref.evaluations}
 
 
-def vector_rate(produce: str, num_envs: int, steps: int) -> float:
-    """Control steps per second summed over the environments (reset time included)."""
-    kwargs = dict(produce=produce, record=False)
-    if num_envs == 1:
-        env = gymnasium.make("dfgrasp/Grasp-v0", **kwargs)
-    else:
-        # spawned workers: this process has rendered (a forked EGL context hangs its child)
-        env = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs,
-                                 vectorization_mode="async",
-                                 vector_kwargs={"context": "spawn"}, **kwargs)
+class _Idle(gymnasium.Env):
+    """The Gymnasium env's spaces with no physics: what the vector machinery alone costs."""
+
+    def __init__(self, like: gymnasium.Env, episode_steps: int = 600) -> None:
+        self.observation_space, self.action_space = like.observation_space, like.action_space
+        self._obs, self._n, self._t = self.observation_space.sample(), episode_steps, 0
+
+    def reset(self, *, seed=None, options=None):
+        self._t = 0
+        return self._obs, {}
+
+    def step(self, action):
+        self._t += 1
+        return self._obs, 0.0, self._t >= self._n, False, {}
+
+
+def _steady(env, num_envs: int, steps: int) -> dict[str, float]:
+    """Wall and this process's CPU seconds per step of ``steps`` steps, after a warm-up in
+    which every env ended an episode and reset itself (the vector env's autoreset; a plain
+    env is reset by hand, as a user's loop would)."""
     env.reset(seed=0)
     action = np.full(env.action_space.shape, 3.0)
-    t0 = time.perf_counter()
-    for _ in range(steps):
+    ended = np.zeros(max(num_envs, 1), dtype=bool)
+
+    def step() -> None:
         _, _, terminated, truncated, _ = env.step(action)
-        if num_envs == 1 and (terminated or truncated):
+        if num_envs == 0 and (terminated or truncated):
             env.reset()
-    rate = num_envs * steps / (time.perf_counter() - t0)
+        ended[:] |= np.asarray(terminated)
+
+    while not ended.all():
+        step()
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(steps):
+        step()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     env.close()
-    return rate
+    return {"wall_s": wall / steps, "cpu_s": cpu / steps}
+
+
+def vector_rates(produce: str, num_envs: int, steps: int) -> dict[str, dict[str, float]]:
+    """Steady-state control steps per second: one env (``gymnasium.make``), ``num_envs`` in
+    ``make_vec(..., "async")``, and the same vector over idle envs of the same spaces."""
+    kwargs = dict(produce=produce, record=False)
+    one = _steady(gymnasium.make("dfgrasp/Grasp-v0", **kwargs), 0, steps)
+    # spawned workers: this process has rendered (a forked EGL context hangs its child)
+    vec = _steady(gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs,
+                                     vectorization_mode="async",
+                                     vector_kwargs={"context": "spawn"}, **kwargs),
+                  num_envs, steps)
+    like = gymnasium.make("dfgrasp/Grasp-v0", **kwargs).unwrapped
+    idle = _steady(gymnasium.vector.AsyncVectorEnv([lambda: _Idle(like)] * num_envs,
+                                                   context="spawn"), num_envs, steps)
+    return {"one": one, "vector": vec, "idle": idle}
+
+
+def print_vector(produce: str, num_envs: int, r: dict[str, dict[str, float]],
+                 load: float) -> None:
+    one, vec, idle = (r[k]["wall_s"] for k in ("one", "vector", "idle"))
+    speedup = num_envs * one / vec
+    print(f"gymnasium env steps/s ({produce}, constant grip, steady state after every env's "
+          f"first autoreset): 1 env {1 / one:.0f}, make_vec async {num_envs} envs "
+          f"{num_envs / vec:.0f} ({speedup:.2f}x); {os.cpu_count()} cores, load average "
+          f"{load:.2f} before this run")
+    print(f"  one env step {one * 1e6:.0f} us; a vector step {vec * 1e6:.0f} us: the envs' "
+          f"{one * 1e6:.0f} us side by side, the vector machinery {idle * 1e6:.0f} us (idle "
+          f"envs of the same spaces; main process CPU {r['vector']['cpu_s'] * 1e6:.0f} us a "
+          f"step), the rest {max(vec - one - idle, 0) * 1e6:.0f} us waiting for a core")
 
 
 def main() -> None:
@@ -140,25 +202,31 @@ def main() -> None:
     ap.add_argument("--produce", default="apple,strawberry,banana,lettuce,button-mushroom")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--control-timestep", type=float, default=CONTROL_TIMESTEP_S)
-    ap.add_argument("--vector-steps", type=int, default=1000, help="0 skips the vector figures")
+    ap.add_argument("--vector-steps", type=int, default=2000,
+                    help="steps timed after the warm-up (0 skips the vector figures)")
+    ap.add_argument("--num-envs", type=lambda t: [int(x) for x in t.split(",")], default=[2],
+                    help="vector sizes, comma-separated (default 2)")
     args = ap.parse_args()
+    load = os.getloadavg()
+    print(f"{os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} "
+          "before this run (ratios are of times measured back to back, figures per second "
+          "move with the load)")
     print(f"{'produce':18s} {'steps':>6s} {'held s':>7s} {'stepped s':>10s} {'rollout s':>10s} "
-          f"{'loop s':>8s} {'held ratio':>11s} {'stepped ratio':>14s} {'env steps/s':>12s} "
-          f"{'F_min search s':>15s} {'evals':>6s}")
+          f"{'loop s':>8s} {'held ratio':>11s} {'stepped ratio':>14s} {'no series':>10s} "
+          f"{'env steps/s':>12s} {'F_min search s':>15s} {'evals':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.produce.split(","):
             r = measure(name, Path(tmp), args.repeats, args.control_timestep)
             print(f"{name:18s} {r['steps']:6d} {r['held_s']:7.3f} {r['episode_s']:10.3f} "
                   f"{r['rollout_s']:10.3f} {r['loop_s']:8.3f} {r['held_ratio']:11.2f} "
-                  f"{r['ratio']:14.2f} {r['env_steps_per_s']:12.0f} {r['ref_s']:15.2f} "
+                  f"{r['ratio']:14.2f} {r['bare_ratio']:10.2f} {r['env_steps_per_s']:12.0f} "
+                  f"{r['ref_s']:15.2f} "
                   f"{r['ref_evals']:6d}")
         if args.vector_steps:
             os.environ["DFGRASP_ASSETS_DIR"] = tmp  # the gym env makes its instance there
             name = args.produce.split(",")[0]
-            one = vector_rate(name, 1, args.vector_steps)
-            two = vector_rate(name, 2, args.vector_steps)
-            print(f"gymnasium env steps/s ({name}, constant grip, resets included): "
-                  f"1 env {one:.0f}, make_vec async 2 envs {two:.0f} ({two / one:.2f}x)")
+            for n in args.num_envs:
+                print_vector(name, n, vector_rates(name, n, args.vector_steps), load[0])
 
 
 if __name__ == "__main__":

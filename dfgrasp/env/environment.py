@@ -143,6 +143,13 @@ class GraspTask(base.Task):
             self.perceived, None if setup.frames is None else setup.frames[1].shape)
         self._label = np.int64(LABELS.index(setup.label))
         self._phase = {name: np.int64(i) for i, name in enumerate(PHASES)}
+        # what stays the same over the episode, made once (each observation gets a copy)
+        self._bounds = (float(self._action.minimum[0]), float(self._action.maximum[0]))
+        p = setup.perception
+        self._fixed = {} if not self.perceived else {
+            "perceived_extents": np.array(p.box.extents_m, dtype=np.float64),
+            "perceived_volume": np.array([p.box.volume_m3]),
+            "perceived_points": np.array([float(len(p.points_m))])}
         self.score: EpisodeScore | None = None
         self._reward = 0.0
 
@@ -165,6 +172,12 @@ class GraspTask(base.Task):
         self._slip = self._peak = 0.0
 
     def before_step(self, action, physics: GraspPhysics) -> None:
+        if not self.palm_control and type(action) is np.ndarray and action.shape == (1,):
+            force = float(action[0])  # the common case, checked without building arrays
+            low, high = self._bounds
+            if low <= force <= high:  # False for NaN
+                physics.command, physics.palm_speed = force, 0.0
+                return
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         spec = self._action
         if a.shape != spec.shape or not np.isfinite(a).all():  # NaN fails the bounds too
@@ -206,11 +219,8 @@ class GraspTask(base.Task):
             slip_speed=np.array([ep.slip_track.speed_m_s]),
             label=self._label,
         )
-        if self.perceived:
-            p = self.setup.perception
-            obs["perceived_extents"] = np.array(p.box.extents_m, dtype=np.float64)
-            obs["perceived_volume"] = np.array([p.box.volume_m3])
-            obs["perceived_points"] = np.array([float(len(p.points_m))])
+        for name, value in self._fixed.items():
+            obs[name] = value.copy()
         if self.setup.frames is not None:
             obs["rgb"], obs["depth"] = (f.copy() for f in self.setup.frames)
         return obs

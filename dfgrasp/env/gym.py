@@ -15,8 +15,9 @@ options for learners such as stable-baselines3:
 Spaces follow the dm_env specs: a ``Box`` per float observation and for the action,
 ``Discrete`` for the phase and the label. ``reset(seed=s)`` with a new seed places the item anew
 (``make(..., seed=s)``, logging what it prepares); a reset without a new seed restores the
-settled scene, without rendering or perceiving again. ``info`` carries the ground truth and the outcome
-(`GraspEnvironment.extras`), never the observation.
+settled scene, without rendering or perceiving again. ``info`` carries the ground truth at
+``reset`` and, with the outcome, at the last step (`GraspEnvironment.extras`; empty between,
+where a vector env would merge it every step), never in the observation.
 """
 
 from __future__ import annotations
@@ -78,8 +79,10 @@ class GraspGymEnv(gymnasium.Env):
         if self.env is None:
             raise SimulationError("reset() the environment before step()")
         step = self.env.step(action)
+        # the truth and the outcome at the last step only: a vector env merges every step's
+        # info in its main process, which cost more than a step of the physics
         return (self._obs(step.observation), float(step.reward or 0.0), step.last(), False,
-                self.env.extras())
+                self.env.extras() if step.last() else {})
 
 
 class NormalisedActions(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):

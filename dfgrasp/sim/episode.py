@@ -162,9 +162,10 @@ class GraspEpisode:
         sampled, at = sensors[ends], st.sensors
         qpos = states[:, st.qpos]
         if len(sampled) and self.phase in HOLDING:
-            kept = self._track_slip(np.einsum(  # rel_pos: site_xmat.T @ (com - site)
-                "nkj,nj->nk", sampled[:, at["ep_grasp_axes"]].reshape(-1, 3, 3),
-                st.item_com(qpos[ends], sampled) - sampled[:, at["ep_grasp_pos"]]))
+            # rel_pos: site_xmat.T @ (com - site), the axes' sensor rows being site_xmat.T
+            axes = sampled[:, at["ep_grasp_axes"]].reshape(-1, 3, 3)
+            offset = st.item_com(qpos[ends], sampled) - sampled[:, at["ep_grasp_pos"]]
+            kept = self._track_slip(np.matmul(axes, offset[:, :, None])[:, :, 0])
             if self.slip_track.dropped:  # the episode ends at the step where the item fell
                 ends, sampled = slice(first, first + (kept - 1) * n + 1, n), sampled[:kept]
                 if ends.stop < used:

@@ -6,6 +6,8 @@ tenths of a second); the pad-force peaks, read at every physics step, stay with 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 DROP_DISTANCE_M = 0.03  # object this far from where the pads held it: dropped, episode ends
@@ -31,16 +33,23 @@ class SlipTracker:
         the grasp frame there ((k, 3)): the slip so far, the pad-relative speed over the last
         step (what a tactile slip sensor reads) and a drop, at its step. Returns how many of
         the k steps the episode lived to see."""
-        dist = np.linalg.norm(rel - self.ref, axis=1)
-        over = np.flatnonzero(dist > DROP_DISTANCE_M)
-        k = int(over[0]) + 1 if over.size else len(rel)
-        self.slip_m = max(self.slip_m, float(dist[:k].max()))
-        prev = rel[k - 2] if k > 1 else self.prev
-        self.speed_m_s = (0.0 if prev is None else
-                          float(np.linalg.norm(rel[k - 1] - prev)) / self.control_step_s)
-        self.prev = rel[k - 1]
-        if over.size:
+        # np.linalg.norm's own sums, without its overhead (this runs every control step)
+        diff = rel - self.ref
+        dist = np.sqrt(np.add.reduce(diff * diff, axis=1))
+        k, top = len(rel), float(dist.max())
+        if top > DROP_DISTANCE_M:
+            k = int(np.flatnonzero(dist > DROP_DISTANCE_M)[0]) + 1
+            top = float(dist[:k].max())
             self.dropped = True
+        if top > self.slip_m:
+            self.slip_m = top
+        prev = rel[k - 2] if k > 1 else self.prev
+        if prev is None:
+            self.speed_m_s = 0.0
+        else:
+            step = rel[k - 1] - prev
+            self.speed_m_s = math.sqrt(step.dot(step)) / self.control_step_s
+        self.prev = rel[k - 1]
         return k
 
 

@@ -95,7 +95,8 @@ class Stepper:
                  ) -> np.ndarray:
         """(n, nu) controls: the data's, with these finger and palm (x, y, z) commands."""
         ctrl = np.repeat(self.d.ctrl[None], n, axis=0)
-        ctrl[:, self.fingers] = np.asarray(fingers).reshape(-1, 1) if np.ndim(fingers) else fingers
+        ctrl[:, self.fingers] = (fingers.reshape(-1, 1) if isinstance(fingers, np.ndarray)
+                                 else fingers)
         if palm is not None:
             ctrl[:, self.palm_xyz] = palm
         return ctrl
