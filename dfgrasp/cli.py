@@ -214,6 +214,21 @@ def _add_train(sub) -> None:
                        help="also leave each category out in turn (8 more trainings)")
         if what == "volume":
             _add_workers(t, "trainings at once (each one thread)")
+    grip = tsub.add_parser("grip", help="the rl-grip controller: PPO in the grasp environment "
+                                        "on training instances (needs the rl extra)")
+    grip.add_argument("--steps", type=COUNT, help="training steps, decisions of 50 ms "
+                                                  "(default 300000)")
+    grip.add_argument("--seed", type=INDEX, help="default 0")
+    grip.add_argument("--workers", type=COUNT,
+                      help="training environments, one process each (default 2; part of what "
+                           "a training is: the same command gives the same checkpoint)")
+    grip.add_argument("--seeds-per-type", type=COUNT,
+                      help="training instances per type, seeds 1000.. (default 3)")
+    grip.add_argument("--produce", type=_csv, help="produce types (default: all 26)")
+    grip.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
+    grip.add_argument("--curve", type=Path,
+                      help="learning-curve PNG (default: <runs>/grip/learning_curve.png)")
+    grip.add_argument("--no-progress", action="store_true")
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -359,6 +359,16 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     from dfgrasp.learned.train import train_command
 
+    if args.train_command == "grip":
+        from dfgrasp.learned.grip.train import GripTrainConfig, train_grip_command
+
+        given = {k: getattr(args, k) for k in ("steps", "seed", "workers", "seeds_per_type",
+                                               "produce") if getattr(args, k) is not None}
+        cfg = build(GripTrainConfig, given, where="bench train grip")
+        curve = args.curve if args.curve is not None else (_runs_parent(None) / "grip"
+                                                           / "learning_curve.png")
+        print(train_grip_command(cfg, args.out, curve, progress=not args.no_progress))
+        return 0
     if args.train_command == "grasp":
         from dfgrasp.learned.grasp_net import train_grasp_command
 

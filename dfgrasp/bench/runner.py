@@ -229,6 +229,8 @@ def _run(suite: Suite, run_dir: Path | None, workers: int, limit: int | None, re
         raise ConfigError(f"--limit must be 0 or more episodes, got {limit}")
     models = suite.llm_models()
     check_ready(models)  # a missing key fails here, before any work
+    for name in suite.methods:  # and a missing checkpoint
+        METHODS.get(name).ready()
     # a changed endpoint on resume or an unreachable server fails here too
     used_endpoints = endpoints.prepare(suite, run_dir, allow_endpoint_change)
     refs = suite_refs(suite, asset_root)  # an unknown instance name too

@@ -61,6 +61,8 @@ class Method:
     own_law: bool = False  # the law is part of the method (DeliGrasp): suites cannot swap it
     description: str = ""
     policy: Callable[[GraspPlan, GripperSpec], Policy] = plan_policy
+    # called before a run starts: raises what keeps the method from running (a checkpoint)
+    ready: Callable[[], object] = lambda: None
 
 
 class MethodRegistry(Registry[Method]):

@@ -1,4 +1,5 @@
-"""No ground truth reaches a policy: what the environment observes is what a robot senses.
+"""No ground truth reaches a policy: what the environment observes is what a robot senses,
+and what the learned grip controller (``rl-grip``) reads of it.
 
 Two checks as strict as tests/bench/test_leakage.py: (1) truths that are not physics (the
 crush force, F_min, the catalog volume and density) changed in an instance's meta leave every
@@ -17,7 +18,7 @@ from collections import OrderedDict
 import numpy as np
 import pytest
 
-from dfgrasp.env import HoldForce, SlipStepForce, make
+from dfgrasp.env import HoldForce, SlipStepForce, make, run_policy
 from dfgrasp.env.environment import GraspTask
 from dfgrasp.produce.store import load_instance, write_meta
 from tests.bench.test_leakage import truth_values
@@ -94,3 +95,36 @@ def test_the_scan_catches_a_true_value_planted_in_an_observation(apple_run, monk
     monkeypatch.setattr(GraspTask, "get_observation", planted)
     found = leaks(_observations(env, HoldForce(3.0))[:2], truth_values(env.setup.truth))
     assert ("grip_hint", "weight N", pytest.approx(env.setup.truth.mass_kg * 9.81)) in found
+
+
+def _grip_features(env) -> list[dict]:
+    """What ``rl-grip``'s policy reads over one episode (its actor replaced by a recorder)."""
+    from dfgrasp.learned.grip.controller import GripPolicy
+
+    seen = []
+
+    def act(x):
+        seen.append({"features": x.copy()})
+        return 0.3 + 0.05 * (len(seen) % 3)  # about 3 to 4 N: held through the shake
+
+    run_policy(env, GripPolicy(act, env.setup.perception.box))
+    return seen
+
+
+def test_the_grip_controller_reads_no_true_value_and_no_truth_that_is_not_physics(apple_run,
+                                                                                  assets,
+                                                                                  tmp_path):
+    env, _ = apple_run
+    seen = _grip_features(env)
+    assert len(seen) > 100 and not leaks(seen, truth_values(env.setup.truth))
+    inst = env.setup.truth
+    other = tmp_path / "apple" / inst.directory.name
+    shutil.copytree(inst.directory, other)
+    changed = dataclasses.replace(load_instance(other), crush_force_n=inst.crush_force_n * 3,
+                                  ref_force_n=inst.ref_force_n * 0.5)
+    write_meta(changed, extra={"reference_force": {"force_n": changed.ref_force_n,
+                                                   "version": "ref-2"}})
+    again = _grip_features(make("apple", root=tmp_path))
+    assert len(again) == len(seen)
+    for a, b in zip(seen, again, strict=True):
+        np.testing.assert_array_equal(a["features"], b["features"])
