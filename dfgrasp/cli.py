@@ -217,7 +217,7 @@ def _add_train(sub) -> None:
     grip = tsub.add_parser("grip", help="the rl-grip controller: PPO in the grasp environment "
                                         "on training instances (needs the rl extra)")
     grip.add_argument("--steps", type=COUNT, help="training steps, decisions of 50 ms "
-                                                  "(default 300000)")
+                                                  "(default 400000)")
     grip.add_argument("--seed", type=INDEX, help="default 0")
     grip.add_argument("--workers", type=COUNT,
                       help="training environments, one process each (default 2; part of what "

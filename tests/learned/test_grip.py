@@ -13,6 +13,7 @@ from dfgrasp.errors import ConfigError
 from dfgrasp.learned.grip.controller import FEATURES, GripPolicy, force_of
 from dfgrasp.learned.grip.env import GripTrainEnv, TrainingInstance, training_instances
 from dfgrasp.produce.generate import TRAINING_SEED_BASE
+from dfgrasp.sim.episode import PHASES
 from tests.bench.hermetic import offline_env
 from tests.bench.test_leakage import truth_values
 from tests.env.test_leakage import leaks
@@ -175,5 +176,8 @@ def test_the_policy_decides_every_fifth_step_and_holds_its_force_between():
     forces = [float(policy(obs)[0]) for _ in range(11)]
     assert len(calls) == 3  # steps 0, 5 and 10
     assert forces[:5] == [force_of(-0.5)] * 5 and forces[5:10] == [force_of(-1.0)] * 5
-    assert calls[1][-1] == pytest.approx(-0.5)  # it sees its own last action
+    assert calls[1][-1] == pytest.approx(-0.5)  # it sees its own last command
     assert list(calls[0][6:15]) == [0, 0, 0, 1, 0, 0, 0, 0, 0]  # phase 3 (settle), one-hot
+    lift = {**obs, "phase": np.int64(PHASES.index("lift"))}
+    held = GripPolicy(lambda x: 0.4 if x[-1] < 0 else -0.9, box)  # then tries to loosen
+    assert [float(held(lift)[0]) for _ in range(10)] == [force_of(0.4)] * 10  # it may not

@@ -5,7 +5,8 @@ instances (``np_random``, so seeded by the learner) and restores that instance's
 scene; its grasp environment (`dfgrasp.env.make_from`: placed, rendered and perceived once) is
 made the first time the instance is drawn and kept. A ``step`` is one decision of the
 controller: its force held for ``DECISION_STEPS`` control steps in one
-``GraspEnvironment.repeat``. Observations are `controller.features`; the ground truth is read
+``GraspEnvironment.repeat`` (`controller.command`: it only tightens while the item is held).
+Observations are `controller.features`; the ground truth is read
 only for the reward (and ``info``), never observed:
 
 - ``+HOLD_REWARD`` for each decision that ends in lift, hold or shake (held, not dropped);
@@ -32,7 +33,7 @@ from dfgrasp.env.settings import EnvSettings
 from dfgrasp.env.setup import make_from
 from dfgrasp.errors import ConfigError, DfgraspError
 from dfgrasp.learned.grip.controller import (DECISION_STEPS, INITIAL_ACTION, N_FEATURES,
-                                             features, force_of)
+                                             command, features, force_of)
 from dfgrasp.produce.generate import TRAINING_SEED_BASE
 from dfgrasp.records import Outcome
 from dfgrasp.types import ExecutionConfig
@@ -98,17 +99,20 @@ class GripTrainEnv(gymnasium.Env):
             if k not in self._unusable and (env := self._environment(k)) is not None:
                 break
         self.env, self.index = env, k
-        self.action, self.slip, self.peak = INITIAL_ACTION, 0.0, 0.0
+        self.force, self.slip, self.peak = force_of(INITIAL_ACTION), 0.0, 0.0
         step = env.reset()
+        self.phase = int(step.observation["phase"])
         return self._features(step.observation), {"instance": self.instances[k].ref.name}
 
     def _features(self, observation) -> np.ndarray:
-        return features(observation, self.env.setup.perception.box, self.action)
+        return features(observation, self.env.setup.perception.box, self.force)
 
     def step(self, action):
-        self.action = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1, 1))
+        self.force = command(float(np.asarray(action, dtype=np.float64).reshape(-1)[0]),
+                             self.force, self.phase)
         env = self.env
-        step = env.repeat(np.array([force_of(self.action)]), DECISION_STEPS)
+        step = env.repeat(np.array([self.force]), DECISION_STEPS)
+        self.phase = int(step.observation["phase"])
         ep, truth = env.episode, env.setup.truth
         tolerance = self.cfg.slip_tolerance_m
         slip = min(ep.slip_track.slip_m, tolerance)

@@ -41,7 +41,7 @@ COMMAND_FLAGS = ("steps", "seed", "workers", "seeds_per_type")  # bench train gr
 class GripTrainConfig:
     """PPO and the training set (``bench train grip``'s flags set the first five)."""
 
-    steps: Count = 300_000  # decisions of 50 ms, all environments together
+    steps: Count = 400_000  # decisions of 50 ms, all environments together
     seed: Annotated[int, Field(ge=0)] = 0
     workers: Count = 2  # training environments, one process each
     seeds_per_type: Count = 3
@@ -54,7 +54,7 @@ class GripTrainConfig:
     gae_lambda: Annotated[float, Field(gt=0, le=1)] = 0.95
     ent_coef: Annotated[float, Field(ge=0)] = 0.0
     net: tuple[int, ...] = (64, 64)
-    log_std_init: float = -1.5  # exploration: a std of 0.22 is x2.3 on the force scale
+    log_std_init: float = -2.0  # exploration: a std of 0.14 is x1.7 on the force scale
 
     def command(self) -> str:
         """The `bench train grip` command of this configuration (its flags that differ from
