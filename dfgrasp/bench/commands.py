@@ -175,5 +175,3 @@ def cmd_list(args: argparse.Namespace) -> int:
 
     print(listing.LISTINGS[args.what]())
     return 0
-
-

@@ -17,8 +17,9 @@ a `GraspTask` turns actions into commands and the schedule's sensors into observ
 - Reward: 0 until the last step, then +1 success, -1 crush, 0 slip or no grasp. With
   ``reward="shaped"`` every holding step also pays ``-(slip growth / slip tolerance)`` and
   ``-(peak force growth / crush force)``, so slipping and squeezing cost as they happen.
-- `step` after the last step raises until `reset`; `reset` restores the settled scene, so every
-  episode from one environment with the same actions is the same, bit for bit.
+- `step` on a fresh environment, or after the last step, starts a new episode and ignores its
+  action (as dm_env specifies); `reset` restores the settled scene, so every episode from one
+  environment with the same actions is the same, bit for bit.
 - `repeat(action, n)` is ``n`` steps of one action in one call (to the episode's end by
   default): the same episode, bit for bit, as the loop of `step`, without building the
   observations in between. `run_policy` uses it for a policy that says its action never
@@ -143,6 +144,13 @@ class GraspTask(base.Task):
             self.perceived, None if setup.frames is None else setup.frames[1].shape)
         self._label = np.int64(LABELS.index(setup.label))
         self._phase = {name: np.int64(i) for i, name in enumerate(PHASES)}
+        # what stays the same over the episode, made once (each observation gets a copy)
+        self._bounds = (float(self._action.minimum[0]), float(self._action.maximum[0]))
+        p = setup.perception
+        self._fixed = {} if not self.perceived else {
+            "perceived_extents": np.array(p.box.extents_m, dtype=np.float64),
+            "perceived_volume": np.array([p.box.volume_m3]),
+            "perceived_points": np.array([float(len(p.points_m))])}
         self.score: EpisodeScore | None = None
         self._reward = 0.0
 
@@ -165,6 +173,12 @@ class GraspTask(base.Task):
         self._slip = self._peak = 0.0
 
     def before_step(self, action, physics: GraspPhysics) -> None:
+        if not self.palm_control and type(action) is np.ndarray and action.shape == (1,):
+            force = float(action[0])  # the common case, checked without building arrays
+            low, high = self._bounds
+            if low <= force <= high:  # False for NaN
+                physics.command, physics.palm_speed = force, 0.0
+                return
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         spec = self._action
         if a.shape != spec.shape or not np.isfinite(a).all():  # NaN fails the bounds too
@@ -206,11 +220,8 @@ class GraspTask(base.Task):
             slip_speed=np.array([ep.slip_track.speed_m_s]),
             label=self._label,
         )
-        if self.perceived:
-            p = self.setup.perception
-            obs["perceived_extents"] = np.array(p.box.extents_m, dtype=np.float64)
-            obs["perceived_volume"] = np.array([p.box.volume_m3])
-            obs["perceived_points"] = np.array([float(len(p.points_m))])
+        for name, value in self._fixed.items():
+            obs[name] = value.copy()
         if self.setup.frames is not None:
             obs["rgb"], obs["depth"] = (f.copy() for f in self.setup.frames)
         return obs
@@ -243,12 +254,6 @@ class GraspEnvironment(control.Environment):
         per scene and aims it at each method's perceived grasp)."""
         self.setup = self._task.setup = replace(self.setup, pose=pose)
         self._reset_next_step = True
-
-    def step(self, action):
-        if self._reset_next_step:
-            raise SimulationError("the episode has ended (or never began): call reset() "
-                                  "before step()")
-        return super().step(action)
 
     def repeat(self, action, control_steps: int | None = None):
         """`step` with ``action`` ``control_steps`` times (None: until the episode ends) in

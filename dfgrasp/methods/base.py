@@ -68,6 +68,8 @@ class Method:
     sees: bool = False  # sends the model the camera's crop of the target: needs a vision model
     text_counterpart: str = ""  # a seeing method's method without the image (the report pairs them)
     policy: Callable[[GraspPlan, GripperSpec], Policy] = plan_policy
+    # called before a run starts: raises what keeps the method from running (a checkpoint)
+    ready: Callable[[], object] = lambda: None
 
 
 class MethodRegistry(Registry[Method]):
