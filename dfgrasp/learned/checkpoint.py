@@ -8,12 +8,12 @@ version or input size is refused with the commands that rebuild it, never half-l
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from dfgrasp.errors import ConfigError
+from dfgrasp.learned.checkpoint_file import read_checked
 from dfgrasp.learned.features import HAND_FEATURES, MODEL_POINTS, SCALE
 from dfgrasp.learned.volume_model import build_model
 
@@ -56,27 +56,6 @@ class LoadedModels:
     path: Path
     payload: dict[str, Any]
     models: dict[str, Any]  # name -> torch module in eval mode
-
-
-def read_checked(path: Path, fmt: int, spec: dict[str, Any],
-                 refuse_with: Callable[[Path, str], ConfigError]) -> dict[str, Any]:
-    """The payload of a checkpoint of format ``fmt`` made for inputs ``spec``; anything else
-    is refused through ``refuse_with(path, why)``."""
-    import torch
-
-    if not path.exists():
-        raise refuse_with(path, "does not exist")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for a truncated or foreign file
-        raise refuse_with(path, f"cannot be read ({type(exc).__name__}: {exc})") from None
-    if not isinstance(payload, dict) or payload.get("format") != fmt:
-        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise refuse_with(path, f"is format {found!r}, this code reads format {fmt}")
-    if payload.get("input") != spec:
-        raise refuse_with(path, f"was made for inputs {payload.get('input')}, this code feeds "
-                                f"{spec}")
-    return payload
 
 
 def load_checkpoint(path: Path | None = None) -> LoadedModels:

@@ -24,7 +24,7 @@ import numpy as np
 
 from dfgrasp.errors import ConfigError
 from dfgrasp.geometry import wrap_half_turn
-from dfgrasp.learned.checkpoint import read_checked
+from dfgrasp.learned.checkpoint_file import read_checked
 from dfgrasp.learned.grasp_crop import (CROP_PX, HEIGHT_SCALE_M, NET_PX, SCALE, WIDTH_NORM_PX,
                                         best_rect, preprocess, run_net)
 from dfgrasp.learned.grasp_data import GraspDataset, cornell_corners, load_grasp_dataset

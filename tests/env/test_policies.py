@@ -53,7 +53,10 @@ def test_any_plan_becomes_a_policy_without_special_cases():
     assert adaptive(_obs("hold", 0.001, 1.3))[0] == pytest.approx(2.8)  # no slip felt
     assert adaptive(_obs("shake", 1.0, 1.4))[0] == pytest.approx(3.0)  # capped
     assert HOLDING_PHASES == {PHASES.index(p) for p in ("lift", "hold", "shake")}
-    assert all(METHODS.get(m).policy is plan_policy for m in METHODS.names())
+    # every method holds or steps its plan's force, but the controller learned in the
+    # environment, which brings its own policy
+    assert {m for m in METHODS.names() if METHODS.get(m).policy is not plan_policy} == \
+        {"rl-grip"}
 
 
 def test_a_policy_path_that_does_not_import_names_what_is_valid(tmp_path):

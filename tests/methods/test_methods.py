@@ -18,6 +18,7 @@ from dfgrasp.bench.episodes import InstanceTask, iter_instance
 from dfgrasp.bench.runner import episode_specs
 from dfgrasp.bench.suite import ALL_METHODS, Suite
 from dfgrasp.errors import ConfigError
+from dfgrasp.env.policies import plan_policy
 from dfgrasp.methods import METHODS, MethodContext, MethodSettings
 from dfgrasp.methods.base import law_force
 from dfgrasp.perception import perceive
@@ -65,11 +66,12 @@ def clients(tmp_path_factory):
 
 
 def test_the_registered_methods_and_who_sees_truth():
-    # the methods package's own, then the learned plugin's (it registers from the layer above)
+    # the methods package's own, then the learned plugins' (they register from the layer above)
     assert METHODS.names() == ["fixed-force", "oracle", "paper", "reasoning-only", "deligrasp",
-                               "paper-vlm", "vlm", "learned"]
+                               "paper-vlm", "vlm", "learned", "rl-grip"]
     assert [n for n, m in METHODS.items() if m.sees] == list(SEEING)
-    assert set(ALL_METHODS) == set(METHODS.names()) - set(SEEING)  # what the offline models run
+    # what the offline models run by default; rl-grip ships no checkpoint yet: opt-in
+    assert set(ALL_METHODS) == set(METHODS.names()) - set(SEEING) - {"rl-grip"}
     assert [n for n, m in METHODS.items() if m.needs_truth] == ["oracle"]
     assert sorted(n for n, m in METHODS.items() if m.uses_model) == sorted(AGENTS)
 
@@ -105,9 +107,12 @@ def test_every_method_plans_every_type(produce, generated, scenes, clients):
             plan = method.run(obs, ctx)
             where = (produce, name, model)
             assert isinstance(plan, GraspPlan) and plan.method == name, where
-            assert math.isfinite(plan.force_n) and plan.force_n > 0, where
             assert isinstance(plan.pose, GraspPose) and plan.pose == perception.grasp, where
             assert plan.force_law == method.default_force_law, where
+            if method.policy is not plan_policy:  # a controller decides the force as it goes
+                assert math.isnan(plan.force_n) and plan.estimate is None, where  # (rl-grip)
+                continue
+            assert math.isfinite(plan.force_n) and plan.force_n > 0, where
             est = plan.estimate
             if name == "fixed-force":
                 assert plan.force_n == SETTINGS.fixed_force_n and est is None

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from dfgrasp.errors import ConfigError
-from dfgrasp.learned.checkpoint import read_checked
+from dfgrasp.learned.checkpoint_file import read_checked
 from dfgrasp.learned.grip.controller import (DECISION_STEPS, FEATURES, FORCE_RANGE_N,
                                              INITIAL_ACTION)
 from dfgrasp.sim.episode import CONTROL_TIMESTEP_S

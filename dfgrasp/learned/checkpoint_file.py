@@ -1,0 +1,33 @@
+"""Reading a checkpoint file, the same way for every learned model: a missing, unreadable or
+foreign file, or one of another format or made for other inputs, is refused through the
+model's own message (which names the command that rebuilds it), never half-loaded. Light to
+import: torch loads only when a file is read."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from dfgrasp.errors import ConfigError
+
+
+def read_checked(path: Path, fmt: int, spec: dict[str, Any],
+                 refuse_with: Callable[[Path, str], ConfigError]) -> dict[str, Any]:
+    """The payload of a checkpoint of format ``fmt`` made for inputs ``spec``; anything else
+    is refused through ``refuse_with(path, why)``."""
+    import torch
+
+    if not path.exists():
+        raise refuse_with(path, "does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for a truncated or foreign file
+        raise refuse_with(path, f"cannot be read ({type(exc).__name__}: {exc})") from None
+    if not isinstance(payload, dict) or payload.get("format") != fmt:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise refuse_with(path, f"is format {found!r}, this code reads format {fmt}")
+    if payload.get("input") != spec:
+        raise refuse_with(path, f"was made for inputs {payload.get('input')}, this code feeds "
+                                f"{spec}")
+    return payload
