@@ -68,6 +68,7 @@ nav:
       - Every table and its command: results/index.md
       - Learned volume: learned_volume.md
       - Learned grasp: learned_grasp.md
+      - Learned grip controller: results/grip.md
       - Deformable produce and the damage model: damage_model.md
       - Scaling figures: scaling.md
   - Reference:

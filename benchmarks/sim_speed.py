@@ -167,10 +167,11 @@ def _steady(env, num_envs: int, steps: int) -> dict[str, float]:
     return {"wall_s": wall / steps, "cpu_s": cpu / steps}
 
 
-def vector_rates(produce: str, num_envs: int, steps: int) -> dict[str, dict[str, float]]:
+def vector_rates(produce: str, num_envs: int, steps: int,
+                 control_timestep: float) -> dict[str, dict[str, float]]:
     """Steady-state control steps per second: one env (``gymnasium.make``), ``num_envs`` in
     ``make_vec(..., "async")``, and the same vector over idle envs of the same spaces."""
-    kwargs = dict(produce=produce, record=False)
+    kwargs = dict(produce=produce, record=False, control_timestep=control_timestep)
     one = _steady(gymnasium.make("dfgrasp/Grasp-v0", **kwargs), 0, steps)
     # spawned workers: this process has rendered (a forked EGL context hangs its child)
     vec = _steady(gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs,
@@ -184,10 +185,11 @@ def vector_rates(produce: str, num_envs: int, steps: int) -> dict[str, dict[str,
 
 
 def print_vector(produce: str, num_envs: int, r: dict[str, dict[str, float]],
-                 load: float) -> None:
+                 load: float, control_timestep: float) -> None:
     one, vec, idle = (r[k]["wall_s"] for k in ("one", "vector", "idle"))
     speedup = num_envs * one / vec
-    print(f"gymnasium env steps/s ({produce}, constant grip, steady state after every env's "
+    print(f"gymnasium env steps/s ({produce}, constant grip, {control_timestep * 1000:g} ms "
+          f"steps, steady state after every env's "
           f"first autoreset): 1 env {1 / one:.0f}, make_vec async {num_envs} envs "
           f"{num_envs / vec:.0f} ({speedup:.2f}x); {os.cpu_count()} cores, load average "
           f"{load:.2f} before this run")
@@ -226,7 +228,9 @@ def main() -> None:
             os.environ["DFGRASP_ASSETS_DIR"] = tmp  # the gym env makes its instance there
             name = args.produce.split(",")[0]
             for n in args.num_envs:
-                print_vector(name, n, vector_rates(name, n, args.vector_steps), load[0])
+                print_vector(name, n, vector_rates(name, n, args.vector_steps,
+                                                   args.control_timestep),
+                             load[0], args.control_timestep)
 
 
 if __name__ == "__main__":

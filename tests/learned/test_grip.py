@@ -11,7 +11,7 @@ import pytest
 from dfgrasp.env.instances import ensure, generated_ref
 from dfgrasp.errors import ConfigError
 from dfgrasp.learned.grip.controller import FEATURES, GripPolicy, force_of
-from dfgrasp.learned.grip.env import GripTrainEnv, TrainingInstance, training_instances
+from dfgrasp.learned.grip.env import GripTrainEnv, training_instances
 from dfgrasp.produce.generate import TRAINING_SEED_BASE
 from dfgrasp.sim.episode import PHASES
 from tests.bench.hermetic import offline_env
@@ -86,7 +86,8 @@ def test_training_refuses_the_suites_instances(store):
     with pytest.raises(ConfigError, match="seed >= 1000 only .*refused: lemon-002"):
         training_instances([generated_ref("lemon", 2, store)])
     with pytest.raises(ConfigError, match="refused: apple-000"):
-        GripTrainEnv([TrainingInstance(generated_ref("apple", 0, store), 0)], store)
+        GripTrainEnv([generated_ref("lemon", 1000, store), generated_ref("apple", 0, store)],
+                     store)
 
 
 def test_nothing_the_policy_observes_at_training_is_a_true_value(store):

@@ -56,10 +56,11 @@ def clients(tmp_path_factory):
 
 
 def test_the_registered_methods_and_who_sees_truth():
-    # the methods package's own, then the learned plugin's (it registers from the layer above)
+    # the methods package's own, then the learned plugins' (they register from the layer above)
     assert METHODS.names() == ["fixed-force", "oracle", "paper", "reasoning-only", "deligrasp",
-                               "learned"]
-    assert set(ALL_METHODS) == set(METHODS.names())
+                               "learned", "rl-grip"]
+    # the default suite runs every method but rl-grip, which needs the rl extra
+    assert set(ALL_METHODS) == set(METHODS.names()) - {"rl-grip"}
     assert [n for n, m in METHODS.items() if m.needs_truth] == ["oracle"]
     assert sorted(n for n, m in METHODS.items() if m.uses_model) == sorted(AGENTS)
 
@@ -89,6 +90,9 @@ def test_every_method_plans_every_type(produce, generated, scenes, clients):
             plan = method.run(obs, ctx)
             where = (produce, name, model)
             assert isinstance(plan, GraspPlan) and plan.method == name, where
+            if name == "rl-grip":  # a controller: its force is decided as the episode goes
+                assert math.isnan(plan.force_n) and plan.pose == perception.grasp, where
+                continue
             assert math.isfinite(plan.force_n) and plan.force_n > 0, where
             assert isinstance(plan.pose, GraspPose) and plan.pose == perception.grasp, where
             assert plan.force_law == method.default_force_law, where
@@ -150,7 +154,8 @@ def test_the_runner_hands_ground_truth_to_the_oracle_only(generated, monkeypatch
 
         monkeypatch.setitem(METHODS._items, name, replace(method, run=spy))
     inst = generated["apple"]
-    suite = Suite(produce=("apple",), instances=1, force_laws=("coulomb",))
+    suite = Suite(produce=("apple",), instances=1, force_laws=("coulomb",),
+                  methods=tuple(METHODS.names()))
     specs = episode_specs(suite, [inst])
     rows = list(iter_instance(InstanceTask(inst.directory, "test", tuple(specs), suite)))
     assert [r.key for r in rows] == [s.key for s in specs]

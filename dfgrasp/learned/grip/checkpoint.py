@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 from dfgrasp.errors import ConfigError
-from dfgrasp.learned.checkpoint import read_checked
 from dfgrasp.learned.grip.controller import (DECISION_STEPS, FEATURES, FORCE_RANGE_N,
                                              INITIAL_ACTION)
 from dfgrasp.sim.episode import CONTROL_TIMESTEP_S
@@ -78,6 +77,10 @@ def load_policy(path: Path | None = None):
     """(the SB3 policy in eval mode, the checkpoint's payload)."""
     import numpy as np
     from gymnasium import spaces
+
+    # deferred: the volume checkpoint's module imports perception's open3d, which reading
+    # the methods (this module's registration) must not load
+    from dfgrasp.learned.checkpoint import read_checked
 
     path = checkpoint_path() if path is None else Path(path)
     payload = read_checked(path, CHECKPOINT_FORMAT, input_spec(), refuse)

@@ -6,8 +6,9 @@ the finger gap and velocities, the tactile slip speed, the phase (one-hot), the 
 mass, friction, F_min or crush force. Its action ``a`` in ``[-1, 1]`` is a grip force on a log
 scale from ``FORCE_RANGE_N[0]`` to ``FORCE_RANGE_N[1]`` (`force_of`), held until the next
 decision; while the item is held (lift, hold, shake) the grip only tightens (`command`): a
-loosening there is what drops an item, and per-decision exploration noise loosened it every
-few steps (the first training, without it, held only the items lighter than 0.4 N's worth). `GripPolicy` runs a trained actor as a policy of the environment, so an episode of the
+loosening there is what drops an item, and per-decision exploration noise loosened it every few
+steps (the first training, without this, held only the items of F_min under 0.4 N).
+`GripPolicy` runs a trained actor as a policy of the environment, so an episode of the
 benchmark is, step for step, an episode of training (`dfgrasp.learned.grip.env`, which holds
 each action with ``GraspEnvironment.repeat``).
 """
@@ -23,7 +24,7 @@ from dfgrasp.sim.episode import PHASES
 from dfgrasp.types import OrientedBox
 
 DECISION_STEPS = 5  # control steps of 10 ms a decision is held
-FORCE_RANGE_N = (0.02, 40.0)  # the action's log-scale range; the lightest F_min is ~0.05 N
+FORCE_RANGE_N = (0.02, 40.0)  # the action's log-scale range; the lightest F_min is ~0.02 N
 INITIAL_ACTION = -1.0  # the "last command" of an episode's first decision, on the action scale
 FORCE_FLOOR_N = 0.01  # log scales of zero readings
 SLIP_FLOOR_M_S = 1e-3

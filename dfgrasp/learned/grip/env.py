@@ -2,8 +2,8 @@
 
 `GripTrainEnv` is a Gymnasium env for stable-baselines3. Each ``reset`` picks one of its
 instances (``np_random``, so seeded by the learner) and restores that instance's settled
-scene; its grasp environment (`dfgrasp.env.make_from`: placed, rendered and perceived once) is
-made the first time the instance is drawn and kept. A ``step`` is one decision of the
+scene; its grasp environment (`dfgrasp.env.make_from`: placed with the instance's seed, rendered
+and perceived once) is made the first time the instance is drawn and kept. A ``step`` is one decision of the
 controller: its force held for ``DECISION_STEPS`` control steps in one
 ``GraspEnvironment.repeat`` (`controller.command`: it only tightens while the item is held).
 Observations are `controller.features`; the ground truth is read
@@ -21,7 +21,6 @@ it, and an instance of theirs is refused.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 
 import gymnasium
 import numpy as np
@@ -43,32 +42,24 @@ HOLD_REWARD = 0.01
 OUTCOME_REWARD = {Outcome.SUCCESS: 1.0, Outcome.CRUSH: -2.0}
 
 
-@dataclass(frozen=True)
-class TrainingInstance:
-    """One instance to train on, placed with ``placement_seed``."""
-
-    ref: InstanceRef
-    placement_seed: int
-
-
-def training_instances(refs: list[InstanceRef]) -> list[TrainingInstance]:
-    """``refs`` placed each with its own seed; refused unless every one is a training seed."""
+def training_instances(refs: list[InstanceRef]) -> list[InstanceRef]:
+    """``refs``, refused unless every one is a generated instance of a training seed."""
     clash = sorted(r.name for r in refs if r.seed is None or r.seed < TRAINING_SEED_BASE)
     if clash:
         raise ConfigError(f"the grip controller trains on generated instances of seed >= "
                           f"{TRAINING_SEED_BASE} only (the suites score the seeds below); "
                           f"refused: {', '.join(clash)}")
-    return [TrainingInstance(r, r.seed) for r in refs]
+    return list(refs)
 
 
 class GripTrainEnv(gymnasium.Env):
     metadata = {"render_modes": []}
 
-    def __init__(self, instances: list[TrainingInstance], root=None,
+    def __init__(self, instances: list[InstanceRef], root=None,
                  cfg: ExecutionConfig | None = None) -> None:
         if not instances:
             raise ConfigError("the grip controller needs at least one training instance")
-        self.instances = training_instances([i.ref for i in instances])
+        self.instances = training_instances(instances)
         self.root, self.cfg = root, cfg or ExecutionConfig()
         self.observation_space = spaces.Box(-np.inf, np.inf, (N_FEATURES,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
@@ -78,14 +69,13 @@ class GripTrainEnv(gymnasium.Env):
 
     def _environment(self, k: int):
         if k not in self._envs:
-            inst = self.instances[k]
-            s = EnvSettings(produce=inst.ref.produce, instance=inst.ref.seed,
-                            seed=inst.placement_seed, root=self.root, cfg=self.cfg,
-                            record=False)
+            ref = self.instances[k]  # placed with its own seed
+            s = EnvSettings(produce=ref.produce, instance=ref.seed, seed=ref.seed,
+                            root=self.root, cfg=self.cfg, record=False)
             try:
                 self._envs[k] = make_from(s)
             except DfgraspError as exc:  # e.g. perception found no grasp there
-                log.warning("%s: left out of training: %s", inst.ref.name, exc)
+                log.warning("%s: left out of training: %s", ref.name, exc)
                 self._unusable.add(k)
                 return None
         return self._envs[k]
@@ -102,7 +92,7 @@ class GripTrainEnv(gymnasium.Env):
         self.force, self.slip, self.peak = force_of(INITIAL_ACTION), 0.0, 0.0
         step = env.reset()
         self.phase = int(step.observation["phase"])
-        return self._features(step.observation), {"instance": self.instances[k].ref.name}
+        return self._features(step.observation), {"instance": self.instances[k].name}
 
     def _features(self, observation) -> np.ndarray:
         return features(observation, self.env.setup.perception.box, self.force)
@@ -123,6 +113,6 @@ class GripTrainEnv(gymnasium.Env):
         if step.last():
             outcome = env.score.outcome
             reward += OUTCOME_REWARD.get(outcome, 0.0)
-            info = {"outcome": outcome.value, "instance": self.instances[self.index].ref.name,
+            info = {"outcome": outcome.value, "instance": self.instances[self.index].name,
                     "peak_over_crush": ep.peak / truth.crush_force_n}
         return self._features(step.observation), float(reward), step.last(), False, info

@@ -24,10 +24,10 @@ from pydantic import Field
 from tqdm import tqdm
 
 from dfgrasp.config import settings
-from dfgrasp.env.instances import ensure, generated_ref
+from dfgrasp.env.instances import InstanceRef, ensure, generated_ref
 from dfgrasp.env.settings import ProduceName
 from dfgrasp.learned.grip.checkpoint import (PACKAGED, policy_kwargs, save_checkpoint, sb3)
-from dfgrasp.learned.grip.env import GripTrainEnv, TrainingInstance, training_instances
+from dfgrasp.learned.grip.env import GripTrainEnv, training_instances
 from dfgrasp.produce.catalog import catalog
 from dfgrasp.produce.generate import TRAINING_SEED_BASE
 from dfgrasp.provenance import versions
@@ -73,7 +73,7 @@ def training_refs(cfg: GripTrainConfig, root: Path | None = None):
     return [generated_ref(t, s, root) for t in types for s in seeds]
 
 
-def _env(instances: list[TrainingInstance], root: Path | None) -> GripTrainEnv:
+def _env(instances: list[InstanceRef], root: Path | None) -> GripTrainEnv:
     import torch  # deferred: a worker process's own torch, single-threaded like the learner's
 
     torch.set_num_threads(1)
