@@ -70,7 +70,7 @@ def test_the_registered_methods_and_who_sees_truth():
     assert METHODS.names() == ["fixed-force", "oracle", "paper", "reasoning-only", "deligrasp",
                                "paper-vlm", "vlm", "learned", "rl-grip"]
     assert [n for n, m in METHODS.items() if m.sees] == list(SEEING)
-    # what the offline models run by default; rl-grip ships no checkpoint yet: opt-in
+    # what the offline models run by default; rl-grip needs the rl extra: opt-in
     assert set(ALL_METHODS) == set(METHODS.names()) - set(SEEING) - {"rl-grip"}
     assert [n for n, m in METHODS.items() if m.needs_truth] == ["oracle"]
     assert sorted(n for n, m in METHODS.items() if m.uses_model) == sorted(AGENTS)
