@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+from tqdm import tqdm
 
 from dfgrasp.env.flex_probes import SQUEEZE, squeeze
 from dfgrasp.errors import ConfigError, SimulationError
@@ -96,8 +97,6 @@ def check_types(types: tuple[str, ...] | None) -> None:
 def calibrate(types: list[str] | None = None, seeds: int = 3, workers: int = 1,
               progress: bool = True) -> list[Reading]:
     """The readings of seeds 0 .. ``seeds`` - 1 of every deformable type (or ``types``)."""
-    from tqdm import tqdm
-
     types = elastic.deformable_types() if types is None else types
     jobs = [(t, s) for t in types for s in range(seeds)]
     bar = tqdm(total=len(jobs), desc="pinched instances", unit="inst", disable=not progress)

@@ -46,6 +46,17 @@ def copy_instances(generated: dict[str, ProduceInstance], types: list[str],
     return out
 
 
+def fresh_run(root: Path, generated: dict[str, ProduceInstance], suite, **options):
+    """``suite`` run offline into ``root/fresh`` on copies of the session's seed-0 instances
+    of its types (in ``root/assets``); returns the run's outcome."""
+    from dfgrasp.bench.runner import run
+
+    with pytest.MonkeyPatch.context() as mp:
+        offline_env(mp, root)
+        copy_instances(generated, list(suite.produce), root / "assets")
+        return run(suite, root / "fresh", progress=False, asset_root=root / "assets", **options)
+
+
 def without_wall_time(row: dict) -> dict:
     return {k: v for k, v in row.items() if k not in WALL_TIME_FIELDS}
 

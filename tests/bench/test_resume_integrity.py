@@ -17,7 +17,7 @@ from dfgrasp.bench.runner import run
 from dfgrasp.bench.suite import Suite, suite_of_run
 from dfgrasp.errors import ConfigError
 from dfgrasp.learned import checkpoint
-from tests.bench.hermetic import by_key, copy_instances, offline_env
+from tests.bench.hermetic import by_key, fresh_run, offline_env
 
 # one instance, two methods, the offline model and one law: two episodes
 SMALL = Suite(name="small", produce=("strawberry",), instances=1, models=("table",),
@@ -27,11 +27,7 @@ SMALL = Suite(name="small", produce=("strawberry",), instances=1, models=("table
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory, generated):
     root = tmp_path_factory.mktemp("resume")
-    with pytest.MonkeyPatch.context() as mp:
-        offline_env(mp, root)
-        assets = root / "assets"
-        copy_instances(generated, list(SMALL.produce), assets)
-        run(SMALL, root / "fresh", progress=False, asset_root=assets)
+    fresh_run(root, generated, SMALL)
     return root
 
 

@@ -27,7 +27,7 @@ from dfgrasp.cli import main
 from dfgrasp.errors import CredentialsError
 from dfgrasp.paths import REPO_ROOT
 from dfgrasp.produce.store import load_instance
-from tests.bench.hermetic import by_key, calls_by_episode, copy_instances, offline_env
+from tests.bench.hermetic import by_key, calls_by_episode, fresh_run, offline_env
 from tests.reasoning.conftest import FakeServer, Scripted
 
 TINY = Suite(name="tiny", produce=("strawberry", "apple"), instances=1, models=("table",),
@@ -51,12 +51,8 @@ EXECUTED = {"success", "slip", "crush"}
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory, generated):
     root = tmp_path_factory.mktemp("runner")
-    with pytest.MonkeyPatch.context() as mp:
-        offline_env(mp, root)
-        assets = root / "assets"
-        copy_instances(generated, list(TINY.produce), assets)
-        outcome = run(TINY, root / "fresh", workers=1, progress=False, asset_root=assets)
-    return SimpleNamespace(assets=assets, fresh=root / "fresh", outcome=outcome,
+    outcome = fresh_run(root, generated, TINY, workers=1)
+    return SimpleNamespace(assets=root / "assets", fresh=root / "fresh", outcome=outcome,
                            rows=read_rows(root / "fresh"), calls=read_calls(root / "fresh"))
 
 
