@@ -28,6 +28,7 @@ from dfgrasp.readers import read_jsonl
 from dfgrasp.records import EpisodeResult
 from dfgrasp.redact import redact_data
 from dfgrasp.types import Message, PromptImage
+from dfgrasp.writers import write_atomic
 
 SCHEMA_VERSION = 1
 EPISODES_FILE = "episodes.jsonl"
@@ -179,9 +180,7 @@ def _drop_lines(path: Path, drop, keep: Path | None = None) -> int:
             with open(keep, "ab") as fh:
                 fh.write(b"".join(line if line.endswith(b"\n") else line + b"\n"
                                   for line in dropped))
-        tmp = path.with_suffix(".tmp")
-        tmp.write_bytes(b"".join(kept))
-        tmp.replace(path)
+        write_atomic(path, b"".join(kept))
     return len(dropped)
 
 
@@ -225,12 +224,7 @@ class EpisodeWriter:
         if path.exists():  # the same crop, asked again (another agent, law or resume)
             return
         path.parent.mkdir(exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        with open(tmp, "wb") as fh:
-            fh.write(image.png)
-            fh.flush()
-            os.fsync(fh.fileno())
-        tmp.replace(path)
+        write_atomic(path, image.png, durable=True)
 
     def close(self, discard: bool = False) -> None:
         """Close both files; ``discard``: after a failed write, drop what could not be flushed

@@ -21,6 +21,7 @@ from dfgrasp.errors import ConfigError
 from dfgrasp.provenance import git_commit, versions
 from dfgrasp.readers import read_json
 from dfgrasp.redact import redact_data
+from dfgrasp.writers import write_atomic
 
 RUN_FILE = "run.json"
 EXPECTED_FILE = "expected.txt"  # the key of every episode of the complete run, one a line
@@ -30,9 +31,7 @@ REFUSED_KEY = "scans_refused"  # run.json: the suite's scans that could not be i
 
 def _write_json(path: Path, doc: dict[str, Any]) -> None:
     """Write ``doc`` atomically, credentials redacted (a last line of defence for run.json)."""
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(redact_data(doc), indent=2, sort_keys=True) + "\n")
-    tmp.replace(path)
+    write_atomic(path, json.dumps(redact_data(doc), indent=2, sort_keys=True) + "\n")
 
 
 def write_run_json(run_dir: Path, suite: Any, argv: list[str] | None = None,
@@ -83,9 +82,7 @@ def set_expected(run_dir: Path, keys: list[str]) -> None:
     """Record the episodes of the complete run: their keys in ``expected.txt``, the one source
     a report counts against, and their number in ``run.json``."""
     path = Path(run_dir) / EXPECTED_FILE
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text("".join(f"{key}\n" for key in keys))
-    tmp.replace(path)
+    write_atomic(path, "".join(f"{key}\n" for key in keys))
     _update_run_json(run_dir, "episodes_expected", len(keys))
 
 

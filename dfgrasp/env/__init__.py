@@ -26,5 +26,5 @@ if GYM_ID not in gymnasium.registry:
     gymnasium.register(id=GYM_ID, entry_point="dfgrasp.env.gym:make_gym_env")
 
 __all__ = ["GYM_ID", "LABELS", "OBSERVATIONS", "PERCEIVED", "EnvSettings", "EpisodeSetup",
-           "GraspEnvironment", "GymSettings", "HoldForce", "SlipStepForce", "load_policy_factory",
-           "make", "make_from", "plan_policy", "prepare_scene", "run_policy"]
+           "GraspEnvironment", "GymSettings", "HoldForce", "SlipStepForce", "hold",
+           "load_policy_factory", "make", "make_from", "plan_policy", "prepare_scene", "run_policy"]

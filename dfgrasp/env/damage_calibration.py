@@ -31,6 +31,7 @@ from dfgrasp.scoring.damage import RATIOS_FILE, ModelRatio, crush_pinch
 from dfgrasp.sim.deformable import RESOLUTION
 from dfgrasp.tables import Table
 from dfgrasp.types import ExecutionConfig, ProduceInstance
+from dfgrasp.writers import write_atomic
 
 YAW_OFFSETS_RAD = (0.0, np.pi / 8, np.pi / 4)
 DIGITS = 2  # the turns alone move a reading by 10-80% (docs/damage_model.md): finer is noise
@@ -146,8 +147,5 @@ def write_ratios(readings: list[Reading], seeds: int, path: Path = RATIOS_FILE) 
            "ratios": {t: ratios[t] for t in sorted(ratios, key=lambda t: (
                order.index(t) if t in order else len(order), t))}}
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    tmp.replace(path)
-    return path
+    return write_atomic(path, json.dumps(doc, indent=2) + "\n")
 

@@ -15,6 +15,7 @@ from dfgrasp.errors import AssetError, UnknownNameError
 from dfgrasp.paths import produce_dir
 from dfgrasp.readers import read_json
 from dfgrasp.types import MassProperties, ProduceInstance, VisualPart
+from dfgrasp.writers import write_atomic
 
 META_SCHEMA_VERSION = 1
 META_FILE = "meta.json"
@@ -76,10 +77,7 @@ def write_meta(inst: ProduceInstance, extra: dict[str, Any] | None = None) -> Pa
     kept = {k: v for k, v in previous.items() if k not in known}
     meta = {**kept, **to_meta(inst, extra)}
     text = json.dumps(_round(meta), indent=2, sort_keys=True) + "\n"
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
+    return write_atomic(path, text)
 
 
 def read_meta(directory: Path) -> dict[str, Any]:

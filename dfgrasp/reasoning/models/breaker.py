@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import tempfile
 import threading
 from collections.abc import Iterator
@@ -25,6 +24,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from dfgrasp.errors import ModelUnreachableError
+from dfgrasp.writers import write_atomic
 
 
 class Breakers:
@@ -88,11 +88,8 @@ class Breakers:
         path = self._path(model)
         if path.exists():
             return  # another process opened it first; its reason stands
-        # Written to a temporary file and renamed, so another process never reads half of it.
-        fd, tmp = tempfile.mkstemp(dir=self.folder, suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump({"model": model, "reason": reason}, fh)
-        os.replace(tmp, path)
+        # Atomic, so another process never reads half of it.
+        write_atomic(path, json.dumps({"model": model, "reason": reason}))
 
 
 _active = Breakers()
