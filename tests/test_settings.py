@@ -10,6 +10,7 @@ from dfgrasp.bench.suite import ExecutorSettings, PerceptionSettings, Suite, Tol
 from dfgrasp.config import build
 from dfgrasp.errors import ConfigError, UnknownNameError
 from dfgrasp.learned.grasp_data import GraspDatasetSpec
+from dfgrasp.methods import MethodSettings
 from dfgrasp.reasoning.models import ClientSettings
 from dfgrasp.types import ExecutionConfig
 
@@ -33,6 +34,11 @@ from dfgrasp.types import ExecutionConfig
     (lambda: GraspDatasetSpec(types=("apple",), seeds=(1000,), candidates=0),
      "GraspDatasetSpec: candidates = 0: must be >= 1"),
     (lambda: ExecutorSettings("process", "h:1"), "a Ray address (h:1) needs the ray executor"),
+    (lambda: MethodSettings(image_px=5), "MethodSettings: image_px = 5: must be >= 64 and <= 2048"),
+    (lambda: MethodSettings(samples=0), "samples = 0: must be >= 1 and <= 64"),
+    (lambda: MethodSettings(temperature=-1.0), "temperature = -1.0: must be >= 0 and <= 2"),
+    (lambda: MethodSettings(fixed_force_n=-5.0), "fixed_force_n = -5.0: must be > 0"),
+    (lambda: MethodSettings(deligrasp_max_factor=0.5), "deligrasp_max_factor = 0.5: must be >= 1"),
 ])
 def test_a_setting_made_in_python_is_refused_like_one_from_a_file(make, message):
     with pytest.raises(ConfigError) as exc:

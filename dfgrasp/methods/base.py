@@ -17,30 +17,33 @@ from typing import Annotated, Any
 
 from pydantic import Field
 
+from dfgrasp.config import settings
 from dfgrasp.env.policies import Policy, load_policy_factory, plan_policy
 from dfgrasp.errors import NoGraspError
 from dfgrasp.reasoning.force_laws import force_for
 from dfgrasp.reasoning.images import LONG_SIDE_PX, MAX_LONG_SIDE_PX, MIN_LONG_SIDE_PX
 from dfgrasp.registry import Registry
-from dfgrasp.types import (GraspPlan, GraspPose, GripperSpec, Observation, Perception,
+from dfgrasp.types import (GraspPlan, GraspPose, GripperSpec, Observation, Perception, Positive,
                            ProduceInstance)
 
 POLICY_PREFIX = "policy:"
 
 
-@dataclass(frozen=True)
+@settings
 class MethodSettings:
-    """Per-suite knobs of the methods (``[methods]`` in a suite file)."""
+    """Per-suite knobs of the methods (``[method_settings]`` in a suite file), each checked on
+    construction against its range, from a suite file or from Python alike."""
 
     estimator: str = "obb"  # volume estimator the paper method feeds its agents
     learned_estimator: str = "learned"  # the learned method's: "learned" or "learned-fused"
-    samples: int = 1  # reasoning samples per question, averaged
-    temperature: float = 0.0
-    fixed_force_n: float = 5.0  # the naive baseline's one force for everything
-    coulomb_safety: float = 1.5  # safety factor of the coulomb force law
-    deligrasp_step_fraction: float = 0.2  # force added on each detected slip, x initial force
-    deligrasp_max_factor: float = 3.0  # adaptive force never exceeds this x initial force
-    deligrasp_slip_speed_m_s: float = 0.01  # pad-relative speed that counts as slip
+    samples: Annotated[int, Field(ge=1, le=64)] = 1  # reasoning samples per question, averaged
+    temperature: Annotated[float, Field(ge=0, le=2)] = 0.0  # the providers' range
+    fixed_force_n: Positive = 5.0  # the naive baseline's one force for everything
+    coulomb_safety: Positive = 1.5  # safety factor of the coulomb force law
+    deligrasp_step_fraction: Positive = 0.2  # force added on each detected slip, x initial force
+    # adaptive force never exceeds this x initial force (1: never raised)
+    deligrasp_max_factor: Annotated[float, Field(ge=1)] = 3.0
+    deligrasp_slip_speed_m_s: Positive = 0.01  # pad-relative speed that counts as slip
     # long side in pixels of the crop the vision methods send, the same for every provider
     image_px: Annotated[int, Field(ge=MIN_LONG_SIDE_PX, le=MAX_LONG_SIDE_PX)] = LONG_SIDE_PX
 
