@@ -7,9 +7,8 @@ and returns an :class:`LLMClient` over the right provider. Offline models (``tab
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from dfgrasp.paths import cache_dir as default_cache_dir
 from dfgrasp.reasoning.models.cache import ResponseCache
@@ -39,39 +38,19 @@ __all__ = [
 ]
 
 
-def get_client(
-    name: str,
-    *,
-    cache_dir: Path | None = None,
-    use_cache: bool = True,
-    timeout_s: float = 60.0,
-    max_retries: int = 4,
-    breaker_threshold: int = 5,
-    concurrency: int = 4,
-    backoff_base_s: float = 1.0,
-    backoff_max_s: float = 60.0,
-    sleep: Callable[[float], None] = time.sleep,
-) -> LLMClient:
+def get_client(name: str, *, cache_dir: Path | None = None, use_cache: bool = True,
+               **options: Any) -> LLMClient:
     """A client for model ``name``; raises CredentialsError or UnknownNameError before any request.
 
     Replies are cached under ``cache_dir`` (default ``dfgrasp.paths.cache_dir() / "llm"``).
+    ``options`` are the client's own (``timeout_s``, ``max_retries``, ``breaker_threshold``,
+    ``concurrency``, the backoff, ``sleep``): :class:`LLMClient` holds their defaults.
     """
     endpoint = resolve(name)
     cache = None
     if use_cache:
         cache = ResponseCache(Path(cache_dir) if cache_dir else default_cache_dir() / "llm")
-    return LLMClient(
-        endpoint,
-        _provider(endpoint),
-        cache=cache,
-        timeout_s=timeout_s,
-        max_retries=max_retries,
-        breaker_threshold=breaker_threshold,
-        concurrency=concurrency,
-        backoff_base_s=backoff_base_s,
-        backoff_max_s=backoff_max_s,
-        sleep=sleep,
-    )
+    return LLMClient(endpoint, _provider(endpoint), cache=cache, **options)
 
 
 _shared: dict[str, tuple[tuple, LLMClient]] = {}
