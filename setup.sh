@@ -22,6 +22,6 @@ PYTHON="${PYTHON:-python3}"
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 # torch first, pinned: 2.13.0 installs as the CPU build (about 870 MB); an unpinned torch
-# resolves to a CUDA build and gigabytes of CUDA libraries. README: how to use a GPU build.
+# resolves to a CUDA build and gigabytes of CUDA libraries. docs/guides/learned.md: how to use a GPU build.
 .venv/bin/python -m pip install -q "torch==2.13.0"
 .venv/bin/python -m pip install -q -e ".[viz,dev,ray,docs,rl]"

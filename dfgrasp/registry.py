@@ -1,4 +1,5 @@
-"""One registry pattern for models, produce, methods, estimators, detectors and suites.
+"""One registry pattern for models, produce types, methods, force laws, scenes, detectors, volume
+estimators and grasp planners.
 
 A duplicate name raises; an unknown name raises listing the known ones; aliases resolve to
 their canonical name.

@@ -1,8 +1,8 @@
 """Grasp methods, each a registered function ``Observation -> GraspPlan``.
 
 Importing this package registers: ``paper`` (perception-fusion), ``reasoning-only``,
-``deligrasp``, ``fixed-force`` and ``oracle``; layers above add theirs through the registry's
-plugins (``learned``, from ``dfgrasp.learned``).
+``deligrasp``, ``paper-vlm``, ``vlm``, ``fixed-force`` and ``oracle``; layers above add theirs
+through the registry's plugins (``learned`` and ``rl-grip``, from ``dfgrasp.learned``).
 """
 
 from dfgrasp.methods import baselines, llm  # noqa: F401  (registration)
