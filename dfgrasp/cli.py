@@ -60,6 +60,9 @@ def _above(low: float, or_equal: bool = False):
 _positive = _above(0)
 
 
+DESCRIPTION = ("The dfgrasp benchmark: run suites, report, compare and check runs, manage produce "
+               "instances, build datasets and train the learned stages. `bench COMMAND -h` "
+               "describes each command.")
 COUNT = _at_least(1)  # instances, workers, attempts, epochs ...
 INDEX = _at_least(0)  # seeds, limits
 
@@ -68,8 +71,9 @@ def _default_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 8))
 
 
-def _add_workers(p: argparse.ArgumentParser, helptext: str | None = None) -> None:
-    p.add_argument("--workers", type=COUNT, default=_default_workers(), help=helptext)
+def _add_workers(p: argparse.ArgumentParser, helptext: str = "worker processes") -> None:
+    p.add_argument("--workers", type=COUNT, default=_default_workers(),
+                   help=f"{helptext} (default: the machine's CPU count, at most 8)")
 
 
 def _add_executor(p: argparse.ArgumentParser) -> None:
@@ -99,15 +103,20 @@ def _add_run(sub) -> None:
     run = sub.add_parser("run", help="run a benchmark suite")
     run.add_argument("--suite", help="suite name or TOML path (default: default)")
     run.add_argument("--models", type=_csv, help="LLMs, comma-separated (default: offline `table`)")
-    run.add_argument("--methods", type=_csv, help="grasp methods, comma-separated")
-    run.add_argument("--force-laws", type=_csv, help="force laws to compare, comma-separated")
+    run.add_argument("--methods", type=_csv,
+                     help="grasp methods, comma-separated (default: the suite's; "
+                          "`bench list methods`)")
+    run.add_argument("--force-laws", type=_csv,
+                     help="force laws to compare, comma-separated (default: the suite's)")
     run.add_argument("--policy", action="append", metavar="MODULE:FUNCTION",
                      help="a user policy factory make_policy(label, perception) -> policy "
                           "(also path/to/file.py:FUNCTION; repeatable); runs beside --methods, "
                           "alone without it")
     _add_selection(run)
     _add_names(run)
-    run.add_argument("--seed", type=INDEX)
+    run.add_argument("--seed", type=INDEX,
+                     help="the suite's seed, from which each episode's is drawn (default: the "
+                          "suite's, 0)")
     run.add_argument("--scene", help="tabletop or clutter")
     run.add_argument("--grasp-planner", choices=["geometric", "learned"],
                      help="grasp stage: the geometric planner (default) or the GG-CNN")
@@ -117,13 +126,13 @@ def _add_run(sub) -> None:
     _add_executor(run)
     run.add_argument("--record", action="store_true", help="write a rerun .rrd per episode")
     run.add_argument("--out", type=Path,
-                     help="parent folder of run folders (default: ./runs in a checkout, else "
-                          "$DFGRASP_RUNS_DIR or ~/.local/share/dfgrasp/runs)")
+                     help="parent folder of run folders (default: $DFGRASP_RUNS_DIR, else ./runs "
+                          "in a checkout, else ~/.local/share/dfgrasp/runs)")
     run.add_argument("--limit", type=INDEX, help="run at most N (pending) episodes")
     run.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR")
     run.add_argument("--allow-errors", action="store_true",
                      help="exit 0 even when episodes ended as error (default: exit 1)")
-    run.add_argument("--no-progress", action="store_true")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
     llm = run.add_argument_group("LLM servers (default: the suite's [llm] table)")
     llm.add_argument("--llm-timeout", type=_positive, metavar="S", dest="llm_timeout_s",
                      help="seconds to wait for one HTTP answer (default 60)")
@@ -159,7 +168,8 @@ def _add_runs_tools(sub) -> None:
     view = sub.add_parser("view", help="open an episode's rerun recording")
     view.add_argument("run_dir", type=Path)
     view.add_argument("episode", nargs="?", help="episode key or a substring of it")
-    lst = sub.add_parser("list", help="list produce, models, methods, suites, force laws")
+    lst = sub.add_parser("list", help="list produce, models, methods, suites, force laws, "
+                                      "estimators, detectors or the stored instances")
     lst.add_argument("what", choices=["produce", "models", "methods", "suites", "force-laws",
                                       "estimators", "detectors", "instances"])
 
@@ -194,7 +204,8 @@ def _add_assets(sub) -> None:
 
 
 def _add_dataset(sub) -> None:
-    data = sub.add_parser("dataset", help="build a training set for a learned estimator")
+    data = sub.add_parser("dataset",
+                          help="build a training set for a learned stage (volume, grasp)")
     dsub = data.add_subparsers(dest="dataset_command", required=True)
     dvol = dsub.add_parser("volume", help="clouds and true volumes of generated produce")
     dgr = dsub.add_parser("grasp", help="depth crops and simulator-labelled pinch rectangles")
@@ -208,7 +219,7 @@ def _add_dataset(sub) -> None:
         p.add_argument("--seed-base", type=INDEX, help="first instance seed (default 1000)")
         _add_workers(p)
         _add_executor(p)
-        p.add_argument("--no-progress", action="store_true")
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
     dvol.add_argument("--placements", type=COUNT, default=8,
                       help="observations per instance: placements and yaws in one scene (default 8)")
     dgr.add_argument("--scenes", type=_csv, default=("tabletop", "clutter"),
@@ -220,7 +231,8 @@ def _add_dataset(sub) -> None:
 
 
 def _add_train(sub) -> None:
-    train = sub.add_parser("train", help="train a learned estimator")
+    train = sub.add_parser("train", help="train a learned stage: the volume models, the grasp "
+                                          "network or the rl-grip controller")
     tsub = train.add_subparsers(dest="train_command", required=True)
     for what, helptext in (("volume", "the learned volume models on a volume dataset"),
                            ("grasp", "the GG-CNN grasp network on a grasp dataset")):
@@ -228,7 +240,7 @@ def _add_train(sub) -> None:
         t.add_argument("--data", type=Path, required=True, help=f"folder from `bench dataset {what}`")
         t.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
         t.add_argument("--epochs", type=COUNT, help="training epochs (default: the config's)")
-        t.add_argument("--seed", type=INDEX, default=0)
+        t.add_argument("--seed", type=INDEX, default=0, help="default 0")
         t.add_argument("--loco", action="store_true",
                        help="also leave each category out in turn (8 more trainings)")
         if what == "volume":
@@ -247,7 +259,7 @@ def _add_train(sub) -> None:
     grip.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
     grip.add_argument("--curve", type=Path,
                       help="learning-curve PNG (default: <runs>/grip/learning_curve.png)")
-    grip.add_argument("--no-progress", action="store_true")
+    grip.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _add_calibrate(sub) -> None:
@@ -262,11 +274,11 @@ def _add_calibrate(sub) -> None:
     dmg.add_argument("--out", type=Path,
                      help="ratio file (default: the packaged one, which the scoring reads)")
     _add_workers(dmg)
-    dmg.add_argument("--no-progress", action="store_true")
+    dmg.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="bench", description=__doc__)
+    ap = argparse.ArgumentParser(prog="bench", description=DESCRIPTION)
     sub = ap.add_subparsers(dest="command", required=True)
     for add in (_add_run, _add_runs_tools, _add_assets, _add_dataset, _add_train,
                 _add_calibrate):
