@@ -1,6 +1,7 @@
 # The documentation site: `mkdocs build --strict` (tests/test_docs.py runs it).
 # Nothing is fetched at build or view time: no social or privacy plugin, no web fonts,
-# pictures are PNGs made by scripts in the repository (benchmarks/doc_images.py).
+# pictures are PNGs made by commands in the repository (benchmarks/doc_images.py; the grip
+# controller's learning curve by `bench train grip`).
 site_name: dfgrasp
 site_description: A MuJoCo benchmark for damage-free robotic grasping of delicate produce
 docs_dir: docs
