@@ -50,6 +50,12 @@ class MethodSettings:
 
 @dataclass(frozen=True)
 class MethodContext:
+    """What a method's ``run`` is handed beside the observation, for one episode: the model
+    name and its client (None for a method that asks no model), ``perceive`` (the episode's
+    perception, computed once however often it is called), the episode's force law (None for
+    a method with its own force), the suite's ``[method_settings]``, the episode's seed, and
+    the instance's ground truth only for a method registered with ``needs_truth=True``."""
+
     model: str
     client: Any  # dfgrasp.reasoning LLM client; None for methods that ask no model
     perceive: Callable[[Observation], Perception]
@@ -61,6 +67,17 @@ class MethodContext:
 
 @dataclass(frozen=True)
 class Method:
+    """A registered grasp method (``METHODS.add(name, Method(...))``): ``run(obs, ctx)``
+    returns its `GraspPlan` (a pose and a planned force), ``policy(plan, gripper)`` the policy
+    that executes it (default `plan_policy`: the force held, or stepped up on slip), and
+    ``ready()`` raises, before a run starts, what keeps the method from running (a missing
+    checkpoint). ``uses_model``: it asks an LLM (one series per model); ``default_force_law``:
+    the law it runs under when a suite names none (None: it sets its own force);
+    ``own_law``: the law is part of it (suites cannot swap it); ``needs_truth``: it is handed
+    the ground truth (the oracle only); ``sees``: it sends the model the camera's crop of the
+    target (it needs a vision model), ``text_counterpart`` naming the method without the image
+    that the report puts beside it."""
+
     name: str
     run: Callable[[Observation, MethodContext], GraspPlan]
     uses_model: bool  # asks an LLM (runs once per model)
