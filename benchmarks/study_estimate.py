@@ -50,10 +50,14 @@ def _specs(models: int, types: int, instances: int, laws: tuple[str, ...], defor
     from dfgrasp.bench.runner import episode_specs
     from dfgrasp.bench.suite import ALL_METHODS, Suite
     from dfgrasp.produce.catalog import catalog
+    from dfgrasp.produce.elastic import deformable_types
     from dfgrasp.reasoning.models.registry import known_names
 
     names = [n.replace("<model-id>", "study") for n in known_names()][:models]
-    suite = Suite(produce=tuple(list(catalog())[:types]), instances=instances,
+    produce = list(catalog())[:types]
+    if deformable:  # the deformable half: the types that have a flex variant
+        produce = [t for t in produce if t in deformable_types()]
+    suite = Suite(produce=tuple(produce), instances=instances,
                   models=tuple(names), methods=ALL_METHODS, force_laws=laws,
                   deformable=deformable)
     fake = [SimpleNamespace(name=f"{t}-{k:03d}") for t in suite.produce_types()

@@ -32,6 +32,7 @@ from dfgrasp.reasoning.force_laws import FORCE_LAWS
 from dfgrasp.reasoning.models import ClientSettings
 from dfgrasp.reasoning.models.registry import spec_for, vision_models
 from dfgrasp.sim import deformable
+from dfgrasp.sim.camera import ImageHeight, ImageWidth
 from dfgrasp.sim.scene import SCENES
 from dfgrasp.types import ExecutionConfig
 
@@ -63,16 +64,14 @@ class ExecutorSettings:
                              f"not {self.kind!r}")
 
 
-Pixels = Annotated[int, Field(ge=1)]
-
 
 @settings
 class PerceptionSettings:
     detector: Annotated[str, known(DETECTORS.canonical)] = "segmentation"
     grasp_planner: Annotated[str, known(GRASP_PLANNERS.canonical)] = "geometric"
     noise: bool = True  # RealSense-like depth noise
-    width: Pixels = 640
-    height: Pixels = 480
+    width: ImageWidth = 640  # at most the scenes' offscreen buffer, 1280 x 960
+    height: ImageHeight = 480
 
 
 # The paper does not publish its tolerances. Below F_ref a grasp slips, so the lower side is

@@ -19,6 +19,7 @@ from pydantic import AfterValidator, BeforeValidator, Field
 from dfgrasp.config import check_known, known, settings
 from dfgrasp.errors import SimulationError
 from dfgrasp.produce.catalog import catalog
+from dfgrasp.sim.camera import ImageHeight, ImageWidth
 from dfgrasp.sim.episode import CONTROL_TIMESTEP_S
 from dfgrasp.sim.scene import SCENES
 from dfgrasp.sim.stepping import substeps_for
@@ -26,7 +27,6 @@ from dfgrasp.types import ExecutionConfig, Positive
 
 ProduceName = Annotated[str, known(lambda n: catalog().canonical(n))]
 Reward = Literal["outcome", "shaped"]
-MAX_WIDTH, MAX_HEIGHT = 1280, 960  # the scenes' offscreen buffer (<visual><global offwidth>)
 
 
 def _detector(name: str) -> str:
@@ -66,8 +66,8 @@ class EnvSettings:
     distractors: tuple[ProduceName, ...] = ("tomato", "lemon", "banana")
     detector: Annotated[str, AfterValidator(_detector)] = "segmentation"
     noise: bool = True
-    width: Annotated[int, Field(ge=1, le=MAX_WIDTH)] = 640
-    height: Annotated[int, Field(ge=1, le=MAX_HEIGHT)] = 480
+    width: ImageWidth = 640
+    height: ImageHeight = 480
     frames: bool = False
     root: Annotated[Path | None, BeforeValidator(_path)] = None
     cfg: ExecutionConfig = field(default_factory=ExecutionConfig)

@@ -15,9 +15,11 @@ depth sensor does not do.
 from __future__ import annotations
 
 import os
+from typing import Annotated
 
 import mujoco
 import numpy as np
+from pydantic import Field
 
 from dfgrasp.sim import names
 from dfgrasp.sim.scene import Scene
@@ -61,6 +63,13 @@ def _gl_context_class() -> type:
     from mujoco.rendering.classic.gl_context import GLContext
 
     return GLContext
+
+
+# Every scene's offscreen buffer (``<visual><global offwidth offheight>`` in dfgrasp/mjcf/scenes):
+# the largest image a camera renders. Settings check their sizes against it before any work.
+MAX_WIDTH_PX, MAX_HEIGHT_PX = 1280, 960
+ImageWidth = Annotated[int, Field(ge=1, le=MAX_WIDTH_PX)]
+ImageHeight = Annotated[int, Field(ge=1, le=MAX_HEIGHT_PX)]
 
 
 class Cameras:

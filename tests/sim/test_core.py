@@ -14,6 +14,7 @@ from dfgrasp.env.reference import G, coulomb_force, find_reference_force, refere
 from dfgrasp.paths import gripper_dir
 from dfgrasp.records import Outcome
 from dfgrasp.scoring.outcome import score_episode
+from dfgrasp.sim.camera import MAX_HEIGHT_PX, MAX_WIDTH_PX
 from dfgrasp.sim.contacts import pad_contacts
 from dfgrasp.sim.placement import place
 from dfgrasp.sim.scene import PATCH_RADIUS_M, SCENES, Placement, Scene, check_stable
@@ -38,6 +39,9 @@ def test_scene_compiles_and_steps_without_warnings(generated, scene_name):
     assert len(placements) == 1 + SCENES.get(scene_name).distractors
     scene = Scene(scene_name, placements)
     _step(scene.model, scene.data, 1.0)
+    # the image size settings are checked against these before any work
+    assert (scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight) == (
+        MAX_WIDTH_PX, MAX_HEIGHT_PX)
 
 
 def test_gripper_demo_scene_compiles_and_steps():
