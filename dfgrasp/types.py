@@ -85,7 +85,7 @@ class ProduceInstance:
     The mesh frame has z up, the lowest point at z = 0 and the item in its resting pose.
     """
 
-    name: str  # unique instance id, e.g. "apple-s0003"
+    name: str  # unique instance id, e.g. "apple-003" (generated) or a scan's own name
     produce: str  # catalog type
     category: str
     source: str  # "generated" or "imported"

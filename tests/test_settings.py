@@ -30,6 +30,8 @@ from dfgrasp.types import ExecutionConfig
     (lambda: Tolerance(0.1, -1), "Tolerance: upper = -1: must be >= 0"),
     (lambda: Suite(calibration_fraction=1.0), "calibration_fraction = 1.0: must be >= 0 and < 1"),
     (lambda: Suite(repeats=0), "Suite: repeats = 0: must be >= 1"),
+    (lambda: Suite(produce=("apple",), categories=("berries",)),
+     "produce and categories both select the types; give one"),
     (lambda: Suite(instances=1001), "Suite: instances = 1001: must be >= 1 and <= 1000"),
     (lambda: GraspDatasetSpec(types=("apple",), seeds=(1000,), candidates=0),
      "GraspDatasetSpec: candidates = 0: must be >= 1"),

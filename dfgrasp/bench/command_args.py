@@ -40,14 +40,24 @@ def instance_names(args: argparse.Namespace) -> tuple[str, ...] | None:
 
 
 
+def narrowing(args: argparse.Namespace) -> dict:
+    """``--produce``, ``--categories`` and ``--instances`` as the suite fields they replace: types
+    given replace the suite's categories too, categories given its types."""
+    out = {k: getattr(args, k) for k in ("produce", "categories", "instances")
+           if getattr(args, k, None) is not None}
+    if "produce" in out:
+        out.setdefault("categories", ())
+    if "categories" in out:
+        out.setdefault("produce", ())
+    return out
+
+
 def selection(args: argparse.Namespace):
     """The suite of ``--produce``, ``--categories`` and ``--instances`` (the suite's defaults for
     those not given), checked like a suite file."""
     from dfgrasp.bench.suite import Suite
 
-    given = {k: getattr(args, k) for k in ("produce", "categories", "instances")
-             if getattr(args, k, None) is not None}
-    return build(Suite, given, where="command line")
+    return build(Suite, narrowing(args), where="command line")
 
 
 

@@ -12,7 +12,8 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from dfgrasp.bench.command_args import check_learned_checkpoint, instance_names, runs_parent
+from dfgrasp.bench.command_args import (check_learned_checkpoint, instance_names, narrowing,
+                                        runs_parent)
 from dfgrasp.bench.data_commands import (cmd_assets, cmd_calibrate, cmd_dataset, cmd_perception,
                                          cmd_train)
 from dfgrasp.config import override
@@ -34,11 +35,10 @@ def dispatch(args: argparse.Namespace) -> int:
 def _overrides(args: argparse.Namespace) -> dict:
     mapping = {
         "models": "models", "methods": "methods", "force_laws": "force_laws",
-        "produce": "produce", "categories": "categories", "instances": "instances",
         "seed": "seed", "scene": "scene", "deformable": "deformable",
     }
     out = {field: getattr(args, name) for name, field in mapping.items()
-           if getattr(args, name, None) is not None}
+           if getattr(args, name, None) is not None} | narrowing(args)
     if getattr(args, "policy", None):  # user policies run as methods named policy:PATH
         from dfgrasp.methods.base import POLICY_PREFIX
 
@@ -101,8 +101,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         target = dict(run_dir=args.resume)
     else:
         suite = load_suite(args.suite or "default")
-        if "produce" in overrides:
-            overrides.setdefault("categories", ())
         if planner is not None:
             overrides["perception"] = dataclasses.replace(suite.perception, grasp_planner=planner)
         suite = suite.replace(**overrides)

@@ -8,7 +8,7 @@ import argparse
 import contextlib
 
 from dfgrasp.bench.command_args import (check_learned_checkpoint, cluster_of, instance_names,
-                                        runs_parent, selection)
+                                        narrowing, runs_parent, selection)
 from dfgrasp.config import build
 from dfgrasp.errors import ConfigError
 
@@ -96,18 +96,17 @@ def _import_manifest(args: argparse.Namespace) -> int:
 
 def _perception_selection(args: argparse.Namespace):
     """The instances `bench perception` measures: a suite's (``--suite``, its scans imported
-    where missing; ``--instance-names`` picks among them), named ones, or generated ones."""
+    where missing; ``--produce``, ``--categories`` and ``--instances`` narrow it as they do
+    `bench run`'s, ``--instance-names`` picks among them), named ones, or generated ones."""
     from dfgrasp.bench.assets import Selection, suite_refs
     from dfgrasp.bench.suite import load_suite
     from dfgrasp.env.instances import generated_refs, named_refs
 
     if args.suite is not None:
-        given = [f"--{k}" for k in ("produce", "categories", "instances", "imported")
-                 if getattr(args, k)]
-        if given:
+        if args.imported:
             raise ConfigError(f"--suite {args.suite} selects the instances itself; drop "
-                              f"{', '.join(given)} (--instance-names picks among them)")
-        suite = load_suite(args.suite)
+                              "--imported (--instance-names picks among them)")
+        suite = load_suite(args.suite).replace(**narrowing(args))
         if args.instance_names:
             suite = suite.replace(instance_names=args.instance_names)
         return suite_refs(suite, progress=True)

@@ -60,7 +60,8 @@ class ExecutorSettings:
 
     def __post_init__(self) -> None:
         if self.address and self.kind != "ray":
-            raise ValueError(f"a Ray address ({self.address}) needs the ray executor, "
+            raise ValueError(f"a Ray address ({self.address}) needs the ray executor "
+                             f"(--executor ray, or kind = \"ray\" in a suite's [executor]), "
                              f"not {self.kind!r}")
 
 
@@ -180,6 +181,9 @@ class Suite:
         default_factory=lambda: dict(DEFAULT_TOLERANCES))
 
     def __post_init__(self) -> None:
+        if self.produce and self.categories:
+            raise ValueError("produce and categories both select the types; give one (produce "
+                             "lists types, categories takes every type of each)")
         if self.scans and (self.produce or self.categories):
             raise ValueError(f"scans = {self.scans!r} selects the instances (the manifest's "
                              "rows): drop produce and categories (instance_names picks rows)")

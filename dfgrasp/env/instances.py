@@ -128,6 +128,16 @@ def generated_name(name: str) -> tuple[str, int] | None:
     return (type_name, seed) if instance_name(type_name, seed) == name else None
 
 
+def _generated_guesses(name: str) -> list[str]:
+    """The generated name ``name`` may have meant: a catalog type it starts with and the
+    number in the rest (``apple-s0003`` -> ``apple-003``)."""
+    types = [t for t in catalog() if name.lower().startswith(t)]
+    digits = re.sub(r"\D", "", name[len(max(types, key=len)):]) if types else ""
+    if not digits:
+        return []
+    return [instance_name(catalog().get(max(types, key=len)).name, int(digits))]
+
+
 def generated_ref(type_name: str, seed: int, root: Path | None = None) -> InstanceRef:
     """The generated instance ``<type>-<seed>``, whether or not it exists yet."""
     canonical = catalog().get(type_name).name
@@ -173,7 +183,8 @@ def named_refs(names: tuple[str, ...] | list[str], root: Path | None = None) -> 
         where = root or produce_dir()
         hints = []
         for name in unknown:
-            close = difflib.get_close_matches(name, list(stored), n=5, cutoff=0.6)
+            close = [*_generated_guesses(name),
+                     *difflib.get_close_matches(name, list(stored), n=5, cutoff=0.6)]
             hints.append(f"{name!r}" + (f" (close: {', '.join(close)})" if close else ""))
         raise UnknownNameError(
             f"unknown instance name(s) {'; '.join(hints)}: not in {where} ({len(stored)} "

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from dfgrasp.bench.suite import suite_names
-from dfgrasp.cli import main
+from dfgrasp.bench.command_args import narrowing
+from dfgrasp.bench.suite import load_suite, suite_names
+from dfgrasp.cli import _parser, main
 from dfgrasp.methods import METHODS
 from dfgrasp.perception import DETECTORS, ESTIMATORS
 from dfgrasp.produce.catalog import CATEGORIES, catalog
@@ -206,3 +207,26 @@ def test_a_numeric_option_out_of_range_is_a_usage_error_naming_the_range(
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []  # no run folder, no instance, no dataset
+
+
+@pytest.mark.parametrize(("flags", "produce", "categories"), [
+    (["--categories", "berries"], (), ("berries",)),  # the suite's own types give way
+    (["--produce", "apple"], ("apple",), ()),  # and its categories to named types
+    (["--instances", "1"], None, None),  # neither is touched
+])
+def test_produce_and_categories_flags_narrow_a_suite_in_run_and_perception(
+        flags, produce, categories):
+    smoke = load_suite("smoke")
+    for command in ("run", "perception"):
+        args = _parser().parse_args([command, "--suite", "smoke", *flags])
+        suite = smoke.replace(**narrowing(args))
+        assert suite.produce == (smoke.produce if produce is None else produce)
+        assert suite.categories == (smoke.categories if categories is None else categories)
+
+
+def test_both_produce_and_categories_is_refused_before_any_work(capsys, tmp_path):
+    code = main(["run", "--produce", "apple", "--categories", "berries",
+                 "--out", str(tmp_path / "runs")])
+    assert code == 2 and "produce and categories both select the types; give one" in (
+        capsys.readouterr().err)
+    assert not (tmp_path / "runs").exists()

@@ -240,6 +240,9 @@ def test_unknown_instance_names_list_close_matches_before_any_work(capsys, impor
     assert not (tmp_path / "runs").exists()
     with pytest.raises(UnknownNameError, match="close: my-plum"):
         named_refs(["my-plun"], tmp_path / "default-assets")
+    # a generated name in another spelling is pointed to its generated form, stored or not
+    with pytest.raises(UnknownNameError, match=r"'apple-s0003' \(close: apple-003\)"):
+        named_refs(["apple-s0003"], tmp_path / "default-assets")
     code, _, err = _bench(capsys, "run", "--imported", "--produce", "apple")
     assert code == 2 and "drop --produce" in err
 

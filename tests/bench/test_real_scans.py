@@ -122,8 +122,8 @@ def test_perception_measures_a_suites_scans_and_refuses_a_second_selection(real_
     store, _, _ = real_scans_run
     monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(store))
     code = main(["perception", "--suite", "real-scans", "--produce", "apple"])
-    assert code == 2 and "--suite real-scans selects the instances itself; drop --produce" \
-        in capsys.readouterr().err
+    assert code == 2 and ("scans = 'data/scans/scans.csv' selects the instances (the "
+                          "manifest's rows): drop produce") in capsys.readouterr().err
     code = main(["perception", "--suite", "real-scans", "--instance-names", "ycb-strawberry",
                  "--out", str(tmp_path / "per")])
     out = capsys.readouterr().out
