@@ -9,15 +9,21 @@ user's) runs. The baseline replays exactly the episode's controls from its first
 so all do the same contact work: once with `mujoco.rollout` (all in C) and once as a bare
 Python loop of `mj_step`. The figures are episode time over rollout time (goals: held 1.3,
 stepped 1.5); *no series* is the stepped episode without the recorded series (``record=False``,
-as a learner runs it). Then the reference-force search per instance, and the Gymnasium env's
-steps per second alone and as `make_vec(num_envs=N, "async")`, in the steady state: timed after
+as a learner runs it); *step calls* is the rollout of the same controls in calls of one control
+step each, what a closed-loop step cannot go below. Each ratio is a repeat's time over that
+repeat's rollout, the median of the repeats. Then the reference-force search per instance, and
+the Gymnasium env's steps per second alone and vectorised, in the steady state: timed after
 every env has ended an episode and reset itself (autoreset), so neither process start-up nor
-scene building is counted. When N envs give less than N times one, it prints where the time of
-a vector step goes: the envs' own step, the vector machinery (the same vector over idle envs of
+scene building is counted; the vectors are ``make_vec(..., vectorization_mode="async")``
+(Gymnasium's AsyncVectorEnv, the Dict observations) and ``make_vec(...)`` with no mode named
+(the env's own vector env, `dfgrasp.env.vector`, with flat observations), each against one
+env of its own kind. When N envs give less than 0.9 N times one, it prints where the time of a
+vector step goes: the envs' own step, the vector machinery (the same vector over idle envs of
 the same spaces) and the rest, waiting for a core (other processes: the load average).
 
     python benchmarks/sim_speed.py [--produce apple,strawberry,banana,lettuce] [--repeats 5]
                                    [--vector-steps 2000] [--num-envs 2,4]
+                                   [--vectors async,dfgrasp]
 """
 
 from __future__ import annotations
@@ -65,7 +71,7 @@ def _recorded(env: GraspEnvironment, force: float):
 
     def recording_rollout(self, model, data, initial_state, control, **kwargs):
         first_state(model[0], data[0])
-        controls.extend(np.asarray(control)[0])
+        controls.extend(np.array(control)[0])  # a copy: the episode reuses its buffers
         return real_rollout(self, model, data, initial_state, control, **kwargs)
 
     mujoco.mj_step, rollout.Rollout.rollout = recording_step, recording_rollout
@@ -88,8 +94,9 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
                            control_timestep=control_timestep)
     bare = GraspEnvironment(env.setup, cfg, control_timestep=control_timestep, record=False)
     trace, (first, warm), controls = _recorded(env, force)
-    held_s, episode_s, bare_s, rollout_s, loop_s = [], [], [], [], []
+    held_s, episode_s, bare_s, rollout_s, loop_s, chunk_s = [], [], [], [], [], []
     m, d = scene.model, scene.data
+    substeps = env.physics.episode.substeps
 
     def stepped(environment) -> tuple[float, int]:
         t0, n = time.perf_counter(), 0
@@ -116,15 +123,37 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
             d.ctrl[:] = ctrl
             mujoco.mj_step(m, d)
         loop_s.append(time.perf_counter() - t0)
+        chunk_s.append(_chunked(m, d, first, warm, controls, substeps))
     t0 = time.perf_counter()
     ref = find_reference_force(inst)
     ref_s = time.perf_counter() - t0
-    held, ep, bare, roll, loop = (float(np.median(x)) for x in
-                                  (held_s, episode_s, bare_s, rollout_s, loop_s))
-    return {"steps": len(controls), "held_s": held, "episode_s": ep, "rollout_s": roll,
-            "loop_s": loop, "held_ratio": held / roll, "ratio": ep / roll,
-            "bare_ratio": bare / roll, "env_steps_per_s": control_steps / ep, "ref_s": ref_s,
-            "ref_evals": ref.evaluations}
+    # each repeat's times over its own rollout's (load drifts less within a repeat), median
+    roll = np.array(rollout_s)
+    ratio = {key: float(np.median(np.array(x) / roll)) for key, x in
+             (("held_ratio", held_s), ("ratio", episode_s), ("bare_ratio", bare_s),
+              ("chunk_ratio", chunk_s))}
+    held, ep, loop = (float(np.median(x)) for x in (held_s, episode_s, loop_s))
+    return {"steps": len(controls), "held_s": held, "episode_s": ep,
+            "rollout_s": float(np.median(roll)), "loop_s": loop, **ratio,
+            "env_steps_per_s": control_steps / ep, "ref_s": ref_s, "ref_evals": ref.evaluations}
+
+
+def _chunked(m, d, first: np.ndarray, warm: np.ndarray, controls: np.ndarray,
+             substeps: int) -> float:
+    """Seconds of the same controls in `mujoco.rollout` calls of one control step each, as
+    the episode's closed-loop phases run them: what a closed-loop step cannot go below."""
+    roller, n = rollout.Rollout(nthread=0), substeps
+    state, start = np.empty((1, n, len(first))), first[None].copy()
+    sensors, warmstart = np.empty((1, n, m.nsensordata)), warm[None].copy()
+    mujoco.mj_setState(m, d, first, SPEC)
+    d.qacc_warmstart[:] = warm
+    t0 = time.perf_counter()
+    for i in range(0, len(controls) - n + 1, n):
+        mujoco.mj_getState(m, d, start[0], SPEC)
+        warmstart[0] = d.qacc_warmstart
+        roller.rollout([m], [d], start, controls[None, i:i + n], skip_checks=True, nstep=n,
+                       initial_warmstart=warmstart, state=state, sensordata=sensors)
+    return time.perf_counter() - t0
 
 
 class _Idle(gymnasium.Env):
@@ -167,36 +196,57 @@ def _steady(env, num_envs: int, steps: int) -> dict[str, float]:
     return {"wall_s": wall / steps, "cpu_s": cpu / steps}
 
 
-def vector_rates(produce: str, num_envs: int, steps: int,
-                 control_timestep: float) -> dict[str, dict[str, float]]:
+VECTORS = {  # name: (the env's keyword arguments, make_vec's mode, the same vector over envs)
+    "async": ({}, "async", lambda fns: gymnasium.vector.AsyncVectorEnv(fns, context="spawn")),
+    "dfgrasp": ({"flat_observations": True}, None, lambda fns: _own_vector(fns)),
+}
+
+
+def _own_vector(env_fns):
+    # imported here: the episode figures of this script also run on code without it
+    from dfgrasp.env.vector import GraspVectorEnv
+
+    return GraspVectorEnv(env_fns, context="spawn")
+
+
+def vector_rates(produce: str, num_envs: int, steps: int, control_timestep: float,
+                 kind: str) -> dict[str, dict[str, float]]:
     """Steady-state control steps per second: one env (``gymnasium.make``), ``num_envs`` in
-    ``make_vec(..., "async")``, and the same vector over idle envs of the same spaces."""
-    kwargs = dict(produce=produce, record=False, control_timestep=control_timestep)
+    ``make_vec`` (``kind``: Gymnasium's ``"async"`` mode, or the env's own vector env, what
+    `make_vec` makes with no mode named), and the same vector over idle envs of the same
+    spaces."""
+    extra, mode, same_vector = VECTORS[kind]
+    kwargs = dict(produce=produce, record=False, control_timestep=control_timestep, **extra)
     one = _steady(gymnasium.make("dfgrasp/Grasp-v0", **kwargs), 0, steps)
     # spawned workers: this process has rendered (a forked EGL context hangs its child)
-    vec = _steady(gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs,
-                                     vectorization_mode="async",
-                                     vector_kwargs={"context": "spawn"}, **kwargs),
-                  num_envs, steps)
-    like = gymnasium.make("dfgrasp/Grasp-v0", **kwargs).unwrapped
-    idle = _steady(gymnasium.vector.AsyncVectorEnv([lambda: _Idle(like)] * num_envs,
-                                                   context="spawn"), num_envs, steps)
-    return {"one": one, "vector": vec, "idle": idle}
+    if mode == "async":
+        vector = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs, vectorization_mode=mode,
+                                    vector_kwargs={"context": "spawn"}, **kwargs)
+    else:
+        vector = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs, context="spawn",
+                                    **kwargs)
+    vec = _steady(vector, num_envs, steps)
+    like = gymnasium.make("dfgrasp/Grasp-v0", **kwargs)
+    idle = _steady(same_vector([lambda: _Idle(like)] * num_envs), num_envs, steps)
+    return {"one": one, "vector": vec, "idle": idle, "load": os.getloadavg()[0]}
 
 
-def print_vector(produce: str, num_envs: int, r: dict[str, dict[str, float]],
-                 load: float, control_timestep: float) -> None:
+def print_vector(produce: str, num_envs: int, r: dict, control_timestep: float,
+                 kind: str) -> None:
     one, vec, idle = (r[k]["wall_s"] for k in ("one", "vector", "idle"))
     speedup = num_envs * one / vec
-    print(f"gymnasium env steps/s ({produce}, constant grip, {control_timestep * 1000:g} ms "
-          f"steps, steady state after every env's "
-          f"first autoreset): 1 env {1 / one:.0f}, make_vec async {num_envs} envs "
-          f"{num_envs / vec:.0f} ({speedup:.2f}x); {os.cpu_count()} cores, load average "
-          f"{load:.2f} before this run")
-    print(f"  one env step {one * 1e6:.0f} us; a vector step {vec * 1e6:.0f} us: the envs' "
-          f"{one * 1e6:.0f} us side by side, the vector machinery {idle * 1e6:.0f} us (idle "
-          f"envs of the same spaces; main process CPU {r['vector']['cpu_s'] * 1e6:.0f} us a "
-          f"step), the rest {max(vec - one - idle, 0) * 1e6:.0f} us waiting for a core")
+    name = {"async": 'make_vec(..., vectorization_mode="async"), Dict observations',
+            "dfgrasp": "make_vec(...) (the env's own vector env), flat observations"}[kind]
+    print(f"{name}: {produce}, constant grip, {control_timestep * 1000:g} ms steps, steady "
+          f"state after every env's first autoreset: 1 env {1 / one:.0f} steps/s, {num_envs} "
+          f"envs {num_envs / vec:.0f} ({speedup:.2f}x); {os.cpu_count()} cores, load average "
+          f"{r['load']:.2f} after the run")
+    if speedup < 0.9 * num_envs:
+        print(f"  not linear: one env step {one * 1e6:.0f} us; a vector step {vec * 1e6:.0f} "
+              f"us: the envs' {one * 1e6:.0f} us side by side, the vector machinery "
+              f"{idle * 1e6:.0f} us (idle envs of the same spaces; this process's CPU "
+              f"{r['vector']['cpu_s'] * 1e6:.0f} us a step), the rest "
+              f"{max(vec - one - idle, 0) * 1e6:.0f} us waiting for a core")
 
 
 def main() -> None:
@@ -208,6 +258,9 @@ def main() -> None:
                     help="steps timed after the warm-up (0 skips the vector figures)")
     ap.add_argument("--num-envs", type=lambda t: [int(x) for x in t.split(",")], default=[2],
                     help="vector sizes, comma-separated (default 2)")
+    ap.add_argument("--vectors", default="async,dfgrasp",
+                    help="async (Gymnasium's AsyncVectorEnv), dfgrasp (the env's own, what "
+                         "make_vec makes with no mode named), comma-separated")
     args = ap.parse_args()
     load = os.getloadavg()
     print(f"{os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} "
@@ -215,22 +268,24 @@ def main() -> None:
           "move with the load)")
     print(f"{'produce':18s} {'steps':>6s} {'held s':>7s} {'stepped s':>10s} {'rollout s':>10s} "
           f"{'loop s':>8s} {'held ratio':>11s} {'stepped ratio':>14s} {'no series':>10s} "
-          f"{'env steps/s':>12s} {'F_min search s':>15s} {'evals':>6s}")
+          f"{'step calls':>11s} {'env steps/s':>12s} {'F_min search s':>15s} {'evals':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.produce.split(","):
             r = measure(name, Path(tmp), args.repeats, args.control_timestep)
             print(f"{name:18s} {r['steps']:6d} {r['held_s']:7.3f} {r['episode_s']:10.3f} "
                   f"{r['rollout_s']:10.3f} {r['loop_s']:8.3f} {r['held_ratio']:11.2f} "
-                  f"{r['ratio']:14.2f} {r['bare_ratio']:10.2f} {r['env_steps_per_s']:12.0f} "
+                  f"{r['ratio']:14.2f} {r['bare_ratio']:10.2f} {r['chunk_ratio']:11.2f} "
+                  f"{r['env_steps_per_s']:12.0f} "
                   f"{r['ref_s']:15.2f} "
                   f"{r['ref_evals']:6d}")
         if args.vector_steps:
             os.environ["DFGRASP_ASSETS_DIR"] = tmp  # the gym env makes its instance there
             name = args.produce.split(",")[0]
             for n in args.num_envs:
-                print_vector(name, n, vector_rates(name, n, args.vector_steps,
-                                                   args.control_timestep),
-                             load[0], args.control_timestep)
+                for kind in args.vectors.split(","):
+                    print_vector(name, n, vector_rates(name, n, args.vector_steps,
+                                                       args.control_timestep, kind),
+                                 args.control_timestep, kind)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,8 @@ from dfgrasp.env.setup import make, make_from, prepare_scene
 
 GYM_ID = "dfgrasp/Grasp-v0"
 if GYM_ID not in gymnasium.registry:
-    gymnasium.register(id=GYM_ID, entry_point="dfgrasp.env.gym:make_gym_env")
+    gymnasium.register(id=GYM_ID, entry_point="dfgrasp.env.gym:make_gym_env",
+                       vector_entry_point="dfgrasp.env.vector:make_vector_env")
 
 __all__ = ["GYM_ID", "LABELS", "OBSERVATIONS", "PERCEIVED", "EnvSettings", "EpisodeSetup",
            "GraspEnvironment", "GymSettings", "HoldForce", "SlipStepForce", "load_policy_factory",

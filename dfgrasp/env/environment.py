@@ -144,13 +144,12 @@ class GraspTask(base.Task):
             self.perceived, None if setup.frames is None else setup.frames[1].shape)
         self._label = np.int64(LABELS.index(setup.label))
         self._phase = {name: np.int64(i) for i, name in enumerate(PHASES)}
-        # what stays the same over the episode, made once (each observation gets a copy)
+        # what stays the same over the episode, made once
         self._bounds = (float(self._action.minimum[0]), float(self._action.maximum[0]))
         p = setup.perception
-        self._fixed = {} if not self.perceived else {
-            "perceived_extents": np.array(p.box.extents_m, dtype=np.float64),
-            "perceived_volume": np.array([p.box.volume_m3]),
-            "perceived_points": np.array([float(len(p.points_m))])}
+        self._fixed = () if not self.perceived else (
+            *np.asarray(p.box.extents_m, dtype=np.float64).tolist(), float(p.box.volume_m3),
+            float(len(p.points_m)))
         self.score: EpisodeScore | None = None
         self._reward = 0.0
 
@@ -208,20 +207,20 @@ class GraspTask(base.Task):
         self._reward = reward
 
     def get_observation(self, physics: GraspPhysics) -> OrderedDict:
+        """The observation; its float values are views of one new array (each step's own)."""
         ep = physics.episode
-        d = ep.d
-        obs = OrderedDict(
-            pad_force=ep.pads.copy(),
-            finger_gap=np.array([ep.stepper.finger_gap_m()]),
-            finger_velocity=d.qvel[ep.stepper.finger_v].copy(),
-            palm_height=np.array([d.site_xpos[ep.ids.grasp_site, 2]]),
-            phase=self._phase[ep.last_phase],
-            time=np.array([ep.elapsed_s]),
-            slip_speed=np.array([ep.slip_track.speed_m_s]),
-            label=self._label,
-        )
-        for name, value in self._fixed.items():
-            obs[name] = value.copy()
+        st = ep.stepper
+        left, right = ep.pads.tolist()
+        v_left, v_right = st.qvel_now[st.finger_v].tolist()
+        v = np.array((left, right, st.finger_gap_m(), v_left, v_right,
+                      st.site_xpos[ep.ids.grasp_site, 2], ep.elapsed_s, ep.slip_track.speed_m_s,
+                      *self._fixed))
+        obs = OrderedDict(pad_force=v[0:2], finger_gap=v[2:3], finger_velocity=v[3:5],
+                          palm_height=v[5:6], phase=self._phase[ep.last_phase], time=v[6:7],
+                          slip_speed=v[7:8], label=self._label)
+        if self._fixed:
+            obs.update(perceived_extents=v[8:11], perceived_volume=v[11:12],
+                       perceived_points=v[12:13])
         if self.setup.frames is not None:
             obs["rgb"], obs["depth"] = (f.copy() for f in self.setup.frames)
         return obs

@@ -63,8 +63,11 @@ class GraspGymEnv(gymnasium.Env):
             (name, _space(spec)) for name, spec in observation_spec(s.perceived, shape).items()))
         self.action_space = _space(action_spec(s.palm_control))
 
-    def _obs(self, observation) -> OrderedDict:
-        return OrderedDict((k, int(v) if np.ndim(v) == 0 else v) for k, v in observation.items())
+    def _obs(self, observation: OrderedDict) -> OrderedDict:
+        """The dm observation (each step's own dict) with its discrete entries as ints."""
+        observation["phase"], observation["label"] = (int(observation["phase"]),
+                                                      int(observation["label"]))
+        return observation
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -98,6 +101,34 @@ class NormalisedActions(gymnasium.ActionWrapper, gymnasium.utils.RecordConstruct
         return self.low + (np.asarray(action, np.float64) + 1) * (self.high - self.low) / 2
 
 
+class FlatObservations(FlattenObservation):
+    """Gymnasium's `FlattenObservation` of the ``Dict`` space (the same space, the same
+    values), its flattening done as slices of one new array rather than a concatenation of
+    one flattened array per entry (`spaces.utils.flatten`), which cost more than a step."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        self._boxes, self._onehots, size = [], [], 0
+        for key, space in env.observation_space.spaces.items():
+            if isinstance(space, spaces.Discrete):
+                self._onehots.append((key, size - int(space.start)))
+                size += int(space.n)
+            else:
+                width = int(np.prod(space.shape))
+                self._boxes.append((key, slice(size, size + width)))
+                size += width
+        self._size, self._dtype = size, self.observation_space.dtype
+        self.func = self._flatten
+
+    def _flatten(self, observation) -> np.ndarray:
+        out = np.zeros(self._size, self._dtype)
+        for key, part in self._boxes:
+            out[part] = np.ravel(observation[key])
+        for key, start in self._onehots:
+            out[start + int(observation[key])] = 1
+        return out
+
+
 def make_gym_env(render_mode: str | None = None, **kwargs) -> gymnasium.Env:
     """`GraspGymEnv`, wrapped as its ``normalised_actions`` and ``flat_observations`` say
     (the registered entry point of ``dfgrasp/Grasp-v0``)."""
@@ -105,5 +136,5 @@ def make_gym_env(render_mode: str | None = None, **kwargs) -> gymnasium.Env:
     if env.settings.normalised_actions:
         env = NormalisedActions(env)
     if env.unwrapped.settings.flat_observations:
-        env = FlattenObservation(env)
+        env = FlatObservations(env)
     return env

@@ -46,6 +46,7 @@ RETRY_WIDEN_M = 0.015  # per side, for the second descent (a perceived broccoli 
 # dome hull by up to 15 mm a side)
 CONTROL_TIMESTEP_S = 0.01  # default control step: 5 physics steps of 2 ms
 MAX_PALM_SPEED_M_S = 0.2  # bound of the palm's vertical speed under ``palm_control``
+_MAX = np.maximum.reduce  # ndarray.max without its Python wrapper (every control step)
 
 # Phases in order; "done" once the episode has ended. A policy sees the phase of the last
 # physics step of the control step.
@@ -72,6 +73,8 @@ class GraspEpisode:
         self.pose = pose
         self.dt = self.m.opt.timestep
         self.substeps = substeps_for(control_timestep_s, self.dt)
+        self.steps = {phase: phase_steps(phase, cfg, self.dt) for phase in PHASES[:-1]}
+        self._palm_path: np.ndarray | None = None  # the lift's palm targets
         self.record, self.palm_control = record, palm_control
         self.stepper = Stepper(scene)
         self.t_start = float(self.d.time)  # trace times count from the episode's start
@@ -159,34 +162,31 @@ class GraspEpisode:
         used, n = len(ctrl), self.substeps
         first = n - 1 - self.step_count % n
         ends = slice(first, used, n)  # the steps that end a control step
-        sampled, at = sensors[ends], st.sensors
-        qpos = states[:, st.qpos]
-        if len(sampled) and self.phase in HOLDING:
-            # rel_pos: site_xmat.T @ (com - site), the axes' sensor rows being site_xmat.T
-            axes = sampled[:, at["ep_grasp_axes"]].reshape(-1, 3, 3)
-            offset = st.item_com(qpos[ends], sampled) - sampled[:, at["ep_grasp_pos"]]
-            kept = self._track_slip(np.matmul(axes, offset[:, :, None])[:, :, 0])
+        sampled = sensors[ends]
+        if self.phase in HOLDING and len(sampled):
+            kept = self._track_slip(st.grasp_frame_com(states, ends, sampled))
             if self.slip_track.dropped:  # the episode ends at the step where the item fell
                 ends, sampled = slice(first, first + (kept - 1) * n + 1, n), sampled[:kept]
                 if ends.stop < used:
                     used = ends.stop
                     st.rollout(ctrl[:used], restart=True)
         pads = sensors[:used, st.pad_sensors]
-        fingers = ctrl[:used, st.fingers]
-        fingers = (fingers[:, 0] + fingers[:, 1]) / 2
+        f0, f1 = st.finger_columns
         if self.record and len(sampled):
-            pos, quat = st.item_pose(qpos[ends], sampled)
-            self.series.add(states[ends, 0], pads[ends], fingers[ends], pos, quat,
-                            sampled[:, at["ep_grasp_pos"]], states[ends][:, st.finger_state])
+            pos, quat = st.item_pose(states[ends], sampled)
+            self.series.add(states[ends, 0], pads[ends], (ctrl[ends, f0] + ctrl[ends, f1]) / 2,
+                            pos, quat, sampled[:, st.grasp_pos], states[ends, st.finger_state])
         self.pads[:] = pads[used - 1]
-        self.finger_ctrl = float(fingers[used - 1])
+        left, right = ctrl[used - 1, st.fingers].tolist()
+        self.finger_ctrl = (left + right) / 2
         if self.scoring:
-            top = float(pads[:used].max())
+            top = float(_MAX(pads, axis=None))
             if top > self.peak:
                 self.peak = top
             if self.tracker is not None:
-                frames = sensors[:used, at["ep_pads"]].reshape(used, -1, 4, 3)
-                self.tracker.update_many(qpos[:used], frames[:, :, 0], frames[:, :, 1:])
+                frames = sensors[:used, st.sensors["ep_pads"]].reshape(used, -1, 4, 3)
+                self.tracker.update_many(states[:used, st.qpos], frames[:, :, 0],
+                                         frames[:, :, 1:])
         self.step_count += used
         self.index += used
         self.last_phase = self.phase
@@ -234,7 +234,7 @@ class GraspEpisode:
         if phase in HOLDING:
             self._holding(phase, budget)
             return self.step_count - before
-        n = phase_steps(phase, cfg, self.dt)
+        n = self.steps[phase]
         k = min(budget, n - self.index)
         if phase == "ramp":
             i = self.index + 1 + np.arange(k)
@@ -252,6 +252,9 @@ class GraspEpisode:
                 self.lift_start = self.d.ctrl[self.stepper.palm_xyz].copy()
                 self.lift_top = self.lift_start + [0.0, 0.0, cfg.lift_m]
                 self._mark("lift")
+                if not self.palm_control:  # the whole lift's path: each step slices it
+                    self._palm_path = palm_path(self.lift_start, self.lift_top, 0,
+                                                self.steps["lift"], self.steps["lift"])
         elif phase == "release":
             self._open_loop(self.stepper.controls(k, RELEASE_FORCE_N))
             if self.index >= n:
@@ -261,39 +264,35 @@ class GraspEpisode:
     def _holding(self, phase: str, budget: int) -> None:
         """Lift, hold and shake; the slip is sampled where a control step ends, before the
         phase moves on."""
-        cfg = self.cfg
-        n = phase_steps(phase, cfg, self.dt)
+        n = self.steps[phase]
         k = min(budget, n - self.index)
-        if phase == "lift":
-            if k > 0:
-                self._open_loop(self.stepper.controls(k, self.command, self._lift_palm(k, n)))
-        elif phase == "hold":
-            if k > 0:  # the palm stays where the lift left it
-                self._open_loop(self.stepper.controls(
-                    k, self.command, self._hold_palm(k) if self.palm_control else None))
-        else:
-            offset = shake_offsets(cfg, self.index, k, self.dt)
-            self._open_loop(self.stepper.controls(k, self.command, self._hold_palm(k)
-                                                  + offset[:, None] * self.across))
+        if k > 0:
+            self._open_loop(self.stepper.controls(k, self.command, self._palm(phase, k)))
         if self.done or self.index < n:
             return
         if phase == "lift":
             self._mark("hold")
         elif phase == "hold":
             self.lift_height = float(self.s.target_com()[2] - self.z_ref)
-            self._mark("shake") if cfg.shake_cycles > 0 else self._after_shake()
+            if self.cfg.shake_cycles > 0:
+                self._mark("shake")  # the palm's offsets across the pinch axis, all the shake's
+                self._shake = shake_offsets(self.cfg, 0, self.steps["shake"], self.dt)[:, None] \
+                    * self.across
+            else:
+                self._after_shake()
         else:
             self._after_shake()
 
-    def _lift_palm(self, k: int, n: int) -> np.ndarray:
-        if self.palm_control:  # the policy lifts: the schedule holds the palm where it is
-            return self._hold_palm(k)
-        return palm_path(self.lift_start, self.lift_top, self.index, k, n)
-
-    def _hold_palm(self, k: int) -> np.ndarray:
+    def _palm(self, phase: str, k: int) -> np.ndarray | None:
+        """(k, 3) palm targets of the next k steps of a holding phase; None: where it is. The
+        lift follows its path, the hold stays where the lift left it, the shake moves across
+        the pinch axis; with ``palm_control`` at the height the policy moved it to."""
+        i = self.index
+        if not self.palm_control and phase != "shake":
+            return None if phase == "hold" else self._palm_path[i:i + k]
         top = (self.lift_start + [0.0, 0.0, self.palm_z_offset] if self.palm_control
                else self.lift_top)
-        return np.repeat(top[None], k, axis=0)
+        return top + self._shake[i:i + k] if phase == "shake" else np.repeat(top[None], k, axis=0)
 
     def _after_shake(self) -> None:
         self.final_height = float(self.s.target_com()[2] - self.z_ref)
@@ -315,7 +314,7 @@ class GraspEpisode:
         goal = np.asarray(self.pose.position_m, dtype=float)
         start = goal + [0.0, 0.0, APPROACH_HEIGHT_M]
         travel = finger_travel_for(self.opening)
-        n = phase_steps("approach", self.cfg, self.dt)
+        n = self.steps["approach"]
         if self.index == 0:  # placed above the item, then its path down, one target per step
             self.stepper.place_palm(start, self.palm_yaw, travel)
             self._descent = palm_path(start, goal, 0, n, n)
@@ -348,7 +347,7 @@ class GraspEpisode:
         if self.index == 0:
             self.gentle = gentle_close_force(self.cfg, self.command)
         threshold = CONTACT_FRACTION * self.gentle
-        n = phase_steps("close", self.cfg, self.dt)
+        n = self.steps["close"]
         self.finger_ctrl = self.gentle
         for done in range(1, budget + 1):
             touching = self._one_step(self.gentle) > threshold

@@ -33,41 +33,65 @@ class SlipTracker:
         the grasp frame there ((k, 3)): the slip so far, the pad-relative speed over the last
         step (what a tactile slip sensor reads) and a drop, at its step. Returns how many of
         the k steps the episode lived to see."""
-        # np.linalg.norm's own sums, without its overhead (this runs every control step)
+        # np.linalg.norm's own sums, without its overhead (this runs every control step); the
+        # root of the largest square is the largest distance (the root is monotonic, and
+        # correctly rounded in math and numpy alike)
         diff = rel - self.ref
-        dist = np.sqrt(np.add.reduce(diff * diff, axis=1))
-        k, top = len(rel), float(dist.max())
+        square = np.add.reduce(diff * diff, axis=1)
+        k = len(rel)
+        top = math.sqrt(square[0] if k == 1 else np.maximum.reduce(square))
         if top > DROP_DISTANCE_M:
+            dist = np.sqrt(square)
             k = int(np.flatnonzero(dist > DROP_DISTANCE_M)[0]) + 1
             top = float(dist[:k].max())
             self.dropped = True
         if top > self.slip_m:
             self.slip_m = top
         prev = rel[k - 2] if k > 1 else self.prev
+        last = rel[k - 1]
         if prev is None:
             self.speed_m_s = 0.0
         else:
-            step = rel[k - 1] - prev
+            step = last - prev
             self.speed_m_s = math.sqrt(step.dot(step)) / self.control_step_s
-        self.prev = rel[k - 1]
+        self.prev = last
         return k
 
 
 class Series:
-    """The series at control-step ends (plots, recordings), times from the episode's start."""
+    """The series at control-step ends (plots, recordings), times from the episode's start:
+    one row of every series per control step, in one growing array."""
 
     def __init__(self, t_start_s: float) -> None:
         self.t_start_s = t_start_s
-        self.rows: dict[str, list[np.ndarray]] = {k: [] for k in SERIES_WIDTH}
+        self._rows, self._n = np.empty((256, _WIDTH)), 0
 
     def add(self, t: np.ndarray, pads: np.ndarray, command: np.ndarray, pos: np.ndarray,
             quat: np.ndarray, palm: np.ndarray, fingers: np.ndarray) -> None:
-        """One row per control step ((k,) or (k, ...) arrays)."""
-        for key, rows in (("time", t - self.t_start_s), ("force", pads), ("command", command),
-                          ("obj_pos", pos), ("obj_quat", quat), ("palm_pos", palm),
-                          ("fingers", fingers)):
-            self.rows[key].append(np.array(rows, dtype=np.float64))
+        """One row per control step ((k,) or (k, ...) arrays, in the order of `SERIES_WIDTH`)."""
+        n, k = self._n, len(t)
+        if n + k > len(self._rows):
+            grown = np.empty((2 * (n + k), _WIDTH))
+            grown[:n] = self._rows[:n]
+            self._rows = grown
+        np.concatenate(((t - self.t_start_s)[:, None], pads, command[:, None], pos, quat, palm,
+                        fingers), axis=1, out=self._rows[n:n + k])
+        self._n = n + k
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.concatenate(v) if v else np.empty((0, *SERIES_WIDTH[k]))
-                for k, v in self.rows.items()}
+        rows = self._rows[:self._n]
+        return {key: rows[:, part].copy() for key, part in _COLUMNS.items()}
+
+
+def _columns() -> dict[str, int | slice]:
+    """Each series' column (a scalar's) or columns in `Series`'s rows."""
+    out, at = {}, 0
+    for key, shape in SERIES_WIDTH.items():
+        width = int(np.prod(shape))
+        out[key] = at if shape == () else slice(at, at + width)
+        at += width
+    return out
+
+
+_COLUMNS = _columns()
+_WIDTH = sum(int(np.prod(shape)) for shape in SERIES_WIDTH.values())

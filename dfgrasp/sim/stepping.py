@@ -49,12 +49,22 @@ class Stepper:
         self.finger_v = _contiguous(ids.finger_dof, "finger dofs")
         self.pad_sensors = _contiguous(ids.pad_sensor_adr, "pad touch sensors")
         self.sensors = scene.episode_sensors
+        self.grasp_pos, self.axes_rows = self.sensors["ep_grasp_pos"], self.sensors["ep_grasp_axes"]
+        self.com_rows = self.sensors.get("ep_item_com")  # a rigid target's
+        self.finger_columns = (self.fingers.start, self.fingers.start + 1)  # left, right
         self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self._state = np.empty((1, mujoco.mj_stateSize(self.m, self._state_spec)))
         self._warm = np.empty((1, self.m.nv))
-        # rollout's outputs, one pair per segment length (at most ``substeps`` of them)
-        self._out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # views into the data made once (each attribute access of MjData builds a new array)
+        self.ctrl, self.qpos_now, self.qvel_now = self.d.ctrl, self.d.qpos, self.d.qvel
+        self.site_xpos = self.d.site_xpos
+        self._qacc_warmstart, self._state_row = self.d.qacc_warmstart, self._state[0]
+        # rollout's outputs and their one-batch views, per segment length (at most
+        # ``substeps`` of them), and a controls buffer per length
+        self._out: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._ctrl: dict[int, np.ndarray] = {}
         self._roller = rollout.Rollout(nthread=0)
+        self._models, self._datas = [self.m], [self.d]
         self.qpos = slice(1, 1 + self.m.nq)  # FULLPHYSICS state: time, qpos, qvel, ...
         self.finger_state = 1 + ids.finger_qpos
 
@@ -79,36 +89,53 @@ class Stepper:
     def rollout(self, ctrl: np.ndarray, restart: bool) -> tuple[np.ndarray, np.ndarray]:
         """``len(ctrl)`` physics steps in `mujoco.rollout` from the data's state (``restart``:
         from the state the previous call started at); returns their states and sensors."""
-        m, d, n = self.m, self.d, len(ctrl)
+        m, n = self.m, len(ctrl)
         if not restart:
-            mujoco.mj_getState(m, d, self._state[0], self._state_spec)
-            self._warm[0] = d.qacc_warmstart
+            mujoco.mj_getState(m, self.d, self._state_row, self._state_spec)
+            self._warm[0] = self._qacc_warmstart
         out = self._out.get(n)
         if out is None:
-            out = self._out[n] = (np.empty((1, n, self._state.shape[1])),
-                                  np.empty((1, n, m.nsensordata)))
-        self._roller.rollout([m], [d], self._state, ctrl[None], skip_checks=True, nstep=n,
-                             initial_warmstart=self._warm, state=out[0], sensordata=out[1])
-        return out[0][0], out[1][0]
+            state, sensors = np.empty((1, n, self._state.shape[1])), np.empty((1, n, m.nsensordata))
+            out = self._out[n] = (state, sensors, state[0], sensors[0])
+        self._roller.rollout(self._models, self._datas, self._state, ctrl[None], skip_checks=True,
+                             nstep=n, initial_warmstart=self._warm, state=out[0],
+                             sensordata=out[1])
+        return out[2], out[3]
 
     def controls(self, n: int, fingers: np.ndarray | float, palm: np.ndarray | None = None
                  ) -> np.ndarray:
-        """(n, nu) controls: the data's, with these finger and palm (x, y, z) commands."""
-        ctrl = np.repeat(self.d.ctrl[None], n, axis=0)
+        """(n, nu) controls: the data's, with these finger and palm (x, y, z) commands. The
+        array is this length's buffer, valid until the next call of the same length."""
+        ctrl = self._ctrl.get(n)
+        if ctrl is None:
+            ctrl = self._ctrl[n] = np.empty((n, self.m.nu))
+        ctrl[:] = self.ctrl
         ctrl[:, self.fingers] = (fingers.reshape(-1, 1) if isinstance(fingers, np.ndarray)
                                  else fingers)
         if palm is not None:
             ctrl[:, self.palm_xyz] = palm
         return ctrl
 
-    def item_com(self, qpos: np.ndarray, sensors: np.ndarray) -> np.ndarray:
-        """(k, 3) target centre of mass at k rollout steps, from their qpos and sensors."""
+    def item_com(self, states: np.ndarray, sensors: np.ndarray) -> np.ndarray:
+        """(k, 3) target centre of mass at k rollout steps, from their states and sensors."""
         flex = self.s.flex
         if flex is None:
-            return sensors[:, self.sensors["ep_item_com"]]
-        return flex.com_of(flex.nodes_of(qpos))
+            return sensors[:, self.com_rows]
+        return flex.com_of(flex.nodes_of(states[:, self.qpos]))
 
-    def item_pose(self, qpos: np.ndarray, sensors: np.ndarray
+    def grasp_frame_com(self, states: np.ndarray, rows: slice, sensors: np.ndarray
+                        ) -> np.ndarray:
+        """(k, 3) target centre of mass in the grasp-centre frame at k rollout steps (these
+        ``rows`` of the states, their ``sensors``): what `rel_pos` reads from the data,
+        ``site_xmat.T @ (com - site)``, the grasp axes' sensor rows being ``site_xmat.T``."""
+        axes = sensors[:, self.axes_rows].reshape(-1, 3, 3)
+        if self.com_rows is not None:  # a rigid target's centre is a sensor
+            offset = sensors[:, self.com_rows, None] - sensors[:, self.grasp_pos, None]
+        else:
+            offset = (self.item_com(states[rows], sensors) - sensors[:, self.grasp_pos])[:, :, None]
+        return np.matmul(axes, offset)[:, :, 0]
+
+    def item_pose(self, states: np.ndarray, sensors: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
         """(k, 3) positions and (k, 4) quaternions of the target's frame (a flex: its best
         rigid fit) at k rollout steps."""
@@ -116,7 +143,7 @@ class Stepper:
         if flex is None:
             return sensors[:, self.sensors["ep_item_pos"]], sensors[:, self.sensors[
                 "ep_item_quat"]]
-        poses = [flex.pose_of(nodes) for nodes in flex.nodes_of(qpos)]
+        poses = [flex.pose_of(nodes) for nodes in flex.nodes_of(states[:, self.qpos])]
         return np.array([p for p, _ in poses]), np.array([q for _, q in poses])
 
     def rel_pos(self) -> np.ndarray:
@@ -126,5 +153,5 @@ class Stepper:
         return rot.T @ (self.s.target_com() - self.d.site_xpos[site])
 
     def finger_gap_m(self) -> float:
-        q = self.d.qpos[self.finger_q]
-        return float(2 * PAD_FACE_OPEN_M - q[0] - q[1])
+        left, right = self.qpos_now[self.finger_q].tolist()
+        return 2 * PAD_FACE_OPEN_M - left - right

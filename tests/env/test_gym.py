@@ -78,6 +78,26 @@ def test_normalised_flat_env_passes_both_checkers_and_maps_actions_to_newtons(as
     env.close()
 
 
+def test_flat_observations_are_gymnasiums_flattening_of_the_dict(assets, monkeypatch):
+    """The flat env's own flattening gives what `spaces.utils.flatten` gives, at every step."""
+    monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
+    flat = gymnasium.make("dfgrasp/Grasp-v0", produce="apple", record=False,
+                          flat_observations=True)
+    space = flat.unwrapped.observation_space
+    assert flat.observation_space == gymnasium.spaces.utils.flatten_space(space)
+    obs, _ = flat.reset(seed=0)
+    steps = [(obs, flat.unwrapped.env.task.get_observation(flat.unwrapped.env.physics))]
+    done = False
+    while not done:
+        obs, _, done, _, _ = flat.step(np.array([3.0]))
+        steps.append((obs, flat.unwrapped.env.task.get_observation(flat.unwrapped.env.physics)))
+    for obs, dm_obs in steps:
+        np.testing.assert_array_equal(obs, gymnasium.spaces.utils.flatten(space, dm_obs))
+        assert obs.dtype == flat.observation_space.dtype
+    assert len({obs.tobytes() for obs, _ in steps}) > len(steps) / 2  # they change
+    flat.close()
+
+
 VECTOR_SCRIPT = """
 import json
 import gymnasium, numpy as np
@@ -108,6 +128,29 @@ for _ in range(400):
     ends += done
 sb3.close()
 print("SubprocVecEnv", json.dumps(ends.tolist()))
+
+# make_vec with no mode named: the env's own vector env, each env's episodes its own
+flat = dict(flat_observations=True, **kwargs)
+vec = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=2, **flat)
+assert type(vec.unwrapped).__name__ == "GraspVectorEnv"
+actions = [np.array([[3.0], [0.2 + 0.01 * (t % 7)]]) for t in range(400)]
+steps = [vec.reset(seed=0)[0]]
+for action in actions:
+    steps.append(vec.step(action))
+vec.close()
+alone = []
+for i in range(2):  # each env alone, with its seed and actions, resetting where it ended
+    env = gymnasium.make("dfgrasp/Grasp-v0", **flat)
+    obs, _ = env.reset(seed=i)
+    same, ended, reset_next = np.array_equal(obs, steps[0][i]), 0, False
+    for action, (batch, rewards, terminated, _, info) in zip(actions, steps[1:]):
+        obs, reward = (env.reset()[0], 0.0) if reset_next else env.step(action[i])[:2]
+        same &= np.array_equal(obs, batch[i]) and reward == rewards[i]
+        reset_next = bool(terminated[i])
+        if reset_next:  # the outcome in this env's info, and only there
+            ended, same = ended + 1, same and bool(info["_outcome"][i])
+    alone.append([bool(same), ended])
+print("GraspVectorEnv", json.dumps(alone))
 """
 
 
@@ -123,3 +166,5 @@ def test_async_vector_env_and_sb3_subprocesses_run_episodes_side_by_side(assets,
     ended = dict(line.split(" ", 1) for line in done.stdout.splitlines())
     assert min(json.loads(ended["make_vec"])) >= 2, done.stdout
     assert min(json.loads(ended["SubprocVecEnv"])) >= 2, done.stdout
+    assert [same for same, _ in json.loads(ended["GraspVectorEnv"])] == [True, True], done.stdout
+    assert min(count for _, count in json.loads(ended["GraspVectorEnv"])) >= 2, done.stdout
