@@ -10,7 +10,11 @@ so all do the same contact work: once with `mujoco.rollout` (all in C) and once 
 Python loop of `mj_step`. The figures are episode time over rollout time (goals: held 1.3,
 stepped 1.5); *no series* is the stepped episode without the recorded series (``record=False``,
 as a learner runs it); *step calls* is the rollout of the same controls in calls of one control
-step each, what a closed-loop step cannot go below. Each ratio is a repeat's time over that
+step each, what a closed-loop step cannot go below; *best* is the fastest stepped episode (with,
+without the series) over the fastest rollout, what the run costs when nothing else takes its
+core. *step us* is the rollout's time per control
+step, *python us* a lift step's own work without the physics (the rollout call answering with
+one real call's outputs; caches warm, so a lower bound). Each ratio is a repeat's time over that
 repeat's rollout, the median of the repeats. Then the reference-force search per instance, and
 the Gymnasium env's steps per second alone and vectorised, in the steady state: timed after
 every env has ended an episode and reset itself (autoreset), so neither process start-up nor
@@ -29,6 +33,7 @@ the same spaces) and the rest, waiting for a core (other processes: the load ave
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import tempfile
 import time
@@ -124,6 +129,7 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
             mujoco.mj_step(m, d)
         loop_s.append(time.perf_counter() - t0)
         chunk_s.append(_chunked(m, d, first, warm, controls, substeps))
+    python_s = _python_step(env.setup, cfg, control_timestep, force)
     t0 = time.perf_counter()
     ref = find_reference_force(inst)
     ref_s = time.perf_counter() - t0
@@ -132,10 +138,39 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
     ratio = {key: float(np.median(np.array(x) / roll)) for key, x in
              (("held_ratio", held_s), ("ratio", episode_s), ("bare_ratio", bare_s),
               ("chunk_ratio", chunk_s))}
+    # and the fastest over the fastest rollout: under load, what the uncontended run costs
+    ratio["best_ratio"], ratio["best_bare_ratio"] = (min(x) / roll.min()
+                                                     for x in (episode_s, bare_s))
     held, ep, loop = (float(np.median(x)) for x in (held_s, episode_s, loop_s))
     return {"steps": len(controls), "held_s": held, "episode_s": ep,
             "rollout_s": float(np.median(roll)), "loop_s": loop, **ratio,
-            "env_steps_per_s": control_steps / ep, "ref_s": ref_s, "ref_evals": ref.evaluations}
+            "env_steps_per_s": control_steps / ep, "ref_s": ref_s, "ref_evals": ref.evaluations,
+            "python_us": python_s * 1e6, "rollout_step_us": float(np.median(roll)) / len(
+                controls) * substeps * 1e6}
+
+
+def _python_step(setup: EpisodeSetup, cfg: ExecutionConfig, control_timestep: float,
+                 force: float, steps: int = 200) -> float:
+    """Seconds of a lift control step's own work (no series) with the physics taken out: the
+    episode's rollout call answers with the outputs of one real call, so what is timed is the
+    step path that is not physics (its caches warm: a lower bound). The fastest of 5 runs."""
+    env = GraspEnvironment(setup, dataclasses.replace(cfg, lift_s=1000.0),
+                           control_timestep=control_timestep, record=False)
+    action = np.array([force])
+    env.reset()
+    while env.physics.episode.phase != "lift":
+        env.step(action)
+    stepper = env.physics.episode.stepper
+    outputs = tuple(np.copy(x) for x in stepper.rollout(
+        stepper.controls(env.physics.episode.substeps, force), restart=False))
+    stepper.rollout = lambda ctrl, restart: outputs
+    best = np.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(action)
+        best = min(best, (time.perf_counter() - t0) / steps)
+    return best
 
 
 def _chunked(m, d, first: np.ndarray, warm: np.ndarray, controls: np.ndarray,
@@ -268,13 +303,17 @@ def main() -> None:
           "move with the load)")
     print(f"{'produce':18s} {'steps':>6s} {'held s':>7s} {'stepped s':>10s} {'rollout s':>10s} "
           f"{'loop s':>8s} {'held ratio':>11s} {'stepped ratio':>14s} {'no series':>10s} "
-          f"{'step calls':>11s} {'env steps/s':>12s} {'F_min search s':>15s} {'evals':>6s}")
+          f"{'best':>10s} "
+          f"{'step calls':>11s} {'step us':>8s} {'python us':>10s} {'env steps/s':>12s} "
+          f"{'F_min search s':>15s} {'evals':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.produce.split(","):
             r = measure(name, Path(tmp), args.repeats, args.control_timestep)
             print(f"{name:18s} {r['steps']:6d} {r['held_s']:7.3f} {r['episode_s']:10.3f} "
                   f"{r['rollout_s']:10.3f} {r['loop_s']:8.3f} {r['held_ratio']:11.2f} "
-                  f"{r['ratio']:14.2f} {r['bare_ratio']:10.2f} {r['chunk_ratio']:11.2f} "
+                  f"{r['ratio']:14.2f} {r['bare_ratio']:10.2f} "
+                  f"{r['best_ratio']:5.2f}/{r['best_bare_ratio']:4.2f} {r['chunk_ratio']:11.2f} "
+                  f"{r['rollout_step_us']:8.0f} {r['python_us']:10.0f} "
                   f"{r['env_steps_per_s']:12.0f} "
                   f"{r['ref_s']:15.2f} "
                   f"{r['ref_evals']:6d}")
