@@ -66,7 +66,7 @@ class Stepper:
         self._roller = rollout.Rollout(nthread=0)
         self._models, self._datas = [self.m], [self.d]
         self.qpos = slice(1, 1 + self.m.nq)  # FULLPHYSICS state: time, qpos, qvel, ...
-        self.finger_state = 1 + ids.finger_qpos
+        self.finger_state = slice(1 + self.finger_q.start, 1 + self.finger_q.stop)
 
     def place_palm(self, xyz: np.ndarray, yaw: float, finger_travel_m: float) -> None:
         """The palm at rest at ``xyz``, turned by ``yaw``, the fingers at this travel: set
