@@ -37,7 +37,9 @@ def _joined(space: spaces.Space, first, rest):
     if isinstance(space, spaces.Dict):
         return {key: _joined(sub, first[key], rest[key]) for key, sub in space.spaces.items()}
     out = np.empty((1 + len(rest), *space.shape), space.dtype)
-    out[0], out[1:] = first, rest
+    out[0] = first
+    if len(rest):
+        out[1:] = rest
     return out
 
 

@@ -98,6 +98,23 @@ def test_flat_observations_are_gymnasiums_flattening_of_the_dict(assets, monkeyp
     flat.close()
 
 
+def test_own_vector_env_of_one_env_and_its_refusals(assets, monkeypatch):
+    """With one env the vector has no worker; a bad size or seed list is refused, named."""
+    monkeypatch.setenv("DFGRASP_ASSETS_DIR", str(assets))
+    with pytest.raises(ConfigError, match="num_envs must be a whole number >= 1, got 0"):
+        gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=0, produce="apple")
+    vec = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=1, produce="apple", record=False,
+                             flat_observations=True)
+    obs, info = vec.reset(seed=0)
+    assert obs.shape == (1, *vec.single_observation_space.shape) and info["_true_mass_kg"][0]
+    obs, reward, terminated, truncated, info = vec.step(np.array([[3.0]]))
+    assert obs.shape == (1, *vec.single_observation_space.shape) and reward.shape == (1,)
+    assert not terminated[0] and info == {}  # nothing between a reset and the last step
+    with pytest.raises(ConfigError, match="2 seeds for 1 envs"):
+        vec.reset(seed=[0, 1])
+    vec.close()
+
+
 VECTOR_SCRIPT = """
 import json
 import gymnasium, numpy as np
