@@ -1,5 +1,6 @@
 """Grasp planner against grasp planner: per category no_grasp, slip and success rates at the
-oracle force and the rectangle metric, on the tabletop and in the clutter scene.
+oracle force and the rectangle metric, on the tabletop and in the clutter scene, for each of
+``--planners`` (default geometric, learned: the GG-CNN, and ranked: the candidate ranker).
 
 With ``--data``: the grasp dataset's held-out observations (``dfgrasp.learned.grasp_eval``:
 each scene replayed, perceived in full with each planner, the rectangle scored against the
@@ -84,12 +85,13 @@ def rates(rows: list[EpisodeResult], key: str = "category") -> dict[str, dict[st
 
 def heldout(args: argparse.Namespace) -> None:
     seeds = [int(x) for x in args.seeds.split(",")] if args.seeds else None
-    rows = evaluate_planners(args.data, seeds, workers=args.workers)
+    rows = evaluate_planners(args.data, seeds, planners=args.planners, workers=args.workers)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "heldout.json").write_text(json.dumps(rows, indent=1) + "\n")
     seeds = sorted({r["seed"] for r in rows})
     for scene in sorted({r["scene"] for r in rows}, reverse=True):
-        print(f"\n{args.data}, held-out seeds {seeds}, {scene}: oracle force, geometric / learned\n")
+        print(f"\n{args.data}, held-out seeds {seeds}, {scene}: oracle force, "
+              f"{' / '.join(args.planners)}\n")
         print(planner_table(rows, scene))
 
 
@@ -151,7 +153,7 @@ def benchmark_runs(args: argparse.Namespace) -> None:
         keys = ("category",)
     for scene in args.scenes.split(","):
         rows = {}
-        for planner in PLANNERS:
+        for planner in args.planners:
             suite = Suite(name=f"grasp-{planner}-{scene}", methods=("oracle",), scene=scene,
                           perception=PerceptionSettings(grasp_planner=planner), **select)
             run_dir = args.out / f"{planner}-{scene}"
@@ -159,13 +161,22 @@ def benchmark_runs(args: argparse.Namespace) -> None:
             rows[planner] = read_rows(run_dir)
         for key in keys:
             table = {p: rates(r, key) for p, r in rows.items()}
-            print(f"\n{scene}: oracle force, rates per {key} (geometric / learned)\n")
+            first = table[args.planners[0]]
+            print(f"\n{scene}: oracle force, rates per {key} ({' / '.join(args.planners)})\n")
             print(f"| {key} | n | no_grasp | slip | success |\n|---|---|---|---|---|")
-            for k in table["geometric"]:
-                g, lrn = table["geometric"][k], table["learned"].get(k, {})
-                cells = [f"{g[x]:.2f} / {lrn.get(x, float('nan')):.2f}"
-                         for x in ("no_grasp", "slip", "success")]
-                print(f"| {k} | {g['n']} | " + " | ".join(cells) + " |")
+            for k in first:
+                cells = [" / ".join(f"{table[p].get(k, {}).get(x, float('nan')):.2f}"
+                                    for p in args.planners) for x in ("no_grasp", "slip", "success")]
+                print(f"| {k} | {first[k]['n']} | " + " | ".join(cells) + " |")
+
+
+def planner_names(text: str) -> tuple[str, ...]:
+    names = tuple(n for n in text.split(",") if n)
+    unknown = [n for n in names if n not in PLANNERS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown planner(s) {unknown or text!r}; known: "
+                                         f"{', '.join(PLANNERS)}")
+    return names
 
 
 def main() -> None:
@@ -186,6 +197,8 @@ def main() -> None:
                       help="the benchmark's runs over every imported instance of the store")
     ap.add_argument("--instances", type=int, default=1)
     ap.add_argument("--scenes", default="tabletop,clutter")
+    ap.add_argument("--planners", type=planner_names, default=PLANNERS,
+                    help=f"grasp planners compared, comma-separated (default {','.join(PLANNERS)})")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, default=Path("runs/grasp-eval"))
     args = ap.parse_args()

@@ -109,8 +109,9 @@ def _add_run(sub) -> None:
     _add_names(run)
     run.add_argument("--seed", type=INDEX)
     run.add_argument("--scene", help="tabletop or clutter")
-    run.add_argument("--grasp-planner", choices=["geometric", "learned"],
-                     help="grasp stage: the geometric planner (default) or the GG-CNN")
+    run.add_argument("--grasp-planner", choices=["geometric", "learned", "ranked"],
+                     help="grasp stage: the geometric planner (default), the GG-CNN or the "
+                          "candidate ranker")
     run.add_argument("--deformable", action="store_true", default=None,
                      help="soft produce as MuJoCo flex bodies, crush from deformation")
     _add_workers(run)
@@ -161,7 +162,8 @@ def _add_runs_tools(sub) -> None:
     view.add_argument("episode", nargs="?", help="episode key or a substring of it")
     lst = sub.add_parser("list", help="list produce, models, methods, suites, force laws")
     lst.add_argument("what", choices=["produce", "models", "methods", "suites", "force-laws",
-                                      "estimators", "detectors", "instances"])
+                                      "estimators", "detectors", "instances",
+                                      "grasp-planners"])
 
 
 def _add_assets(sub) -> None:
@@ -198,23 +200,27 @@ def _add_dataset(sub) -> None:
     dsub = data.add_subparsers(dest="dataset_command", required=True)
     dvol = dsub.add_parser("volume", help="clouds and true volumes of generated produce")
     dgr = dsub.add_parser("grasp", help="depth crops and simulator-labelled pinch rectangles")
+    drk = dsub.add_parser("ranked", help="the ranked planner's candidates from perception, each "
+                                         "labelled by its episode")
     for p, seeds in ((dvol, "instance seeds per type (default 10)"),
                      (dgr, "instance seeds per type (default 5; a dataset in --out with fewer "
-                           "seeds is extended)")):
+                           "seeds is extended)"),
+                     (drk, "instance seeds per type (default 4)")):
         p.add_argument("--out", type=Path, required=True,
                        help="dataset folder (keep it out of git)")
         _add_selection(p)
-        p.add_argument("--seeds", type=COUNT, default=10 if p is dvol else 5, help=seeds)
+        p.add_argument("--seeds", type=COUNT, default={dvol: 10, dgr: 5}.get(p, 4), help=seeds)
         p.add_argument("--seed-base", type=INDEX, help="first instance seed (default 1000)")
         _add_workers(p)
         _add_executor(p)
         p.add_argument("--no-progress", action="store_true")
     dvol.add_argument("--placements", type=COUNT, default=8,
                       help="observations per instance: placements and yaws in one scene (default 8)")
-    dgr.add_argument("--scenes", type=_csv, default=("tabletop", "clutter"),
-                     help="scenes each instance is placed in (default tabletop,clutter)")
-    dgr.add_argument("--candidates", type=COUNT, default=16,
-                     help="pinch candidates per crop (default 16)")
+    for p, count in ((dgr, 16), (drk, 12)):
+        p.add_argument("--scenes", type=_csv, default=("tabletop", "clutter"),
+                       help="scenes each instance is placed in (default tabletop,clutter)")
+        p.add_argument("--candidates", type=COUNT, default=count,
+                       help=f"pinch candidates labelled per observation (default {count})")
     dgr.add_argument("--upgrade", action="store_true",
                      help="add the crops' views to the version 2 dataset in --out (replays it)")
 
@@ -223,14 +229,17 @@ def _add_train(sub) -> None:
     train = sub.add_parser("train", help="train a learned estimator")
     tsub = train.add_subparsers(dest="train_command", required=True)
     for what, helptext in (("volume", "the learned volume models on a volume dataset"),
-                           ("grasp", "the GG-CNN grasp network on a grasp dataset")):
+                           ("grasp", "the GG-CNN grasp network on a grasp dataset"),
+                           ("ranked", "the ranked planner's candidate ranker on a ranked "
+                                      "dataset")):
         t = tsub.add_parser(what, help=helptext)
         t.add_argument("--data", type=Path, required=True, help=f"folder from `bench dataset {what}`")
         t.add_argument("--out", type=Path, help="checkpoint path (default: the packaged one)")
         t.add_argument("--epochs", type=COUNT, help="training epochs (default: the config's)")
         t.add_argument("--seed", type=INDEX, default=0)
-        t.add_argument("--loco", action="store_true",
-                       help="also leave each category out in turn (8 more trainings)")
+        if what != "ranked":
+            t.add_argument("--loco", action="store_true",
+                           help="also leave each category out in turn (8 more trainings)")
         if what == "volume":
             _add_workers(t, "trainings at once (each one thread)")
     grip = tsub.add_parser("grip", help="the rl-grip controller: PPO in the grasp environment "

@@ -11,6 +11,20 @@ def wrap_half_turn(angle: float) -> float:
     return float(np.pi / 2 if np.isclose(a, -np.pi / 2) else a)
 
 
+def pinch_extents(points: np.ndarray, centre: np.ndarray, band_half_width_m: float,
+                  angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi): the (K,) least and greatest offsets of ``points`` along each pinch direction
+    through ``centre`` inside the band the pads sweep (inf, -inf where the band is empty);
+    the arguments as ``pinch_widths``'."""
+    rel = np.asarray(points, dtype=float) - np.asarray(centre, dtype=float)
+    u = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (K, 2) along the pinch axis
+    v = np.stack([-np.sin(angles), np.cos(angles)], axis=1)  # (K, 2) across it
+    along = rel @ u.T  # (N, K)
+    across = rel @ v.T
+    inside = np.abs(across) <= band_half_width_m
+    return np.where(inside, along, np.inf).min(axis=0), np.where(inside, along, -np.inf).max(axis=0)
+
+
 def pinch_widths(points: np.ndarray, centre: np.ndarray, band_half_width_m: float,
                  angles: np.ndarray) -> np.ndarray:
     """Width of ``points`` along each pinch direction through ``centre``.
@@ -19,16 +33,8 @@ def pinch_widths(points: np.ndarray, centre: np.ndarray, band_half_width_m: floa
     Only points inside the band the pads sweep (|offset across the axis| <= band_half_width_m)
     count, since the pads touch nothing else. Returns (K,) widths (inf where the band is empty).
     """
-    rel = np.asarray(points, dtype=float) - np.asarray(centre, dtype=float)
-    u = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (K, 2) along the pinch axis
-    v = np.stack([-np.sin(angles), np.cos(angles)], axis=1)  # (K, 2) across it
-    along = rel @ u.T  # (N, K)
-    across = rel @ v.T
-    inside = np.abs(across) <= band_half_width_m
-    hi = np.where(inside, along, -np.inf).max(axis=0)
-    lo = np.where(inside, along, np.inf).min(axis=0)
-    width = hi - lo
-    return np.where(inside.any(axis=0), width, np.inf)
+    lo, hi = pinch_extents(points, centre, band_half_width_m, angles)
+    return np.where(np.isfinite(hi), hi - lo, np.inf)
 
 
 def narrowest_pinch(points: np.ndarray, centre: np.ndarray, band_half_width_m: float,

@@ -48,11 +48,13 @@ def test_each_registry_loads_only_its_own_plugins():
              "from dfgrasp.methods import METHODS\n"
              "assert 'learned' in METHODS.names()\n"
              "print(sorted(m for m in ('dfgrasp.learned.method', 'dfgrasp.learned.estimator',\n"
-             "    'dfgrasp.learned.grasp_planner', 'open3d') if m in sys.modules))\n"
+             "    'dfgrasp.learned.grasp_planner', 'dfgrasp.learned.ranked_planner', 'open3d')\n"
+             "    if m in sys.modules))\n"
              "from dfgrasp.perception import ESTIMATORS\n"
              "from dfgrasp.perception.grasp import GRASP_PLANNERS\n"
-             "print('learned-fused' in ESTIMATORS, 'learned' in GRASP_PLANNERS)\n")
+             "print('learned-fused' in ESTIMATORS, 'learned' in GRASP_PLANNERS,\n"
+             "      'ranked' in GRASP_PLANNERS)\n")
     done = subprocess.run([sys.executable, "-c", probe], cwd=REPO_ROOT, capture_output=True,
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert done.stdout.splitlines() == ["['dfgrasp.learned.method']", "True True"]
+    assert done.stdout.splitlines() == ["['dfgrasp.learned.method']", "True True True"]

@@ -111,6 +111,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         from dfgrasp.learned.grasp_net import load
 
         load()  # a missing checkpoint is refused with the commands that build it
+    if suite.perception.grasp_planner == "ranked":
+        from dfgrasp.learned.ranked_net import load as load_ranker
+
+        load_ranker()
     result = runner.run(_llm_settings(args, suite), **target, **options)
     run_dir = result.run_dir
     print(f"{result.written} episodes written, {result.skipped} already done, in {run_dir}")

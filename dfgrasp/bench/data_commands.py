@@ -148,18 +148,25 @@ def cmd_dataset(args: argparse.Namespace) -> int:
         upgrade_grasp_dataset(args.out, workers=args.workers, progress=not args.no_progress)
         print(f"{args.out}: the crops' views added")
         return 0
-    if args.dataset_command == "grasp":
+    if args.dataset_command in ("grasp", "ranked"):
         from dfgrasp.learned.grasp_data import GraspDatasetSpec, build_grasp_dataset
+        from dfgrasp.learned.ranked_data import RankedDatasetSpec, build_ranked_dataset
 
-        spec = GraspDatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
-                                scenes=tuple(args.scenes), candidates=args.candidates)
+        make, build_fn = {"grasp": (GraspDatasetSpec, build_grasp_dataset),
+                          "ranked": (RankedDatasetSpec, build_ranked_dataset)}[args.dataset_command]
+        spec = make(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
+                    scenes=tuple(args.scenes), candidates=args.candidates)
         with cluster or contextlib.nullcontext():
-            grasps, failures = build_grasp_dataset(args.out, spec, workers=args.workers,
-                                                   progress=not args.no_progress, cluster=cluster)
+            data, failures = build_fn(args.out, spec, workers=args.workers,
+                                      progress=not args.no_progress, cluster=cluster)
         for why in failures:
             print(f"skipped: {why}")
-        print(f"{len(grasps)} crops, {len(grasps.labels)} labelled pinches "
-              f"({int(grasps.labels.sum())} positive) of {len(spec.types)} types in {args.out}")
+        if args.dataset_command == "ranked":
+            print(f"{len(data['seed'])} observations, {len(data['label'])} labelled candidates "
+                  f"({int(data['label'].sum())} positive) of {len(spec.types)} types in {args.out}")
+        else:
+            print(f"{len(data)} crops, {len(data.labels)} labelled pinches "
+                  f"({int(data.labels.sum())} positive) of {len(spec.types)} types in {args.out}")
         return 0
     spec = DatasetSpec(tuple(suite.produce_types()), tuple(range(base, base + args.seeds)),
                        args.placements)
@@ -186,6 +193,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         curve = args.curve if args.curve is not None else (runs_parent(None) / "grip"
                                                            / "learning_curve.png")
         print(train_grip_command(cfg, args.out, curve, progress=not args.no_progress))
+        return 0
+    if args.train_command == "ranked":
+        from dfgrasp.learned.ranked_net import train_ranked_command
+
+        print(train_ranked_command(args.data, args.out, epochs=args.epochs, seed=args.seed))
         return 0
     if args.train_command == "grasp":
         from dfgrasp.learned.grasp_net import train_grasp_command

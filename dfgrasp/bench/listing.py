@@ -94,6 +94,12 @@ def list_detectors() -> str:
     return "\n".join(DETECTORS.names())
 
 
+def list_grasp_planners() -> str:
+    from dfgrasp.perception.grasp import GRASP_PLANNERS
+
+    return "\n".join(GRASP_PLANNERS.names())
+
+
 def list_instances() -> str:
     """What the instance store holds, generated and imported, with each safe window."""
     from dfgrasp.env.instances import empty_windows
@@ -120,6 +126,7 @@ LISTINGS: dict[str, Callable[[], str]] = {
     "produce": list_produce, "models": list_models, "methods": list_methods,
     "suites": list_suites, "force-laws": list_force_laws, "estimators": list_estimators,
     "detectors": list_detectors, "instances": list_instances,
+    "grasp-planners": list_grasp_planners,
 }
 
 

@@ -5,11 +5,29 @@ import: torch loads only when a file is read."""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from dfgrasp.errors import ConfigError
+from dfgrasp.readers import shown
+
+
+def env_or_packaged(env: str, packaged: Path) -> Path:
+    """``$env`` when it is set, else the checkpoint shipped in the package."""
+    value = os.environ.get(env)
+    return Path(value) if value else packaged
+
+
+def refuser(what: str, rebuild: str, env: str) -> Callable[[Path, str], ConfigError]:
+    """The refusal of a ``what`` checkpoint: why, the command that rebuilds it, and ``$env``."""
+
+    def refuse(path: Path, why: str) -> ConfigError:
+        return ConfigError(f"{what} checkpoint {shown(path)} {why}; rebuild it with `{rebuild}` "
+                           f"(or point ${env} at one that fits)")
+
+    return refuse
 
 
 def read_checked(path: Path, fmt: int, spec: dict[str, Any],

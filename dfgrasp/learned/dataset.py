@@ -255,17 +255,23 @@ def build_profile(meta: dict) -> str:
             f"stage seconds summed over workers: {stages}")
 
 
-def dataset_meta(data_dir: Path) -> dict:
-    path = Path(data_dir) / META_FILE
+def versioned_meta(data_dir: Path, meta_file: str, what: str, version: int,
+                   rebuild: str) -> dict:
+    """A dataset's meta file, refused when missing or of another version (naming ``rebuild``)."""
+    path = Path(data_dir) / meta_file
     if not path.exists():
-        raise ConfigError(f"{data_dir} holds no volume dataset ({META_FILE} is missing); "
-                          f"build one with `bench dataset volume --out {data_dir}`")
-    meta = read_json(path, "volume dataset file")
-    if meta.get("version") != DATASET_VERSION:
-        raise ConfigError(f"{data_dir} is a version {meta.get('version')} dataset, this code reads "
-                          f"version {DATASET_VERSION}; rebuild it with "
-                          f"`bench dataset volume --out {data_dir}`")
+        raise ConfigError(f"{data_dir} holds no {what} ({meta_file} is missing); build one with "
+                          f"`{rebuild}`")
+    meta = read_json(path, f"{what} file")
+    if meta.get("version") != version:
+        raise ConfigError(f"{data_dir} is a version {meta.get('version')} {what}, this code reads "
+                          f"version {version}; rebuild it with `{rebuild}`")
     return meta
+
+
+def dataset_meta(data_dir: Path) -> dict:
+    return versioned_meta(data_dir, META_FILE, "volume dataset", DATASET_VERSION,
+                          f"bench dataset volume --out {data_dir}")
 
 
 def load_dataset(data_dir: Path) -> VolumeDataset:

@@ -109,15 +109,23 @@ def observation_scene(type_name: str, seed: int, scene_name: str, k: int, root: 
     return scene, rng
 
 
+def observed_scene(type_name: str, seed: int, scene_name: str, k: int, root: Path,
+                   all_types: tuple[str, ...], spec: dict):
+    """(settled scene, what the cameras saw, the generator after them) of one dataset
+    observation; ``spec``: the dataset spec's fields (``width``, ``height``, ``noise``)."""
+    scene, rng = observation_scene(type_name, seed, scene_name, k, root, all_types)
+    with Cameras(scene, spec["width"], spec["height"]) as cams:
+        obs = observe(scene, cams, tuple(label(n) for n in catalog()),
+                      depth_noise=D435 if spec["noise"] else None, rng=rng)
+    return scene, obs, rng
+
+
 def replay_view(type_name: str, seed: int, scene_name: str, k: int, root: Path,
                 all_types: tuple[str, ...], spec: dict, depth: np.ndarray):
     """(scene, observation, crop origin) of one stored observation replayed; its primary view's
     crop must equal the stored ``depth`` (else a changed renderer or generator)."""
 
-    scene, rng = observation_scene(type_name, seed, scene_name, k, root, all_types)
-    with Cameras(scene, spec["width"], spec["height"]) as cams:
-        obs = observe(scene, cams, tuple(label(n) for n in catalog()),
-                      depth_noise=D435 if spec["noise"] else None, rng=rng)
+    scene, obs, _ = observed_scene(type_name, seed, scene_name, k, root, all_types, spec)
     top, left = crop_box(obs.frames[0].segmentation == 1)
     replayed = obs.frames[0].depth_m[top:top + depth.shape[0], left:left + depth.shape[1]]
     if not np.array_equal(replayed, depth[:replayed.shape[0], :replayed.shape[1]]):
@@ -195,11 +203,9 @@ def _label_candidates(scene, truth: Truth, frame, mask: np.ndarray, origin: tupl
 
 def _observe(job: tuple[str, int, str, int, GraspDatasetSpec, Path, tuple[str, ...]]) -> tuple[dict | None, str]:
     type_name, seed, scene_name, k, spec, root, all_types = job
-    scene, rng = observation_scene(type_name, seed, scene_name, k, root, all_types)
+    scene, obs, rng = observed_scene(type_name, seed, scene_name, k, root, all_types,
+                                     asdict(spec))
     inst = scene.target
-    with Cameras(scene, spec.width, spec.height) as cams:
-        obs = observe(scene, cams, tuple(label(n) for n in catalog()),
-                      depth_noise=D435 if spec.noise else None, rng=rng)
     frame = obs.frames[0]
     mask = frame.segmentation == 1
     where = f"{inst.name} {scene_name} placement {k}"

@@ -30,7 +30,7 @@ from dfgrasp.perception import perceive
 from dfgrasp.perception.pipeline import PerceptionConfig
 from dfgrasp.readers import read_json
 
-PLANNERS = ("geometric", "learned")
+PLANNERS = ("geometric", "learned", "ranked")  # every planner this compares, in table order
 OUTCOMES = ("no_grasp", "slip", "crush", "success")
 
 
@@ -185,8 +185,8 @@ def convert_positives(data_dir: Path, seeds: list[int] | None = None, workers: i
 
 
 def planner_table(rows: list[dict[str, Any]], scene: str) -> str:
-    """Per category: no_grasp, slip and success rates and the rectangle metric, geometric /
-    learned, for the observations of ``scene``."""
+    """Per category: no_grasp, slip and success rates and the rectangle metric of each planner
+    in the rows (geometric / learned / ranked), for the observations of ``scene``."""
     by: dict[tuple[str, str], list[dict]] = defaultdict(list)
     for r in rows:
         if r["scene"] == scene:

@@ -14,7 +14,6 @@ crop and its rectangles are rotated by a random angle, zoomed, shifted and mirro
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -24,7 +23,7 @@ import numpy as np
 
 from dfgrasp.errors import ConfigError
 from dfgrasp.geometry import wrap_half_turn
-from dfgrasp.learned.checkpoint_file import read_checked
+from dfgrasp.learned.checkpoint_file import env_or_packaged, read_checked, refuser
 from dfgrasp.learned.grasp_crop import (CROP_PX, HEIGHT_SCALE_M, NET_PX, SCALE, WIDTH_NORM_PX,
                                         best_rect, preprocess, run_net)
 from dfgrasp.learned.grasp_data import GraspDataset, cornell_corners, load_grasp_dataset
@@ -240,13 +239,10 @@ def metric_table(rows: list[dict[str, Any]], title: str, key: str = "category") 
 
 
 def checkpoint_path() -> Path:
-    env = os.environ.get(ENV)
-    return Path(env) if env else PACKAGED
+    return env_or_packaged(ENV, PACKAGED)
 
 
-def refuse(path: Path, why: str) -> ConfigError:
-    return ConfigError(f"learned grasp checkpoint {path} {why}; rebuild it with `{REBUILD}` "
-                       f"(or point ${ENV} at one that fits)")
+refuse = refuser("learned grasp", REBUILD, ENV)
 
 
 def input_spec() -> dict[str, Any]:

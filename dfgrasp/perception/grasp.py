@@ -133,7 +133,8 @@ def _geometric(g: GraspInput) -> GraspResult:
     return plan_grasp(g.points_m, g.table_z_m, g.gripper, g.frame, g.clearance_m)
 
 
-# The learned planner (``dfgrasp.learned``) registers itself here as "learned".
+# The learned planners (``dfgrasp.learned``) register themselves here: "learned" (GG-CNN) and
+# "ranked" (a candidate ranker).
 GRASP_PLANNERS: Registry = Registry("grasp planner", plugins="dfgrasp.grasp_planners")
 GRASP_PLANNERS.add("geometric", _geometric)
 DEFAULT_PLANNER = "geometric"  # until the learned planner is better (docs/learned_grasp.md)

@@ -1,5 +1,6 @@
 """No ground truth reaches a policy: what the environment observes is what a robot senses,
-and what the learned grip controller (``rl-grip``) reads of it.
+what the learned grip controller (``rl-grip``) reads of it, and what the ``ranked`` grasp
+planner's candidate sampler and ranker read.
 
 Two checks as strict as tests/bench/test_leakage.py: (1) truths that are not physics (the
 crush force, F_min, the catalog volume and density) changed in an instance's meta leave every
@@ -128,3 +129,59 @@ def test_the_grip_controller_reads_no_true_value_and_no_truth_that_is_not_physic
     assert len(again) == len(seen)
     for a, b in zip(seen, again, strict=True):
         np.testing.assert_array_equal(a["features"], b["features"])
+
+
+def _ranked_view(inst, segmentation_noise: bool = False):
+    """What the ``ranked`` planner is given of ``inst`` alone on the table (``GraspInput``),
+    the primary frame's simulator segmentation replaced by noise when asked."""
+    from dfgrasp.learned.ranked_data import perceived_input
+    from dfgrasp.produce.catalog import catalog, label
+    from dfgrasp.sim.camera import Cameras
+    from dfgrasp.sim.observe import observe
+    from dfgrasp.sim.scene import Placement, Scene
+
+    scene = Scene("tabletop", [Placement(inst, (0.0, 0.0), 0.0)])
+    scene.settle()
+    with Cameras(scene, 640, 480) as cams:
+        obs = observe(scene, cams, tuple(label(n) for n in catalog()))
+    g = perceived_input(obs)
+    if segmentation_noise:
+        frame = g.frame
+        noise = np.random.default_rng(0).integers(0, 4, frame.segmentation.shape)
+        g = dataclasses.replace(g, frame=dataclasses.replace(
+            frame, segmentation=noise.astype(frame.segmentation.dtype)))
+    return g
+
+
+def test_the_ranked_planner_reads_no_truth(generated, tmp_path):
+    """The ``ranked`` planner's candidates and their features come from the perceived cloud
+    alone: (1) no candidate's pose or number equals a true value (the height images, 90k
+    numbers in [0, 2], would meet one by chance); (2) the frame's one channel of
+    truth, the simulator's segmentation, replaced by noise plans the same pinch from the same
+    features; (3) truths that are not physics (crush force, F_min, volume) changed in the
+    instance leave every candidate and feature bit for bit the same."""
+    from dfgrasp.learned.ranked_candidates import describe
+    from dfgrasp.learned.ranked_planner import plan_ranked
+
+    inst = generated["apple"]
+    g = _ranked_view(inst)
+    pinches, images, scalars = describe(g)
+    poses = np.array([(*c.pose.position_m, c.pose.yaw_rad, c.pose.opening_m, c.pose.width_m)
+                      for c in pinches])
+    assert len(pinches) > 10
+    assert not leaks([{"scalars": scalars, "poses": poses}], truth_values(inst))
+    noisy = _ranked_view(inst, segmentation_noise=True)
+    a, b = plan_ranked(g), plan_ranked(noisy)
+    assert a.pose is not None, a.reason
+    assert (a.pose, a.rect, a.reason) == (b.pose, b.rect, b.reason)
+    other = tmp_path / "apple" / inst.directory.name
+    shutil.copytree(inst.directory, other)
+    changed = dataclasses.replace(load_instance(other), crush_force_n=inst.crush_force_n * 3,
+                                  ref_force_n=(inst.ref_force_n or 1.0) * 0.5,
+                                  volume_m3=inst.volume_m3 * 2)
+    write_meta(changed, extra={"reference_force": {"force_n": changed.ref_force_n,
+                                                   "version": "ref-2"}})
+    again = describe(_ranked_view(load_instance(other)))
+    assert [c.pose for c in again[0]] == [c.pose for c in pinches]
+    np.testing.assert_array_equal(again[1], images)
+    np.testing.assert_array_equal(again[2], scalars)

@@ -85,6 +85,7 @@ def test_the_dataset_builders_refuse_an_imported_scan_before_any_work(tmp_path):
     import trimesh
 
     from dfgrasp.learned.grasp_data import GraspDatasetSpec, build_grasp_dataset
+    from dfgrasp.learned.ranked_data import RankedDatasetSpec, build_ranked_dataset
     from dfgrasp.produce.importer import import_mesh
     from dfgrasp.produce.store import list_instances
 
@@ -92,7 +93,9 @@ def test_the_dataset_builders_refuse_an_imported_scan_before_any_work(tmp_path):
     trimesh.creation.icosphere(subdivisions=3, radius=0.038).export(mesh)
     scan = import_mesh(mesh, "apple", name="my-apple", root=tmp_path / "store")
     grasp = GraspDatasetSpec(types=("apple",), seeds=(1000,), scenes=("tabletop",), candidates=2)
-    for build, spec in ((build_dataset, TINY), (build_grasp_dataset, grasp)):
+    ranked = RankedDatasetSpec(types=("apple",), seeds=(1000,), scenes=("tabletop",), candidates=2)
+    for build, spec in ((build_dataset, TINY), (build_grasp_dataset, grasp),
+                        (build_ranked_dataset, ranked)):
         out = tmp_path / build.__name__
         shutil.copytree(scan.directory, out / "instances" / "apple" / "my-apple")
         with pytest.raises(ConfigError, match="instances holds imported instance.s. my-apple: "

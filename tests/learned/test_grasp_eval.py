@@ -170,7 +170,7 @@ def _grasp_eval_script(monkeypatch, *argv: str) -> None:
 def test_the_imported_mode_runs_both_planners_over_the_imported_instances(
         tmp_path, monkeypatch, capsys):
     """``grasp_eval.py --imported``: every imported instance of the store goes through the
-    benchmark with each planner, the learned one included, reported per category and per
+    benchmark with each planner, the learned ones included, reported per category and per
     instance; without an imported instance it says how to import one."""
     import json
 
@@ -189,9 +189,9 @@ def test_the_imported_mode_runs_both_planners_over_the_imported_instances(
     _grasp_eval_script(monkeypatch, "--imported", "--scenes", "tabletop", "--out",
                        str(tmp_path / "runs"))
     out = capsys.readouterr().out
-    assert "tabletop: oracle force, rates per instance (geometric / learned)" in out
+    assert "tabletop: oracle force, rates per instance (geometric / learned / ranked)" in out
     assert "| my-plum | 1 |" in out and "| round-fruits | 1 |" in out
-    for planner in ("geometric", "learned"):
+    for planner in ("geometric", "learned", "ranked"):
         run_dir = tmp_path / "runs" / f"{planner}-tabletop"
         (row,) = read_rows(run_dir)
         assert (row.instance, row.source, row.method) == ("my-plum", "imported", "oracle")
