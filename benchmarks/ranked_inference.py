@@ -75,7 +75,7 @@ def main() -> None:
     rows = []
     for i in range(min(args.observations, len(ds["seed"]))):
         _, obs, _ = observed_scene(str(ds["produce"][i]), int(ds["seed"][i]), str(ds["scene"][i]),
-                                   int(ds["placement"][i]), (args.data / "instances").absolute(),
+                                   int(ds["placement"][i]), args.data / "instances",
                                    tuple(spec["types"]), spec)
         rows.append(stages(perceived_input(obs), model, payload["margin"]))
     print(f"per observation, one thread, median over {len(rows)} observations of {args.data}:")

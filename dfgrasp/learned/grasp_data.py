@@ -98,6 +98,8 @@ def observation_scene(type_name: str, seed: int, scene_name: str, k: int, root: 
     """The settled scene of one dataset observation and the generator that drew it (the same
     arguments give the same scene: the label check replays it)."""
 
+    root = Path(root).absolute()  # the scene's MJCF names each mesh by this path
+
     def load(t: str):
         return load_instance(instance_dir(instance_name(t, seed), t, root))
 

@@ -114,7 +114,7 @@ def build_ranked_dataset(out_dir: Path, spec: RankedDatasetSpec, workers: int = 
     returns the arrays (``load_ranked_dataset``) and the observations skipped, with why."""
     from tqdm import tqdm
 
-    out_dir = Path(out_dir).absolute()  # the scenes' MJCF names the meshes by this path
+    out_dir = Path(out_dir)
     refuse_scans(out_dir / "instances")  # training never sees a real scan
     generate_set(list(spec.types), list(spec.seeds), out_dir / "instances", workers=workers,
                  progress=progress, cluster=cluster)
