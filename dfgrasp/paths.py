@@ -97,7 +97,7 @@ def produce_dir() -> Path:
     """Generated and imported instances (see the module's table)."""
     env = os.environ.get(ASSETS_VAR)
     if env:
-        return Path(env)
+        return Path(env).absolute()  # a scene's MJCF names each mesh by this path
     return REPO_ROOT / "assets" / "produce_meshes" if in_checkout() else data_dir() / "produce_meshes"
 
 
