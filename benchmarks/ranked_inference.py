@@ -1,17 +1,23 @@
 """The ``ranked`` grasp planner's time per observation on one core (target: 20 ms to rank).
 
-Replays the first ``--observations`` observations of a ranked dataset (`bench dataset ranked`:
+Replays ``--observations`` observations spread evenly over a ranked dataset (`bench dataset ranked`:
 each scene settled, rendered with the D435 noise and perceived, as the builder did) and times,
 per observation, with the packaged checkpoint on one torch thread: the geometric planner
 (``plan_grasp`` over the fused cloud), the candidate grid (``sample_candidates``, which runs the
 geometric planner for candidate 0), the candidates' features (aligned height images and numbers)
 and the network's forward pass over them and the pick, and the whole planner. Prints the median
-process CPU time (and wall time: on a loaded machine it includes waiting for the core).
+process CPU time (and wall time: on a loaded machine it includes waiting for the core); numpy's
+BLAS is held to one thread as torch is (else the geometric planner's matrix products take two).
 
     python benchmarks/ranked_inference.py --data data/ranked1 --observations 20
 """
 
 from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"  # one thread for numpy's BLAS too, set before numpy loads
 
 import argparse
 import sys
@@ -72,13 +78,16 @@ def main() -> None:
     model, payload = load()
     ds = load_ranked_dataset(args.data)
     spec = read_json(args.data / META_FILE, "ranked dataset file", keys=("spec",))["spec"]
-    rows = []
-    for i in range(min(args.observations, len(ds["seed"]))):
+    rows, kinds = [], []
+    n = len(ds["seed"])
+    for i in np.unique(np.linspace(0, n - 1, min(args.observations, n)).astype(int)):
         _, obs, _ = observed_scene(str(ds["produce"][i]), int(ds["seed"][i]), str(ds["scene"][i]),
                                    int(ds["placement"][i]), args.data / "instances",
                                    tuple(spec["types"]), spec)
         rows.append(stages(perceived_input(obs), model, payload["margin"]))
-    print(f"per observation, one thread, median over {len(rows)} observations of {args.data}:")
+        kinds.append(f"{ds['produce'][i]} {ds['scene'][i]}")
+    print(f"per observation, one thread, median over {len(rows)} observations of {args.data} "
+          f"({', '.join(kinds)}):")
     for key in rows[0]:
         wall = np.median([r[key][0] for r in rows])
         cpu = np.median([r[key][1] for r in rows])

@@ -2,20 +2,23 @@
 
 From perception only (``GraspInput``: the fused target cloud, the table height, the gripper),
 ``sample_candidates`` lays a fixed grid of top-down pinches around the geometric planner's:
-``CENTRES`` line centres (the footprint's height-weighted centroid, ``centroid_xy``, and shifts
-along the footprint's two principal axes), ``HEIGHTS`` pad heights (shares of the bulk's height,
-the geometric planner's half among them) and ``YAWS`` pinch axes (the geometric planner's
-narrowest one through the centroid and turns of it over the half turn). Each is set on the cloud
-with the geometric planner's own code (``geometry.pinch_at``: the centre slides to the middle of
-the column the open fingers sweep, the opening that span plus the clearance); a pinch whose line
-misses the cloud, whose pads' band holds no point or that needs more than the gripper opens is
-dropped. Candidate 0 is the geometric planner's pinch itself (``plan_grasp``'s pose).
+``CENTRE_SHIFTS`` line centres (the footprint's height-weighted centroid, ``centroid_xy``, and
+shifts along the footprint's two principal axes), ``HEIGHTS`` pad heights (shares of the bulk's
+height, the geometric planner's half among them) and ``YAWS`` pinch axes (the geometric
+planner's narrowest one through the centroid and turns of it over the half turn). Each is set
+on the cloud as ``geometry.pinch_at`` sets the geometric planner's (``pinch_extents``: the
+centre slides to the middle of the column the open fingers sweep, the opening is that span plus
+the clearance), all yaws of a centre and height at once, on an even ``SUBSAMPLE`` of the cloud;
+a pinch whose line misses the cloud, whose pads' band holds no point or that needs more than the
+gripper opens is dropped. Candidate 0 is the geometric planner's pinch itself (``plan_grasp``
+over the whole cloud, bit for bit).
 
-``features`` describes one candidate as GQ-CNN does, by an image aligned with the pinch: the
-cloud rotated into the pinch frame (x along the closing axis, y across it) and rasterised to
-``GRID_PX`` square cells over twice the opening (the pads at a quarter and three quarters of the
-width), each cell the highest point over the table in units of the bulk's height, and an
-occupancy channel; beside it ``SCALARS``, a few numbers of the pinch and the cloud.
+``features`` describes each candidate as GQ-CNN does, by an image aligned with the pinch: an
+even ``FEATURE_POINTS`` subsample of the cloud rotated into the pinch frame (columns along the
+closing axis, rows across it) and rasterised to ``GRID_PX`` square cells over twice the opening
+(the pads at a quarter and three quarters of the width), each cell the highest point over the
+table in units of the bulk's height, and an occupancy channel; beside it ``SCALARS``, a few
+numbers of the pinch and the cloud.
 """
 
 from __future__ import annotations
