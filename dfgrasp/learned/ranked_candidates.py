@@ -10,8 +10,8 @@ on the cloud as ``geometry.pinch_at`` sets the geometric planner's (``pinch_exte
 centre slides to the middle of the column the open fingers sweep, the opening is that span plus
 the clearance), all yaws of a centre and height at once, on an even ``SUBSAMPLE`` of the cloud;
 a pinch whose line misses the cloud, whose pads' band holds no point or that needs more than the
-gripper opens is dropped. Candidate 0 is the geometric planner's pinch itself (``plan_grasp``
-over the whole cloud, bit for bit).
+gripper opens is dropped. Candidate 0 is the geometric planner's pinch itself (``plan_grasp``'s
+steps over the whole cloud, bit for bit: a test holds them equal).
 
 ``features`` describes each candidate as GQ-CNN does, by an image aligned with the pinch: an
 even ``FEATURE_POINTS`` subsample of the cloud rotated into the pinch frame (columns along the
@@ -29,7 +29,7 @@ import numpy as np
 
 from dfgrasp.geometry import pinch_extents, pinch_widths, plan_pinch, wrap_half_turn
 from dfgrasp.perception.grasp import (TABLE_CLEARANCE_M, GraspInput, bulk_top_z, centroid_xy,
-                                      grasp_height_z, plan_grasp)
+                                      grasp_height_z)
 from dfgrasp.types import GraspPose
 
 HEIGHTS = (0.5, 0.3, 0.7)  # pad centres at these shares of the bulk's height (0.5: geometric)
@@ -74,7 +74,7 @@ def cloud_frame(g: GraspInput) -> Frame:
     _, _, vt = np.linalg.svd(xy - xy.mean(axis=0), full_matrices=False)
     extents = np.ptp(xy @ vt.T, axis=0)
     return Frame(g.table_z_m, max(top - g.table_z_m, 1e-3), centre, vt, extents,
-                 grasp_height_z(pts, g.table_z_m, g.gripper))
+                 grasp_height_z(pts, g.table_z_m, g.gripper, top))
 
 
 def subsample(points: np.ndarray, count: int = SUBSAMPLE) -> np.ndarray:
@@ -107,15 +107,20 @@ def _pinches(g: GraspInput, pts: np.ndarray, centre: np.ndarray, yaws: np.ndarra
 
 
 def _geometric(g: GraspInput, f: Frame) -> tuple[Pinch | None, float]:
-    """The geometric planner's own pinch (``plan_grasp``'s, over the whole cloud) and its yaw."""
+    """The geometric planner's own pinch over the whole cloud (``plan_grasp``'s steps on the
+    frame's centroid and pad height, computed once) and its yaw."""
     pad_w, pad_h = g.gripper.pad_size_m
-    res = plan_grasp(g.points_m, g.table_z_m, g.gripper, g.frame, g.clearance_m)
-    if res.pose is not None:
-        span = res.pose.opening_m - 2 * g.clearance_m
-        return Pinch(res.pose, span, 0.5, 0.0, True), res.pose.yaw_rad
-    if not (g.points_m[:, 2] >= f.z0 - pad_h / 2).any():
+    pts = g.points_m
+    if not (pts[:, 2] >= f.z0 - pad_h / 2).any():
         return None, 0.0
-    return None, plan_pinch(g.points_m, f.centre, f.z0, pad_w / 2, pad_h / 2)[1]
+    centre, yaw, span, width = plan_pinch(pts, f.centre, f.z0, pad_w / 2, pad_h / 2)
+    opening = span + 2 * g.clearance_m
+    if not (np.abs(pts[:, 2] - f.z0) <= pad_h / 2).any() or not np.isfinite(width) \
+            or opening > g.gripper.max_opening_m:
+        return None, yaw
+    pose = GraspPose((float(centre[0]), float(centre[1]), float(f.z0)), yaw, float(opening),
+                     float(width))
+    return Pinch(pose, float(opening) - 2 * g.clearance_m, 0.5, 0.0, True), yaw
 
 
 def sample_candidates(g: GraspInput, f: Frame | None = None) -> list[Pinch]:

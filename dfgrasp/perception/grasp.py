@@ -66,9 +66,11 @@ def bulk_top_z(points_m: np.ndarray, table_z_m: float) -> float:
     return table_z_m + (top + 1) * SLICE_M
 
 
-def grasp_height_z(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec) -> float:
-    """Pad centres at half the bulk's height, high enough that the pads clear the table."""
-    top = bulk_top_z(points_m, table_z_m)
+def grasp_height_z(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
+                   top_z_m: float | None = None) -> float:
+    """Pad centres at half the bulk's height, high enough that the pads clear the table
+    (``top_z_m``: the bulk's top when the caller has it, ``bulk_top_z``)."""
+    top = bulk_top_z(points_m, table_z_m) if top_z_m is None else top_z_m
     return max((top + table_z_m) / 2, table_z_m + gripper.pad_size_m[1] / 2 + TABLE_CLEARANCE_M)
 
 
