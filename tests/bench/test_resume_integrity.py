@@ -57,7 +57,7 @@ def _drop_last_rows(run_dir: Path, n: int) -> None:
 def test_run_json_records_what_decides_the_episodes(copy):
     decided = read_run_json(copy)["decisions"]
     assert set(decided) == {"suite_sha256", "mujoco", "checkpoints"}
-    assert set(decided["checkpoints"]) == {"volume", "grasp", "grip"}
+    assert set(decided["checkpoints"]) == {"volume", "grasp", "grip", "ranked"}
     assert all(len(sha) == 64 or sha == "missing" for sha in decided["checkpoints"].values())
     assert len(decided["checkpoints"]["volume"]) == 64
     assert (copy / EXPECTED_FILE).read_text().split() == [r.key for r in read_rows(copy)]
