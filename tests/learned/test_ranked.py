@@ -177,3 +177,17 @@ def test_the_shipped_ranker_plans_on_the_apple(apple_input):
     payload = rn.load()[1]
     assert payload["command"].startswith("bench train ranked --data data/")
     assert not payload["data"]["dir"].startswith("/")  # relative paths only
+
+
+def test_bench_run_refuses_a_missing_ranked_checkpoint_before_any_work(tmp_path, monkeypatch,
+                                                                       capsys):
+    from dfgrasp.cli import main
+    from tests.bench.hermetic import offline_env
+
+    offline_env(monkeypatch, tmp_path)
+    monkeypatch.setenv(rn.ENV, str(tmp_path / "none.pt"))
+    code = main(["run", "--grasp-planner", "ranked", "--produce", "apple", "--instances", "1",
+                 "--methods", "oracle", "--out", str(tmp_path / "runs")])
+    err = capsys.readouterr().err
+    assert code != 0 and "does not exist" in err and "bench train ranked" in err
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "default-assets").exists()
