@@ -2,15 +2,18 @@
 
 Gymnasium's ``AsyncVectorEnv`` (``vectorization_mode="async"``) steps N envs in N worker
 processes and waits for them in its own: N envs on N cores are N + 1 processes, and each step
-pays, one after the other, the main process's own work (sending the actions, receiving and
-merging the results, copying the observations) and the wake-ups of the workers and of the main
-process. `GraspVectorEnv`, the registered ``vector_entry_point`` (what `make_vec` makes when no
-mode is named), steps env 0 in the calling process while the others step in Gymnasium's
-``AsyncVectorEnv`` (observations through shared memory, not copied there): N processes on N
-cores, the workers' wake-up hidden under env 0's step. The episodes are the envs' own, and the
-vector's conventions are Gymnasium's: ``reset(seed=s)`` seeds env i with ``s + i``, an env
-that ended resets itself at its next step (``AutoresetMode.NEXT_STEP``), ``info`` holds each
-env's entries with their ``_key`` masks, and each step's observations are new arrays.
+pays, one after the other, the main process's own work (pickling the actions, receiving,
+unpickling and merging the results) and the wake-ups of the workers and of the main process.
+`GraspVectorEnv`, the registered ``vector_entry_point`` (what `make_vec` makes when no mode is
+named), steps env 0 in the calling process while envs 1 .. N-1 step in worker processes of
+their own (`_Workers`): N processes on N cores. A step sends each worker one byte; the
+actions, observations, rewards and flags go through shared memory, and a worker answers with
+an empty message unless its env has an ``info`` to pass (at a reset and at an episode's last
+step), so the workers' wake-up and their step hide under env 0's. The episodes are the envs'
+own, and the vector's conventions are Gymnasium's: ``reset(seed=s)`` seeds env i with
+``s + i``, an env that ended resets itself at its next step (``AutoresetMode.NEXT_STEP``),
+``info`` holds each env's entries with their ``_key`` masks, and each step's observations are
+new arrays.
 
 The keyword arguments are the env's (`dfgrasp.env.settings.GymSettings`), and ``context``: the
 ``multiprocessing`` start method of the workers (``"spawn"`` in a process that has rendered: a
@@ -19,32 +22,153 @@ forked EGL context hangs).
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import pickle
+import time
+import traceback
 from collections.abc import Callable, Sequence
 from functools import partial
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
-from gymnasium.vector import AsyncVectorEnv, AutoresetMode
-from gymnasium.vector.utils import batch_space
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import (CloudpickleWrapper, batch_space, create_shared_memory,
+                                    read_from_shared_memory, write_to_shared_memory)
 
 from dfgrasp.env.gym import make_gym_env
-from dfgrasp.errors import ConfigError
+from dfgrasp.errors import ConfigError, SimulationError
+
+STEP, CLOSE, RESET = b"s", b"c", b"r"  # requests: one byte, a reset's seed and options after it
+INFO, ERROR = b"i", b"e"  # replies: empty (no info), or one of these and a pickle
+SPIN_S = 1e-3  # how long the main process polls for a worker's answer before it sleeps on it
 
 
 def _joined(space: spaces.Space, first, rest):
-    """A batch of ``space``'s values: ``first`` (one env's) then ``rest`` (a batch of them)."""
+    """A batch of ``space``'s values, new arrays: ``first`` (one env's) then ``rest`` (a batch
+    of them, or None)."""
     if isinstance(space, spaces.Dict):
-        return {key: _joined(sub, first[key], rest[key]) for key, sub in space.spaces.items()}
-    out = np.empty((1 + len(rest), *space.shape), space.dtype)
+        return {key: _joined(sub, first[key], None if rest is None else rest[key])
+                for key, sub in space.spaces.items()}
+    out = np.empty((1 + (0 if rest is None else len(rest)), *space.shape), space.dtype)
     out[0] = first
-    if len(rest):
+    if rest is not None:
         out[1:] = rest
     return out
 
 
+def _serve(index: int, env_fn: Callable[[], gymnasium.Env], pipe, memory, spaces_) -> None:
+    """A worker's loop: env ``index - 1`` of `_Workers`, stepped on each request, writing its
+    observation, reward and flags into the shared memory at its own row."""
+    obs_space, act_space, n = spaces_
+    obs_mem, act_mem, out_mem = memory
+    actions = read_from_shared_memory(act_space, act_mem, n)
+    out = np.frombuffer(out_mem, np.float64).reshape(-1, 3)
+    env, ended = None, False
+    try:
+        env = env_fn()
+        while True:
+            request = pipe.recv_bytes()
+            if request == CLOSE:
+                break
+            if request == STEP and not ended:
+                obs, reward, terminated, truncated, info = env.step(actions[index])
+            else:  # a reset asked for, or the next-step autoreset of an env that ended
+                seed, options = pickle.loads(request[1:]) if request != STEP else (None, None)
+                (obs, info), reward, terminated, truncated = (env.reset(seed=seed, options=options),
+                                                              0.0, False, False)
+            ended = bool(terminated or truncated)
+            write_to_shared_memory(obs_space, index, obs, obs_mem)
+            out[index] = reward, terminated, truncated
+            pipe.send_bytes(INFO + pickle.dumps(info) if info else b"")
+    except (EOFError, KeyboardInterrupt):  # the main process went away, or Ctrl-C reached both
+        pass
+    except Exception as e:  # noqa: BLE001 - any env error goes back to the main process
+        pipe.send_bytes(ERROR + pickle.dumps(f"{type(e).__name__}: {e}\n{traceback.format_exc()}"))
+    finally:
+        if env is not None:
+            env.close()
+
+
+class _Workers:
+    """Envs in worker processes, one each: a step is one byte to each worker and one short
+    answer back; actions, observations, rewards and flags are in shared memory."""
+
+    def __init__(self, env_fns: Sequence[Callable[[], gymnasium.Env]], obs_space: spaces.Space,
+                 act_space: spaces.Space, context: str | None) -> None:
+        ctx = multiprocessing.get_context(context)
+        n = len(env_fns)
+        self.obs_space, self.act_space = obs_space, act_space
+        memory = (create_shared_memory(obs_space, n, ctx), create_shared_memory(act_space, n, ctx),
+                  ctx.RawArray("d", 3 * n))
+        self.obs = read_from_shared_memory(obs_space, memory[0], n)
+        self.actions = read_from_shared_memory(act_space, memory[1], n)
+        self.out = np.frombuffer(memory[2], np.float64).reshape(n, 3)
+        self.pipes, self.processes = [], []
+        for index, env_fn in enumerate(env_fns):
+            mine, theirs = ctx.Pipe()
+            process = ctx.Process(target=_serve, name=f"dfgrasp-vector-env-{index + 1}",
+                                  args=(index, CloudpickleWrapper(env_fn), theirs, memory,
+                                        (obs_space, act_space, n)),
+                                  daemon=True)
+            process.start()
+            theirs.close()
+            self.pipes.append(mine)
+            self.processes.append(process)
+        # polling for an answer pays only where every process has a core of its own
+        self.spin = n + 1 <= len(os.sched_getaffinity(0))
+
+    def send(self, requests: Sequence[bytes]) -> None:
+        for i, (pipe, request) in enumerate(zip(self.pipes, requests)):
+            try:
+                pipe.send_bytes(request)
+            except OSError:  # its end closed: the process is gone
+                raise self._ended(i) from None
+
+    def _ended(self, i: int) -> SimulationError:
+        self.processes[i].join(1.0)
+        return SimulationError(f"vector env {i + 1}'s worker process ended without an answer "
+                               f"(exit code {self.processes[i].exitcode})")
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.actions[:] = actions
+        self.send([STEP] * len(self.pipes))
+
+    def wait(self) -> list[dict]:
+        """Each worker's info, once all have answered; a worker's error raised here."""
+        return [self._answer(i, pipe) for i, pipe in enumerate(self.pipes)]
+
+    def _answer(self, i: int, pipe) -> dict:
+        if self.spin:
+            deadline = time.perf_counter() + SPIN_S
+            while not pipe.poll() and time.perf_counter() < deadline:
+                pass
+        try:
+            reply = pipe.recv_bytes()
+        except (EOFError, OSError):
+            raise self._ended(i) from None
+        if reply[:1] == ERROR:
+            raise SimulationError(f"vector env {i + 1} failed in its worker process: "
+                                  f"{pickle.loads(reply[1:])}")
+        return pickle.loads(reply[1:]) if reply else {}
+
+    def close(self) -> None:
+        for pipe, process in zip(self.pipes, self.processes):
+            if process.is_alive():
+                try:
+                    pipe.send_bytes(CLOSE)
+                except OSError:  # its end is already closed
+                    pass
+            process.join(5.0)
+            if process.is_alive():
+                process.terminate()
+                process.join()
+            pipe.close()
+
+
 class GraspVectorEnv(gymnasium.vector.VectorEnv):
-    """Env 0 here, envs 1 .. N-1 in Gymnasium's ``AsyncVectorEnv`` (see the module)."""
+    """Env 0 here, envs 1 .. N-1 in worker processes of their own (see the module)."""
 
     def __init__(self, env_fns: Sequence[Callable[[], gymnasium.Env]],
                  context: str | None = None) -> None:
@@ -55,8 +179,8 @@ class GraspVectorEnv(gymnasium.vector.VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
-        self.remote = AsyncVectorEnv(env_fns[1:], shared_memory=True, copy=False,
-                                     context=context) if len(env_fns) > 1 else None
+        self.remote = _Workers(env_fns[1:], self.single_observation_space,
+                               self.single_action_space, context) if len(env_fns) > 1 else None
         self._ended = False  # env 0 ended its episode at its last step: the next one resets it
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
@@ -67,13 +191,10 @@ class GraspVectorEnv(gymnasium.vector.VectorEnv):
             raise ConfigError(f"reset(seed=...): {len(seeds)} seeds for {self.num_envs} envs; "
                               "give one per env, one int (env i gets seed + i) or None")
         if self.remote is not None:
-            self.remote.reset_async(seed=seeds[1:], options=options)
+            self.remote.send([RESET + pickle.dumps((s, options)) for s in seeds[1:]])
         obs, info = self.local.reset(seed=seeds[0], options=options)
         self._ended = False
-        if self.remote is None:
-            return _joined(self.single_observation_space, obs, []), self._infos(info, {})
-        rest, infos = self.remote.reset_wait()
-        return _joined(self.single_observation_space, obs, rest), self._infos(info, infos)
+        return self._batch(obs, info)
 
     def step(self, actions):
         actions = np.asarray(actions)
@@ -84,24 +205,21 @@ class GraspVectorEnv(gymnasium.vector.VectorEnv):
         else:
             obs, reward, terminated, truncated, info = self.local.step(actions[0])
         self._ended = bool(terminated or truncated)
-        if self.remote is None:
-            rest, rewards, terms, truncs, infos = [], [], [], [], {}
-        else:
-            rest, rewards, terms, truncs, infos = self.remote.step_wait()
-        return (_joined(self.single_observation_space, obs, rest),
-                np.array([reward, *rewards], dtype=np.float64),
-                np.array([terminated, *terms], dtype=np.bool_),
-                np.array([truncated, *truncs], dtype=np.bool_), self._infos(info, infos))
+        obs, infos = self._batch(obs, info)
+        out = self.remote.out if self.remote is not None else np.zeros((0, 3))
+        return (obs, np.array([reward, *out[:, 0]], dtype=np.float64),
+                np.array([terminated, *out[:, 1]], dtype=np.bool_),
+                np.array([truncated, *out[:, 2]], dtype=np.bool_), infos)
 
-    def _infos(self, first: dict, rest: dict) -> dict:
-        """Env 0's info and the workers' (batched by ``AsyncVectorEnv``) as one batch."""
-        infos = self._add_info({}, first, 0)
-        keys = [key for key in rest if not key.startswith("_")]
-        for i in range(self.num_envs - 1):
-            if keys:
-                infos = self._add_info(infos, {key: rest[key][i] for key in keys
-                                               if rest[f"_{key}"][i]}, i + 1)
-        return infos
+    def _batch(self, obs, info: dict):
+        """Env 0's observation and info joined with the workers' (once they have answered)."""
+        rest = self.remote.wait() if self.remote is not None else []
+        infos = self._add_info({}, info, 0)
+        for i, theirs in enumerate(rest):
+            if theirs:
+                infos = self._add_info(infos, theirs, i + 1)
+        return (_joined(self.single_observation_space, obs,
+                        self.remote.obs if self.remote is not None else None), infos)
 
     def close_extras(self, **kwargs) -> None:
         self.local.close()
