@@ -59,8 +59,9 @@ def _joined(space: spaces.Space, first, rest):
 
 
 def _serve(index: int, env_fn: Callable[[], gymnasium.Env], pipe, memory, spaces_) -> None:
-    """A worker's loop: env ``index - 1`` of `_Workers`, stepped on each request, writing its
-    observation, reward and flags into the shared memory at its own row."""
+    """A worker's loop: row ``index`` of `_Workers` (the vector's env ``index + 1``), stepped or
+    reset on each request, writing its observation, reward and flags into the shared memory at
+    its own row."""
     obs_space, act_space, n = spaces_
     obs_mem, act_mem, out_mem = memory
     actions = read_from_shared_memory(act_space, act_mem, n)
@@ -117,7 +118,9 @@ class _Workers:
             self.pipes.append(mine)
             self.processes.append(process)
         # polling for an answer pays only where every process has a core of its own
-        self.spin = n + 1 <= len(os.sched_getaffinity(0))
+        cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                 else os.cpu_count() or 1)
+        self.spin = n + 1 <= cores
 
     def send(self, requests: Sequence[bytes]) -> None:
         for i, (pipe, request) in enumerate(zip(self.pipes, requests)):
@@ -127,9 +130,21 @@ class _Workers:
                 raise self._ended(i) from None
 
     def _ended(self, i: int) -> SimulationError:
+        """The error of worker ``i`` whose pipe closed: its own, if it sent one before it
+        exited (a failure while making its env), else its exit code."""
+        try:
+            if self.pipes[i].poll():
+                return self._failed(i, self.pipes[i].recv_bytes())
+        except (EOFError, OSError):
+            pass
         self.processes[i].join(1.0)
         return SimulationError(f"vector env {i + 1}'s worker process ended without an answer "
                                f"(exit code {self.processes[i].exitcode})")
+
+    @staticmethod
+    def _failed(i: int, reply: bytes) -> SimulationError:
+        return SimulationError(f"vector env {i + 1} failed in its worker process: "
+                               f"{pickle.loads(reply[1:])}")
 
     def step_async(self, actions: np.ndarray) -> None:
         self.actions[:] = actions
@@ -149,8 +164,7 @@ class _Workers:
         except (EOFError, OSError):
             raise self._ended(i) from None
         if reply[:1] == ERROR:
-            raise SimulationError(f"vector env {i + 1} failed in its worker process: "
-                                  f"{pickle.loads(reply[1:])}")
+            raise self._failed(i, reply)
         return pickle.loads(reply[1:]) if reply else {}
 
     def close(self) -> None:

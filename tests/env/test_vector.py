@@ -44,6 +44,17 @@ class Counter(gymnasium.Env):
             {"outcome": "done"} if self.t == 3 else {})
 
 
+class FailsInAWorker(Counter):
+    """Made in the test's process, refused in any other."""
+
+    PARENT = os.getpid()
+
+    def __init__(self) -> None:
+        if os.getpid() != self.PARENT:
+            raise RuntimeError("no env in this process")
+        super().__init__()
+
+
 def vector(n: int) -> GraspVectorEnv:
     return GraspVectorEnv([Counter] * n)
 
@@ -81,6 +92,16 @@ def test_an_error_in_a_worker_is_raised_in_the_main_process_naming_the_env():
         with pytest.raises(SimulationError, match=r"vector env 2 failed in its worker process: "
                                                   r"ValueError: action 500.0 above 100"):
             vec.step(np.array([[1.0], [1.0], [500.0]]))
+    finally:
+        vec.close()
+
+
+def test_an_env_that_cannot_be_made_in_its_worker_is_named_with_its_error():
+    vec = GraspVectorEnv([Counter, FailsInAWorker])
+    try:
+        with pytest.raises(SimulationError, match=r"vector env 1 failed in its worker process: "
+                                                  r"RuntimeError: no env in this process"):
+            vec.reset(seed=0)
     finally:
         vec.close()
 
