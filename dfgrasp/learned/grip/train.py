@@ -148,7 +148,7 @@ def plot_curve(points: dict[str, list[float]], path: Path, title: str) -> Path:
     top.set_ylabel(f"share of the last {CURVE_WINDOW} episodes")
     top.set_ylim(-0.02, 1.02)
     top.legend(loc="center right")
-    top.set_title(title, fontsize=10)
+    top.set_title(title, fontsize=10, wrap=True)  # a long --produce list wraps at its spaces
     bottom.plot(points["step"], points["return"], color="tab:blue")
     bottom.set_ylabel("mean episode return")
     bottom.set_xlabel("training steps (decisions of 50 ms, all environments)")
@@ -237,7 +237,7 @@ def train(cfg: GripTrainConfig, out: Path | None = None, curve_png: Path | None 
     if curve_png is not None:
         m = payload["metrics"]
         plot_curve(payload["curve"], curve_png,
-                   f"{cfg.command()}: {m['episodes']} episodes, {len(refs)} training "
+                   f"{cfg.command().replace(',', ', ')}: {m['episodes']} episodes, {len(refs)} training "
                    f"instances, {m['train_s'] / 60:.0f} min")
     return {**payload, "path": path, "curve_png": curve_png}
 
