@@ -101,8 +101,10 @@ class _Workers:
         ctx = multiprocessing.get_context(context)
         n = len(env_fns)
         self.obs_space, self.act_space = obs_space, act_space
-        memory = (create_shared_memory(obs_space, n, ctx), create_shared_memory(act_space, n, ctx),
-                  ctx.RawArray("d", 3 * n))
+        # kept: under "spawn" a shared array's lock is unlinked when the array is collected,
+        # and a worker still starting could not open it
+        self.memory = memory = (create_shared_memory(obs_space, n, ctx),
+                                create_shared_memory(act_space, n, ctx), ctx.RawArray("d", 3 * n))
         self.obs = read_from_shared_memory(obs_space, memory[0], n)
         self.actions = read_from_shared_memory(act_space, memory[1], n)
         self.out = np.frombuffer(memory[2], np.float64).reshape(n, 3)

@@ -55,13 +55,13 @@ class FailsInAWorker(Counter):
         super().__init__()
 
 
-def vector(n: int) -> GraspVectorEnv:
-    return GraspVectorEnv([Counter] * n)
+def vector(n: int, context: str | None = None) -> GraspVectorEnv:
+    return GraspVectorEnv([Counter] * n, context=context)
 
 
-@pytest.mark.parametrize("n", [1, 3])
-def test_seeds_rewards_autoreset_and_info_masks_follow_gymnasium(n):
-    vec = vector(n)
+@pytest.mark.parametrize("n, context", [(1, None), (3, None), (2, "spawn")])
+def test_seeds_rewards_autoreset_and_info_masks_follow_gymnasium(n, context):
+    vec = vector(n, context)
     try:
         obs, info = vec.reset(seed=10)
         np.testing.assert_array_equal(obs["x"][:, 0], 10 + np.arange(n))  # env i gets 10 + i
