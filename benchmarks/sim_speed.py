@@ -21,12 +21,15 @@ every env has ended an episode and reset itself (autoreset), so neither process 
 scene building is counted; the vectors are ``make_vec(..., vectorization_mode="async")``
 (Gymnasium's AsyncVectorEnv, the Dict observations) and ``make_vec(...)`` with no mode named
 (the env's own vector env, `dfgrasp.env.vector`, with flat observations), each against one
-env of its own kind. When N envs give less than 0.9 N times one, it prints where the time of a
-vector step goes: the envs' own step, the vector machinery (the same vector over idle envs of
-the same spaces) and the rest, waiting for a core (other processes: the load average).
+env of its own kind and against N single envs stepped side by side in N processes with no
+vector between them (what the cores give: the ceiling of any vector env), the three measured
+in turn ``--vector-repeats`` times and compared by their medians. When N envs give less than
+0.9 N times one, it prints where the time of a vector step goes: the envs' own step, the vector
+machinery (the same vector over idle envs of the same spaces) and the rest, waiting for a core
+or slowed by the other envs.
 
     python benchmarks/sim_speed.py [--produce apple,strawberry,banana,lettuce] [--repeats 5]
-                                   [--vector-steps 2000] [--num-envs 2,4]
+                                   [--vector-steps 2000] [--vector-repeats 3] [--num-envs 2,4]
                                    [--vectors async,dfgrasp]
 """
 
@@ -34,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import multiprocessing
 import os
 import tempfile
 import time
@@ -207,10 +211,10 @@ class _Idle(gymnasium.Env):
         return self._obs, 0.0, self._t >= self._n, False, {}
 
 
-def _steady(env, num_envs: int, steps: int) -> dict[str, float]:
+def _steady(env, num_envs: int, steps: int, ready=None) -> dict[str, float]:
     """Wall and this process's CPU seconds per step of ``steps`` steps, after a warm-up in
     which every env ended an episode and reset itself (the vector env's autoreset; a plain
-    env is reset by hand, as a user's loop would)."""
+    env is reset by hand, as a user's loop would); ``ready`` is called between the two."""
     env.reset(seed=0)
     action = np.full(env.action_space.shape, 3.0)
     ended = np.zeros(max(num_envs, 1), dtype=bool)
@@ -223,12 +227,34 @@ def _steady(env, num_envs: int, steps: int) -> dict[str, float]:
 
     while not ended.all():
         step()
+    if ready is not None:
+        ready()
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         step()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     env.close()
     return {"wall_s": wall / steps, "cpu_s": cpu / steps}
+
+
+def _alone(kwargs: dict, steps: int, barrier, results) -> None:
+    """One env stepped in this (spawned) process, timed from when all of them are warm."""
+    results.put(_steady(gymnasium.make("dfgrasp/Grasp-v0", **kwargs), 0, steps, barrier.wait))
+
+
+def side_by_side(kwargs: dict, num_envs: int, steps: int) -> float:
+    """Steps per second of ``num_envs`` single envs in as many processes at once, no vector
+    between them: what the cores give, the ceiling of any vector env of that size."""
+    ctx = multiprocessing.get_context("spawn")
+    barrier, results = ctx.Barrier(num_envs), ctx.Queue()
+    processes = [ctx.Process(target=_alone, args=(kwargs, steps, barrier, results))
+                 for _ in range(num_envs)]
+    for p in processes:
+        p.start()
+    rates = [1 / results.get()["wall_s"] for _ in processes]
+    for p in processes:
+        p.join()
+    return sum(rates)
 
 
 VECTORS = {  # name: (the env's keyword arguments, make_vec's mode, the same vector over envs)
@@ -244,26 +270,38 @@ def _own_vector(env_fns):
     return GraspVectorEnv(env_fns, context="spawn")
 
 
+def _median(runs: list[dict[str, float]]) -> dict[str, float]:
+    return {key: float(np.median([r[key] for r in runs])) for key in runs[0]}
+
+
 def vector_rates(produce: str, num_envs: int, steps: int, control_timestep: float,
-                 kind: str) -> dict[str, dict[str, float]]:
-    """Steady-state control steps per second: one env (``gymnasium.make``), ``num_envs`` in
-    ``make_vec`` (``kind``: Gymnasium's ``"async"`` mode, or the env's own vector env, what
-    `make_vec` makes with no mode named), and the same vector over idle envs of the same
+                 kind: str, repeats: int) -> dict[str, dict[str, float]]:
+    """Steady-state control steps per second: one env (``gymnasium.make``), ``num_envs`` of
+    them side by side in their own processes, ``num_envs`` in ``make_vec`` (``kind``:
+    Gymnasium's ``"async"`` mode, or the env's own vector env, what `make_vec` makes with no
+    mode named), ``repeats`` times in turn, each the median of its repeats (the three move
+    together with the machine's other work); then the same vector over idle envs of the same
     spaces."""
     extra, mode, same_vector = VECTORS[kind]
     kwargs = dict(produce=produce, record=False, control_timestep=control_timestep, **extra)
-    one = _steady(gymnasium.make("dfgrasp/Grasp-v0", **kwargs), 0, steps)
-    # spawned workers: this process has rendered (a forked EGL context hangs its child)
-    if mode == "async":
-        vector = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs, vectorization_mode=mode,
-                                    vector_kwargs={"context": "spawn"}, **kwargs)
-    else:
-        vector = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs, context="spawn",
-                                    **kwargs)
-    vec = _steady(vector, num_envs, steps)
+    ones, aparts, vecs = [], [], []
+    for _ in range(repeats):
+        ones.append(_steady(gymnasium.make("dfgrasp/Grasp-v0", **kwargs), 0, steps))
+        aparts.append(side_by_side(kwargs, num_envs, steps))
+        # spawned workers: this process has rendered (a forked EGL context hangs its child)
+        if mode == "async":
+            vector = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs,
+                                        vectorization_mode=mode,
+                                        vector_kwargs={"context": "spawn"}, **kwargs)
+        else:
+            vector = gymnasium.make_vec("dfgrasp/Grasp-v0", num_envs=num_envs, context="spawn",
+                                        **kwargs)
+        vecs.append(_steady(vector, num_envs, steps))
     like = gymnasium.make("dfgrasp/Grasp-v0", **kwargs)
     idle = _steady(same_vector([lambda: _Idle(like)] * num_envs), num_envs, steps)
-    return {"one": one, "vector": vec, "idle": idle, "load": os.getloadavg()[0]}
+    return {"one": _median(ones), "vector": _median(vecs), "idle": idle,
+            "apart_per_s": float(np.median(aparts)), "repeats": repeats,
+            "load": os.getloadavg()[0]}
 
 
 def print_vector(produce: str, num_envs: int, r: dict, control_timestep: float,
@@ -274,14 +312,21 @@ def print_vector(produce: str, num_envs: int, r: dict, control_timestep: float,
             "dfgrasp": "make_vec(...) (the env's own vector env), flat observations"}[kind]
     print(f"{name}: {produce}, constant grip, {control_timestep * 1000:g} ms steps, steady "
           f"state after every env's first autoreset: 1 env {1 / one:.0f} steps/s, {num_envs} "
-          f"envs {num_envs / vec:.0f} ({speedup:.2f}x); {os.cpu_count()} cores, load average "
+          f"envs {num_envs / vec:.0f} ({speedup:.2f}x; medians of {r['repeats']} turns); "
+          f"{os.cpu_count()} cores, load average "
           f"{r['load']:.2f} after the run")
+    apart = r["apart_per_s"]
+    print(f"  {num_envs} single envs side by side in {num_envs} processes, no vector between "
+          f"them: {apart:.0f} steps/s ({apart * one:.2f}x one env), the cores' ceiling for any "
+          f"vector of {num_envs}; this vector reaches {num_envs / vec / apart:.2f} of it")
     if speedup < 0.9 * num_envs:
         print(f"  not linear: one env step {one * 1e6:.0f} us; a vector step {vec * 1e6:.0f} "
               f"us: the envs' {one * 1e6:.0f} us side by side, the vector machinery "
               f"{idle * 1e6:.0f} us (idle envs of the same spaces; this process's CPU "
               f"{r['vector']['cpu_s'] * 1e6:.0f} us a step), the rest "
-              f"{max(vec - one - idle, 0) * 1e6:.0f} us waiting for a core")
+              f"{max(vec - one - idle, 0) * 1e6:.0f} us waiting for a core or slowed by the "
+              f"other envs (side by side, one env's step takes "
+              f"{num_envs / apart * 1e6:.0f} us)")
 
 
 def main() -> None:
@@ -291,6 +336,9 @@ def main() -> None:
     ap.add_argument("--control-timestep", type=float, default=CONTROL_TIMESTEP_S)
     ap.add_argument("--vector-steps", type=int, default=2000,
                     help="steps timed after the warm-up (0 skips the vector figures)")
+    ap.add_argument("--vector-repeats", type=int, default=3,
+                    help="one env, side by side and the vector measured in turn this many "
+                         "times, the medians compared (default 3)")
     ap.add_argument("--num-envs", type=lambda t: [int(x) for x in t.split(",")], default=[2],
                     help="vector sizes, comma-separated (default 2)")
     ap.add_argument("--vectors", default="async,dfgrasp",
@@ -323,7 +371,8 @@ def main() -> None:
             for n in args.num_envs:
                 for kind in args.vectors.split(","):
                     print_vector(name, n, vector_rates(name, n, args.vector_steps,
-                                                       args.control_timestep, kind),
+                                                       args.control_timestep, kind,
+                                                       args.vector_repeats),
                                  args.control_timestep, kind)
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
+import select
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -35,7 +36,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import (CloudpickleWrapper, batch_space, create_shared_memory,
-                                    read_from_shared_memory, write_to_shared_memory)
+                                    read_from_shared_memory)
 
 from dfgrasp.env.gym import make_gym_env
 from dfgrasp.errors import ConfigError, SimulationError
@@ -58,6 +59,22 @@ def _joined(space: spaces.Space, first, rest):
     return out
 
 
+def _row(batch, index: int):
+    """Views of one env's row ``index`` in a batch of arrays (nested as the batch is)."""
+    if isinstance(batch, dict):
+        return {key: _row(sub, index) for key, sub in batch.items()}
+    return batch[index:index + 1]
+
+
+def _put(row, value) -> None:
+    """Write one env's ``value`` into its `_row` views."""
+    if isinstance(row, dict):
+        for key, sub in row.items():
+            _put(sub, value[key])
+    else:
+        row[0] = value
+
+
 def _serve(index: int, env_fn: Callable[[], gymnasium.Env], pipe, memory, spaces_) -> None:
     """A worker's loop: row ``index`` of `_Workers` (the vector's env ``index + 1``), stepped or
     reset on each request, writing its observation, reward and flags into the shared memory at
@@ -65,6 +82,7 @@ def _serve(index: int, env_fn: Callable[[], gymnasium.Env], pipe, memory, spaces
     obs_space, act_space, n = spaces_
     obs_mem, act_mem, out_mem = memory
     actions = read_from_shared_memory(act_space, act_mem, n)
+    mine = _row(read_from_shared_memory(obs_space, obs_mem, n), index)  # views, made once
     out = np.frombuffer(out_mem, np.float64).reshape(-1, 3)
     env, ended = None, False
     try:
@@ -80,7 +98,7 @@ def _serve(index: int, env_fn: Callable[[], gymnasium.Env], pipe, memory, spaces
                 (obs, info), reward, terminated, truncated = (env.reset(seed=seed, options=options),
                                                               0.0, False, False)
             ended = bool(terminated or truncated)
-            write_to_shared_memory(obs_space, index, obs, obs_mem)
+            _put(mine, obs)
             out[index] = reward, terminated, truncated
             pipe.send_bytes(INFO + pickle.dumps(info) if info else b"")
     except (EOFError, KeyboardInterrupt):  # the main process went away, or Ctrl-C reached both
@@ -108,7 +126,7 @@ class _Workers:
         self.obs = read_from_shared_memory(obs_space, memory[0], n)
         self.actions = read_from_shared_memory(act_space, memory[1], n)
         self.out = np.frombuffer(memory[2], np.float64).reshape(n, 3)
-        self.pipes, self.processes = [], []
+        self.pipes, self.processes, self.pollers = [], [], []
         for index, env_fn in enumerate(env_fns):
             mine, theirs = ctx.Pipe()
             process = ctx.Process(target=_serve, name=f"dfgrasp-vector-env-{index + 1}",
@@ -119,6 +137,8 @@ class _Workers:
             theirs.close()
             self.pipes.append(mine)
             self.processes.append(process)
+            self.pollers.append(select.poll())  # a poll of one pipe, a syscall, no selector
+            self.pollers[-1].register(mine.fileno(), select.POLLIN)
         # polling for an answer pays only where every process has a core of its own
         cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                  else os.cpu_count() or 1)
@@ -159,7 +179,7 @@ class _Workers:
     def _answer(self, i: int, pipe) -> dict:
         if self.spin:
             deadline = time.perf_counter() + SPIN_S
-            while not pipe.poll() and time.perf_counter() < deadline:
+            while not self.pollers[i].poll(0) and time.perf_counter() < deadline:
                 pass
         try:
             reply = pipe.recv_bytes()
