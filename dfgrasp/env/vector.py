@@ -118,7 +118,6 @@ class _Workers:
                  act_space: spaces.Space, context: str | None) -> None:
         ctx = multiprocessing.get_context(context)
         n = len(env_fns)
-        self.obs_space, self.act_space = obs_space, act_space
         # kept: under "spawn" a shared array's lock is unlinked when the array is collected,
         # and a worker still starting could not open it
         self.memory = memory = (create_shared_memory(obs_space, n, ctx),
