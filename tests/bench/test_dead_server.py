@@ -40,9 +40,20 @@ check_reachable = false
 """
 
 
+def _whole_post(data: bytes) -> bool:
+    """Whether ``data`` holds a whole POST, its headers and its ``Content-Length`` of body (a
+    socket closed with part of a request unread resets the connection instead)."""
+    head, sep, body = data.partition(b"\r\n\r\n")
+    if not (sep and head.startswith(b"POST")):
+        return False
+    lengths = [line.split(b":", 1)[1] for line in head.split(b"\r\n")
+               if line.lower().startswith(b"content-length:")]
+    return len(body) >= (int(lengths[0]) if lengths else 0)
+
+
 class DeadServer:
-    """Takes connections on 127.0.0.1 and reads every request, then never answers (``hang``)
-    or closes the connection (``close``). ``posts`` counts the requests it was sent."""
+    """Takes connections on 127.0.0.1 and reads every request whole, then never answers
+    (``hang``) or closes the connection (``close``). ``posts`` counts the requests it was sent."""
 
     def __init__(self, mode: str) -> None:
         self.mode = mode
@@ -85,11 +96,11 @@ class DeadServer:
                 if not chunk:
                     return  # the client gave up and hung up
                 data += chunk
-                if b"\r\n\r\n" in data and data.startswith(b"POST"):
+                if _whole_post(data):
                     with self._lock:
                         self.posts += 1
                     data = b""
-                    if self.mode == "close":
+                    if self.mode == "close":  # all read: the client sees the close, not a reset
                         return
 
 
