@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dfgrasp.geometry import pinch_extents, pinch_widths, plan_pinch, wrap_half_turn
+from dfgrasp.geometry import pinch_extents, pinch_widths, wrap_half_turn
 from dfgrasp.perception.grasp import (TABLE_CLEARANCE_M, GraspInput, bulk_top_z, centroid_xy,
-                                      grasp_height_z)
+                                      grasp_height_z, pinch_pose)
 from dfgrasp.types import GraspPose
 
 HEIGHTS = (0.5, 0.3, 0.7)  # pad centres at these shares of the bulk's height (0.5: geometric)
@@ -109,18 +109,14 @@ def _pinches(g: GraspInput, pts: np.ndarray, centre: np.ndarray, yaws: np.ndarra
 def _geometric(g: GraspInput, f: Frame) -> tuple[Pinch | None, float]:
     """The geometric planner's own pinch over the whole cloud (``plan_grasp``'s steps on the
     frame's centroid and pad height, computed once) and its yaw."""
-    pad_w, pad_h = g.gripper.pad_size_m
+    pad_h = g.gripper.pad_size_m[1]
     pts = g.points_m
     if not (pts[:, 2] >= f.z0 - pad_h / 2).any():
         return None, 0.0
-    centre, yaw, span, width = plan_pinch(pts, f.centre, f.z0, pad_w / 2, pad_h / 2)
-    opening = span + 2 * g.clearance_m
-    if not (np.abs(pts[:, 2] - f.z0) <= pad_h / 2).any() or not np.isfinite(width) \
-            or opening > g.gripper.max_opening_m:
+    pose, yaw, _ = pinch_pose(pts, f.centre, f.z0, g.gripper, g.clearance_m)
+    if pose is None or not (np.abs(pts[:, 2] - f.z0) <= pad_h / 2).any():
         return None, yaw
-    pose = GraspPose((float(centre[0]), float(centre[1]), float(f.z0)), yaw, float(opening),
-                     float(width))
-    return Pinch(pose, float(opening) - 2 * g.clearance_m, 0.5, 0.0, True), yaw
+    return Pinch(pose, pose.opening_m - 2 * g.clearance_m, 0.5, 0.0, True), yaw
 
 
 def sample_candidates(g: GraspInput, f: Frame | None = None) -> list[Pinch]:

@@ -92,6 +92,23 @@ def grasp_rect(pose: GraspPose, gripper: GripperSpec, frame: CameraFrame) -> Gra
     )
 
 
+def pinch_pose(points_m: np.ndarray, centre_xy: np.ndarray, z: float, gripper: GripperSpec,
+               clearance_m: float) -> tuple[GraspPose | None, float, str | None]:
+    """The geometric planner's pinch of the cloud through ``centre_xy`` with the pads at height
+    ``z``: its pose, or None and why there is none; and the pinch's yaw either way."""
+    pad_w, pad_h = gripper.pad_size_m
+    centre, yaw, span, width = plan_pinch(points_m, centre_xy, z, pad_w / 2, pad_h / 2)
+    if not np.isfinite(width):
+        return None, yaw, "no pinch direction through the footprint centre meets the target"
+    opening = span + 2 * clearance_m
+    if opening > gripper.max_opening_m:
+        return None, yaw, (f"narrowest pinch needs {opening * 1000:.0f} mm ({span * 1000:.0f} mm "
+                           f"to clear on the way down + {clearance_m * 1000:.0f} mm each side); "
+                           f"the gripper opens {gripper.max_opening_m * 1000:.0f} mm")
+    return GraspPose((float(centre[0]), float(centre[1]), float(z)), yaw, float(opening),
+                     float(width)), yaw, None
+
+
 def plan_grasp(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
                frame: CameraFrame, clearance_m: float = 0.005) -> GraspResult:
     """A top-down pinch of the (N, 3) world cloud, or the reason there is none.
@@ -99,23 +116,16 @@ def plan_grasp(points_m: np.ndarray, table_z_m: float, gripper: GripperSpec,
     ``clearance_m`` is the gap left on each side of the measured width when the fingers open:
     room for the error of a width measured from a partial, noisy cloud.
     """
-    pad_w, pad_h = gripper.pad_size_m
+    pad_h = gripper.pad_size_m[1]
     top = bulk_top_z(points_m, table_z_m)
     z = grasp_height_z(points_m, table_z_m, gripper)
     if not (np.abs(points_m[:, 2] - z) <= pad_h / 2).any():
         return GraspResult(None, None, f"no target points within the pad's reach at z = {z * 1000:.0f} mm "
                                        f"(the target is {(top - table_z_m) * 1000:.0f} mm tall)")
-    centre = centroid_xy(points_m, table_z_m)
-    centre, yaw, span, width = plan_pinch(points_m, centre, z, pad_w / 2, pad_h / 2)
-    if not np.isfinite(width):
-        return GraspResult(None, None, "no pinch direction through the footprint centre meets the target")
-    opening = span + 2 * clearance_m
-    if opening > gripper.max_opening_m:
-        return GraspResult(None, None,
-                           f"narrowest pinch needs {opening * 1000:.0f} mm ({span * 1000:.0f} mm "
-                           f"to clear on the way down + {clearance_m * 1000:.0f} mm each side); "
-                           f"the gripper opens {gripper.max_opening_m * 1000:.0f} mm")
-    pose = GraspPose((float(centre[0]), float(centre[1]), float(z)), yaw, float(opening), float(width))
+    pose, _, why = pinch_pose(points_m, centroid_xy(points_m, table_z_m), z, gripper,
+                              clearance_m)
+    if pose is None:
+        return GraspResult(None, None, why)
     return GraspResult(grasp_rect(pose, gripper, frame), pose)
 
 
