@@ -11,7 +11,6 @@ candidates that hold. Reads the dataset's arrays; runs nothing.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -20,6 +19,8 @@ import numpy as np
 
 from dfgrasp.errors import DfgraspError
 from dfgrasp.learned.ranked_data import META_FILE, load_ranked_dataset
+from dfgrasp.readers import read_json
+from dfgrasp.tables import Table
 
 
 def main() -> None:
@@ -27,7 +28,7 @@ def main() -> None:
     ap.add_argument("--data", type=Path, required=True, help="a ranked dataset")
     args = ap.parse_args()
     d = load_ranked_dataset(args.data)
-    meta = json.loads((args.data / META_FILE).read_text())
+    meta = read_json(args.data / META_FILE, "ranked dataset file")
     print({k: meta.get(k) for k in ("observations", "candidates", "positives", "pool",
                                     "outcomes", "failures")})
     by: dict[tuple[str, str], list[tuple[bool, bool, float]]] = defaultdict(list)
@@ -38,16 +39,16 @@ def main() -> None:
                float(d["label"][own].mean()))
         by[str(d["scene"][i]), str(d["category"][i])].append(row)
         by[str(d["scene"][i]), "all"].append(row)
-    print("| scene | category | observations | geometric pinch holds | another labelled candidate "
-          "holds | where the geometric fails, another holds | share of candidates that hold |\n"
-          "|---|---|---|---|---|---|---|")
+    rows = []
     for key in sorted(by, key=lambda k: (k[0] != "tabletop", k[1] == "all", k[1])):
         r = np.array(by[key], float)
         fails = r[:, 0] == 0
         rescued = f"{int((r[fails, 1] > 0).sum())} of {int(fails.sum())}" if fails.any() else "-"
-        print(f"| {key[0]} | {key[1]} | {len(r)} | {r[:, 0].mean():.2f} | {r[:, 1].mean():.2f} | "
-              f"{rescued} | {r[:, 2].mean():.2f} |")
-
+        rows.append((key[0], key[1], str(len(r)), f"{r[:, 0].mean():.2f}",
+                     f"{r[:, 1].mean():.2f}", rescued, f"{r[:, 2].mean():.2f}"))
+    print(Table(("scene", "category", "observations", "geometric pinch holds",
+                 "another labelled candidate holds", "where the geometric fails, another holds",
+                 "share of candidates that hold"), tuple(rows)).markdown())
 
 if __name__ == "__main__":
     try:
