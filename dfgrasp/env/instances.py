@@ -132,10 +132,11 @@ def _generated_guesses(name: str) -> list[str]:
     """The generated name ``name`` may have meant: a catalog type it starts with and the
     number in the rest (``apple-s0003`` -> ``apple-003``)."""
     types = [t for t in catalog() if name.lower().startswith(t)]
-    digits = re.sub(r"\D", "", name[len(max(types, key=len)):]) if types else ""
-    if not digits:
+    if not types:
         return []
-    return [instance_name(catalog().get(max(types, key=len)).name, int(digits))]
+    longest = max(types, key=len)
+    digits = re.sub(r"\D", "", name[len(longest):])
+    return [instance_name(catalog().get(longest).name, int(digits))] if digits else []
 
 
 def generated_ref(type_name: str, seed: int, root: Path | None = None) -> InstanceRef:

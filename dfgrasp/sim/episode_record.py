@@ -83,15 +83,14 @@ class Series:
         return {key: rows[:, part].copy() for key, part in _COLUMNS.items()}
 
 
-def _columns() -> dict[str, int | slice]:
-    """Each series' column (a scalar's) or columns in `Series`'s rows."""
+def _columns() -> tuple[dict[str, int | slice], int]:
+    """Each series' column (a scalar's) or columns in `Series`'s rows, and the rows' width."""
     out, at = {}, 0
     for key, shape in SERIES_WIDTH.items():
         width = int(np.prod(shape))
         out[key] = at if shape == () else slice(at, at + width)
         at += width
-    return out
+    return out, at
 
 
-_COLUMNS = _columns()
-_WIDTH = sum(int(np.prod(shape)) for shape in SERIES_WIDTH.values())
+_COLUMNS, _WIDTH = _columns()
