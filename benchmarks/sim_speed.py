@@ -54,6 +54,7 @@ from dfgrasp.produce.catalog import label
 from dfgrasp.produce.generate import generate_instance
 from dfgrasp.sim.episode import CONTROL_TIMESTEP_S
 from dfgrasp.env.reference import find_reference_force, reference_pose
+from dfgrasp.env.vector import GraspVectorEnv
 from dfgrasp.sim.scene import Placement, Scene
 from dfgrasp.types import ExecutionConfig
 
@@ -259,15 +260,9 @@ def side_by_side(kwargs: dict, num_envs: int, steps: int) -> float:
 
 VECTORS = {  # name: (the env's keyword arguments, make_vec's mode, the same vector over envs)
     "async": ({}, "async", lambda fns: gymnasium.vector.AsyncVectorEnv(fns, context="spawn")),
-    "dfgrasp": ({"flat_observations": True}, None, lambda fns: _own_vector(fns)),
+    "dfgrasp": ({"flat_observations": True}, None,
+                lambda fns: GraspVectorEnv(fns, context="spawn")),
 }
-
-
-def _own_vector(env_fns):
-    # imported here: the episode figures of this script also run on code without it
-    from dfgrasp.env.vector import GraspVectorEnv
-
-    return GraspVectorEnv(env_fns, context="spawn")
 
 
 def _median(runs: list[dict[str, float]]) -> dict[str, float]:

@@ -75,15 +75,22 @@ def _put(row, value) -> None:
         row[0] = value
 
 
+def _views(memory, obs_space: spaces.Space, act_space: spaces.Space, n: int):
+    """Numpy views of the shared memory, made once (in the main process and in each worker):
+    the observations and actions of the ``n`` remote envs and their (reward, terminated,
+    truncated) rows."""
+    obs_mem, act_mem, out_mem = memory
+    return (read_from_shared_memory(obs_space, obs_mem, n),
+            read_from_shared_memory(act_space, act_mem, n),
+            np.frombuffer(out_mem, np.float64).reshape(n, 3))
+
+
 def _serve(index: int, env_fn: Callable[[], gymnasium.Env], pipe, memory, spaces_) -> None:
     """A worker's loop: row ``index`` of `_Workers` (the vector's env ``index + 1``), stepped or
     reset on each request, writing its observation, reward and flags into the shared memory at
     its own row."""
-    obs_space, act_space, n = spaces_
-    obs_mem, act_mem, out_mem = memory
-    actions = read_from_shared_memory(act_space, act_mem, n)
-    mine = _row(read_from_shared_memory(obs_space, obs_mem, n), index)  # views, made once
-    out = np.frombuffer(out_mem, np.float64).reshape(-1, 3)
+    obs, actions, out = _views(memory, *spaces_)
+    mine = _row(obs, index)
     env, ended = None, False
     try:
         env = env_fn()
@@ -122,9 +129,7 @@ class _Workers:
         # and a worker still starting could not open it
         self.memory = memory = (create_shared_memory(obs_space, n, ctx),
                                 create_shared_memory(act_space, n, ctx), ctx.RawArray("d", 3 * n))
-        self.obs = read_from_shared_memory(obs_space, memory[0], n)
-        self.actions = read_from_shared_memory(act_space, memory[1], n)
-        self.out = np.frombuffer(memory[2], np.float64).reshape(n, 3)
+        self.obs, self.actions, self.out = _views(memory, obs_space, act_space, n)
         self.pipes, self.processes, self.pollers = [], [], []
         for index, env_fn in enumerate(env_fns):
             mine, theirs = ctx.Pipe()
