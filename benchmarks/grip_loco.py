@@ -88,7 +88,8 @@ def main() -> None:
                       *shares([r for r in packaged if r.category == cat])[:1]))
     print(f"leave one category out, {args.steps} training steps per policy, rl-grip on the "
           f"default suite's instances; training minutes (0: reused) "
-          + ", ".join(f"{k} {v:.1f}" for k, v in minutes.items()) + f"; load {os.getloadavg()[0]:.1f}\n")
+          + ", ".join(f"{k} {v:.1f}" for k, v in minutes.items())
+          + f"; load {os.getloadavg()[0]:.1f}\n")
     print(Table(("left out", "episodes", "success", "slip", "crush",
                  f"all 26 types, {args.steps} steps: success", "crush",
                  "packaged policy: success"),

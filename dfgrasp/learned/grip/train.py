@@ -237,8 +237,8 @@ def train(cfg: GripTrainConfig, out: Path | None = None, curve_png: Path | None 
     if curve_png is not None:
         m = payload["metrics"]
         plot_curve(payload["curve"], curve_png,
-                   f"{cfg.command().replace(',', ', ')}: {m['episodes']} episodes, {len(refs)} training "
-                   f"instances, {m['train_s'] / 60:.0f} min")
+                   f"{cfg.command().replace(',', ', ')}: {m['episodes']} episodes, "
+                   f"{len(refs)} training instances, {m['train_s'] / 60:.0f} min")
     return {**payload, "path": path, "curve_png": curve_png}
 
 
