@@ -203,6 +203,9 @@ def _add_assets(sub) -> None:
     per.add_argument("--out", type=Path, help="report folder (default: <runs>/perception)")
     per.add_argument("--no-depth-noise", action="store_true",
                      help="render exact depth (default: the D435 depth-noise model, as episodes see)")
+    per.add_argument("--yaws", type=COUNT, default=1,
+                     help="observations of each instance, at yaws drawn from one seed (default "
+                          "1; more keep the fewer's yaws and add to them)")
 
 
 def _add_dataset(sub) -> None:

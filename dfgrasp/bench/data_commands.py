@@ -128,7 +128,8 @@ def cmd_perception(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else runs_parent(None) / "perception"
     refused = tuple((r.name, r.reason) for r in selection.refused)
     table = perception_report(ensure(selection.refs, measure=set()), out,
-                              depth_noise=None if args.no_depth_noise else D435, refused=refused)
+                              depth_noise=None if args.no_depth_noise else D435, refused=refused,
+                              yaws=args.yaws)
     print(table)
     return 0
 

@@ -11,12 +11,13 @@ CSV (one row per instance and estimator, and the summary) and markdown.
 from __future__ import annotations
 
 import csv
+from collections import defaultdict
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
-from dfgrasp.errors import DfgraspError
+from dfgrasp.errors import ConfigError, DfgraspError
 from dfgrasp.perception import perceive
 from dfgrasp.produce.catalog import catalog, label
 from dfgrasp.scoring.volume import ALL, SummaryRow, VolumeRow, summarise
@@ -56,15 +57,24 @@ class PerceptionReport:
                          f"{cell(s.mean_ratio, '.2f')} | {occ} | {box} |")
         best = self.best()
         lines.append("")
-        lines.append(f"Best over all: {best.estimator}, MAPE {best.mape_pct:.1f}% over {best.n} instances.")
-        imported = [r for r in self.rows if r.source == "imported"]
+        lines.append(f"Best over all: {best.estimator}, MAPE {best.mape_pct:.1f}% over {best.n} "
+                     "observations.")
+        imported = defaultdict(list)  # (instance, estimator): its rows, one per yaw
+        for r in self.rows:
+            if r.source == "imported":
+                imported[(r.instance, r.estimator)].append(r)
         if imported:
-            lines += ["", "Imported instances, each estimator:", "",
-                      "| instance | produce | estimator | true cm^3 | estimate cm^3 | est/true |",
-                      "|---|---|---|---|---|---|"]
-            lines += [f"| {r.instance} (imported) | {r.produce} | {r.estimator} | "
-                      f"{r.true_volume_m3 * 1e6:.1f} | {r.volume_m3 * 1e6:.1f} | {r.ratio:.2f} |"
-                      for r in imported]
+            lines += ["", "Imported instances, each estimator (est/true: the mean over the yaws, "
+                      "their range in brackets):", "",
+                      "| instance | produce | estimator | yaws | true cm^3 | estimate cm^3 | "
+                      "est/true |", "|---|---|---|---|---|---|---|"]
+            for (name, estimator), rs in imported.items():
+                ratios = [r.ratio for r in rs]
+                spread = f" ({min(ratios):.2f}-{max(ratios):.2f})" if len(rs) > 1 else ""
+                lines.append(f"| {name} (imported) | {rs[0].produce} | {estimator} | {len(rs)} | "
+                             f"{rs[0].true_volume_m3 * 1e6:.1f} | "
+                             f"{np.mean([r.volume_m3 for r in rs]) * 1e6:.1f} | "
+                             f"{np.mean(ratios):.2f}{spread} |")
         for name, why in self.failures:
             lines.append(f"- {name}: no perception ({why})")
         for name, why in self.refused:
@@ -114,6 +124,7 @@ def measure(inst: ProduceInstance, yaw_rad: float, detector: str, depth_noise: D
             ratio=est.volume_m3 / inst.volume_m3,
             occupancy=None if box is None else inst.volume_m3 / box,
             box_to_true_box=None if box is None else box / true_box,
+            yaw_deg=float(np.degrees(yaw_rad)),
         ))
     return rows
 
@@ -127,23 +138,28 @@ def _write_csv(path: Path, rows: list, kind: type) -> None:
 
 def perception_report(instances: list[ProduceInstance], out_dir: Path, detector: str = "segmentation",
                       depth_noise: DepthNoise | None = None, seed: int = 0, width: int = 640,
-                      height: int = 480,
-                      refused: tuple[tuple[str, str], ...] = ()) -> PerceptionReport:
+                      height: int = 480, refused: tuple[tuple[str, str], ...] = (),
+                      yaws: int = 1) -> PerceptionReport:
     """Measure every estimator on ``instances`` and write the report into ``out_dir``.
 
-    Each instance rests at the table centre with a yaw drawn from ``seed``; the same seed gives
-    the same report. An instance perception gives up on is listed, not counted; so are the
+    Each instance rests at the table centre at ``yaws`` yaws drawn from ``seed``, one
+    observation each (more yaws keep the fewer's and add to them); the same seed gives the
+    same report. An observation perception gives up on is listed, not counted; so are the
     ``refused`` scans (name, reason) of a suite's manifest, which could not be imported.
     """
-    yaws = np.random.default_rng(seed).uniform(0, 2 * np.pi, len(instances))
+    if isinstance(yaws, bool) or not isinstance(yaws, int) or yaws < 1:
+        raise ConfigError(f"yaws must be a whole number >= 1 (observations per instance), got "
+                          f"{yaws!r}")
+    drawn = np.random.default_rng(seed).uniform(0, 2 * np.pi, (yaws, len(instances))).T
     noise_rng = np.random.default_rng([seed, 1])  # apart, so noise on or off keeps the poses
     rows: list[VolumeRow] = []
     failures: list[tuple[str, str]] = []
-    for inst, yaw in zip(instances, yaws):
+    for inst, yaw in ((inst, float(y)) for inst, row in zip(instances, drawn) for y in row):
         try:
-            rows.extend(measure(inst, float(yaw), detector, depth_noise, noise_rng, width, height))
+            rows.extend(measure(inst, yaw, detector, depth_noise, noise_rng, width, height))
         except DfgraspError as exc:
-            failures.append((inst.name, f"{type(exc).__name__}: {exc}"))
+            shown = inst.name if yaws == 1 else f"{inst.name} at yaw {np.degrees(yaw):.0f} deg"
+            failures.append((shown, f"{type(exc).__name__}: {exc}"))
     summary = summarise(rows)
     report = PerceptionReport(tuple(rows), tuple(summary), tuple(failures), tuple(refused))
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -151,5 +167,6 @@ def perception_report(instances: list[ProduceInstance], out_dir: Path, detector:
     _write_csv(out_dir / "perception_summary.csv", summary, SummaryRow)
     (out_dir / "perception_report.md").write_text(
         f"# Volume estimation ({detector} detector, depth noise "
-        f"{'on' if depth_noise else 'off'}, {len(instances)} instances)\n\n{report.markdown()}\n")
+        f"{'on' if depth_noise else 'off'}, {len(instances)} instances, {yaws} yaw"
+        f"{'s' * (yaws > 1)} each)\n\n{report.markdown()}\n")
     return report

@@ -28,6 +28,7 @@ class VolumeRow:
     ratio: float  # estimate / truth
     occupancy: float | None  # true volume / box volume (box estimators only)
     box_to_true_box: float | None  # box volume / the instance's own axis-aligned box
+    yaw_deg: float | None = None  # the item's yaw on the table (None: a dataset observation's)
 
 
 @dataclass(frozen=True)

@@ -225,11 +225,12 @@ def test_run_by_name_mixes_imported_and_generated_and_marks_imported_rows(
 
 
 def test_perception_on_imported_instances(capsys, imported, tmp_path):
-    code, out, err = _bench(capsys, "perception", "--imported", "--out", str(tmp_path / "per"))
+    code, out, err = _bench(capsys, "perception", "--imported", "--out", str(tmp_path / "per"),
+                            "--yaws", "2")
     assert code == 0, err
-    assert "| my-plum (imported) | nectarine | carved |" in out
+    assert "| my-plum (imported) | nectarine | carved | 2 |" in out  # one row over its 2 yaws
     csv = (tmp_path / "per" / "perception_volumes.csv").read_text()
-    assert "my-plum,nectarine,round-fruits,imported,carved" in csv
+    assert csv.count("my-plum,nectarine,round-fruits,imported,carved") == 2
 
 
 def test_unknown_instance_names_list_close_matches_before_any_work(capsys, imported, tmp_path):
