@@ -10,7 +10,7 @@ and on the generated instances (seeds 0 .. ``--instances`` - 1, never trained on
 catalog types the scans map to (peach and plum are nectarines, the pear an avocado). No
 estimator was trained on a scan: the dataset builders refuse imported instances.
 
-    python benchmarks/learned_volume_imported.py [--instances 3] [--yaws 1] [--workers 2]
+    python benchmarks/learned_volume_imported.py [--instances 3] [--yaws 8] [--workers 2]
                                                  [--keep DIR]
 """
 
@@ -34,8 +34,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--instances", type=int, default=3,
                     help="generated instances per type beside the scans (default 3)")
-    ap.add_argument("--yaws", type=int, default=1,
-                    help="observations of each item, at yaws drawn from one seed (default 1)")
+    ap.add_argument("--yaws", type=int, default=8,
+                    help="observations of each item, at yaws drawn from one seed (default 8, "
+                         "the figures of docs/learned_volume.md)")
     ap.add_argument("--workers", type=int, default=1, help="processes generating the instances")
     ap.add_argument("--keep", type=Path, help="keep the store and reports here (default: a temp "
                                               "folder)")
