@@ -7,6 +7,10 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -119,3 +123,35 @@ def test_a_worker_that_died_is_named_with_its_exit_code():
     finally:
         vec.close()
     assert not process.is_alive()
+
+
+def test_the_workers_end_when_the_main_process_is_killed(tmp_path):
+    """A main process killed outright (no close, no exception) leaves no worker behind: a
+    sleeping worker wakes every WATCH_S and sees its parent gone."""
+    script = ("import sys, time\n"
+              "from dfgrasp.env.vector import GraspVectorEnv\n"
+              "from tests.env.test_vector import Counter\n"
+              "vec = GraspVectorEnv([Counter] * 3, context='spawn')\n"
+              "vec.reset(seed=0)\n"
+              "print(*(p.pid for p in vec.remote.processes), flush=True)\n"
+              "time.sleep(60)\n")
+    main = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                            cwd=Path(__file__).parents[2])
+    try:
+        workers = [int(pid) for pid in main.stdout.readline().split()]
+        assert len(workers) == 2
+    finally:
+        main.kill()
+        main.wait()
+    deadline = time.monotonic() + 10
+    while any(_running(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_running(pid) for pid in workers)
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, ended but not yet reaped by init, does not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z"
+    except (FileNotFoundError, IndexError):
+        return False
