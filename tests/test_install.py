@@ -94,3 +94,15 @@ def test_an_unwritable_location_names_the_variable_to_set(monkeypatch, tmp_path,
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("bench: error: cannot write to ") and f"set {variable}" in err
+
+
+@pytest.mark.parametrize("given, used", [(None, "egl"), ("", "egl"), (" ", "egl"),
+                                         ("osmesa", "osmesa")])
+def test_rendering_defaults_to_egl_unless_a_backend_is_named(given, used):
+    env = {k: v for k, v in _clean_env().items() if k != "MUJOCO_GL"}
+    if given is not None:
+        env["MUJOCO_GL"] = given
+    code = "import os, dfgrasp; print(os.environ['MUJOCO_GL'])"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True, cwd=REPO_ROOT)
+    assert out.stdout.strip() == used
