@@ -48,6 +48,7 @@ INFO, ERROR = b"i", b"e"  # replies through the pipe: one of these and a pickle
 SPIN_S = 1e-3  # how long a process polls its semaphore before it sleeps on it
 WATCH_S = 0.1  # a sleeping process wakes this often to see whether the other one is alive
 
+
 def _joined(space: spaces.Space, first, rest):
     """A batch of ``space``'s values, new arrays: ``first`` (one env's) then ``rest`` (a batch
     of them, or None)."""
