@@ -110,8 +110,8 @@ def _serve(index: int, env_fn: Callable[[], gymnasium.Env], pipe, memory, spaces
     """A worker's loop: row ``index`` of `_Workers` (the vector's env ``index + 1``), stepped or
     reset each time ``go`` is released, writing its observation, reward and flags into the
     shared memory at its own row, then releasing ``done``."""
-    obs, actions, out, piped = _views(memory, *spaces_)
-    mine = _row(obs, index)
+    shared_obs, actions, out, piped = _views(memory, *spaces_)
+    mine = _row(shared_obs, index)  # this env's row; ``obs`` below is each step's own
     env, ended = None, False
     parent = multiprocessing.parent_process()
     try:
