@@ -154,12 +154,13 @@ def perception_report(instances: list[ProduceInstance], out_dir: Path, detector:
     noise_rng = np.random.default_rng([seed, 1])  # apart, so noise on or off keeps the poses
     rows: list[VolumeRow] = []
     failures: list[tuple[str, str]] = []
-    for inst, yaw in ((inst, float(y)) for inst, row in zip(instances, drawn) for y in row):
-        try:
-            rows.extend(measure(inst, yaw, detector, depth_noise, noise_rng, width, height))
-        except DfgraspError as exc:
-            shown = inst.name if yaws == 1 else f"{inst.name} at yaw {np.degrees(yaw):.0f} deg"
-            failures.append((shown, f"{type(exc).__name__}: {exc}"))
+    for inst, its_yaws in zip(instances, drawn):
+        for yaw in its_yaws.tolist():
+            try:
+                rows.extend(measure(inst, yaw, detector, depth_noise, noise_rng, width, height))
+            except DfgraspError as exc:
+                shown = inst.name if yaws == 1 else f"{inst.name} at yaw {np.degrees(yaw):.0f} deg"
+                failures.append((shown, f"{type(exc).__name__}: {exc}"))
     summary = summarise(rows)
     report = PerceptionReport(tuple(rows), tuple(summary), tuple(failures), tuple(refused))
     out_dir.mkdir(parents=True, exist_ok=True)
