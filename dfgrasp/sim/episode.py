@@ -6,12 +6,13 @@ the palm's vertical speed). `dfgrasp.env` wraps it as a dm_control environment; 
 of the benchmark, the reference-force search and the examples run through it.
 
 Pad forces are read at every physics step (2 ms), so the recorded peak is the true peak, not a
-control-rate sample. The open-loop phases (ramp, settle, lift, hold, shake, release) run their
-physics steps in `mujoco.rollout`; only the guarded approach and close step in Python
-(`dfgrasp.sim.stepping`). Slip, drops and the recorded series are sampled where each control
-step ends (`dfgrasp.sim.episode_record`); a flex target's deformation is judged at every
-physics step, from the rollout's states (its nodes) and the pads' frames. The phases' lengths
-and paths are `dfgrasp.sim.schedule`'s.
+control-rate sample. The guarded approach and close step in Python one physics step at a
+time; the open-loop phases (ramp, settle, lift, hold, shake, release) run one control step's
+physics steps in a Python loop of `mj_step` and more in one `mujoco.rollout` call
+(`dfgrasp.sim.stepping`; a flex target's always roll out). Slip, drops and the recorded series
+are sampled where each control step ends (`dfgrasp.sim.episode_record`); a flex target's
+deformation is judged at every physics step, from the rollout's states (its nodes) and the
+pads' frames. The phases' lengths and paths are `dfgrasp.sim.schedule`'s.
 
 `advance` may run several control steps with one command (`GraspEnvironment.repeat`: a policy
 that holds its force): a phase then runs in one rollout call however many control steps it
@@ -145,48 +146,56 @@ class GraspEpisode:
         return left if left < right else right
 
     def _sample_data(self) -> None:
-        """Where a control step ends, from the data: the series and, while holding, the slip."""
-        d = self.d
-        if self.phase in HOLDING:
-            self._track_slip(self.stepper.rel_pos()[None])
+        """Where a control step of the approach or the close ends: the series, from the data."""
         if self.record:
-            pos, quat = self.s.item_pose(1)
-            self.series.add(np.array([d.time]), self.pads[None], np.array([self.finger_ctrl]),
-                         pos[None], quat[None], d.site_xpos[self.ids.grasp_site][None],
-                         d.qpos[self.ids.finger_qpos][None])
+            self._record(*self.stepper.now())
+
+    def _record(self, states: np.ndarray, sensors: np.ndarray, ctrl: np.ndarray) -> None:
+        """The series at k control-step ends, from their states, sensors and controls."""
+        self.series.add(self.stepper.series_rows(states, sensors, ctrl))
 
     def _open_loop(self, ctrl: np.ndarray) -> None:
-        """Physics steps with these controls (n, nu), in one `mujoco.rollout` call."""
-        st = self.stepper
+        """Physics steps with these controls (n, nu) that follow no observation: in Python
+        where they end by the next control-step end (a closed-loop step, where a rollout call
+        would cost more than its steps' own calls), else in one `mujoco.rollout` call. A flex
+        target's deformation is judged from a rollout's states, so its steps always roll out."""
+        st, used, n = self.stepper, len(ctrl), self.substeps
+        first = n - 1 - self.step_count % n  # the first of the steps that ends a control step
+        if used <= first + 1 and self.tracker is None:
+            top = st.run(ctrl)
+            if used == first + 1:  # the data is where the control step ends
+                if self.phase in HOLDING:
+                    self._track_slip([st.grasp_frame_com_now()])
+                if self.record:
+                    self._record(*st.now())
+            self._ran(used, st.sensordata[st.pad_sensors], ctrl[used - 1], top)
+            return
         states, sensors = st.rollout(ctrl, restart=False)
-        used, n = len(ctrl), self.substeps
-        first = n - 1 - self.step_count % n
         ends = slice(first, used, n)  # the steps that end a control step
         sampled = sensors[ends]
         if self.phase in HOLDING and len(sampled):
-            kept = self._track_slip(st.grasp_frame_com(states, ends, sampled))
+            kept = self._track_slip(st.grasp_frame_com(states[ends, st.qpos], sampled))
             if self.slip_track.dropped:  # the episode ends at the step where the item fell
                 ends, sampled = slice(first, first + (kept - 1) * n + 1, n), sampled[:kept]
                 if ends.stop < used:
                     used = ends.stop
                     st.rollout(ctrl[:used], restart=True)
-        pads = sensors[:used, st.pad_sensors]
-        f0, f1 = st.finger_columns
         if self.record and len(sampled):
-            pos, quat = st.item_pose(states[ends], sampled)
-            self.series.add(states[ends, 0], pads[ends], (ctrl[ends, f0] + ctrl[ends, f1]) / 2,
-                            pos, quat, sampled[:, st.grasp_pos], states[ends, st.finger_state])
-        self.pads[:] = pads[used - 1]
-        left, right = ctrl[used - 1, st.fingers].tolist()
+            self._record(states[ends], sampled, ctrl[ends])
+        pads = sensors[:used, st.pad_sensors]
+        self._ran(used, pads[used - 1], ctrl[used - 1], float(_MAX(pads, axis=None)))
+        if self.scoring and self.tracker is not None:
+            frames = sensors[:used, st.sensors["ep_pads"]].reshape(used, -1, 4, 3)
+            self.tracker.update_many(states[:used, st.qpos], frames[:, :, 0], frames[:, :, 1:])
+
+    def _ran(self, used: int, pads: np.ndarray, ctrl: np.ndarray, top: float) -> None:
+        """After ``used`` open-loop steps: the pads and the fingers' command at the last, the
+        largest pad force over them (``top``) into the peak."""
+        self.pads[:] = pads
+        left, right = ctrl[self.stepper.fingers].tolist()
         self.finger_ctrl = (left + right) / 2
-        if self.scoring:
-            top = float(_MAX(pads, axis=None))
-            if top > self.peak:
-                self.peak = top
-            if self.tracker is not None:
-                frames = sensors[:used, st.sensors["ep_pads"]].reshape(used, -1, 4, 3)
-                self.tracker.update_many(states[:used, st.qpos], frames[:, :, 0],
-                                         frames[:, :, 1:])
+        if self.scoring and top > self.peak:
+            self.peak = top
         self.step_count += used
         self.index += used
         self.last_phase = self.phase
@@ -246,7 +255,7 @@ class GraspEpisode:
                 self._open_loop(self.stepper.controls(k, self.command))
             if self.index >= n:
                 self.peak_closing = self.peak
-                self.slip_track.ref = self.stepper.rel_pos()
+                self.slip_track.ref = self.stepper.grasp_frame_com_now()  # where it settled
                 check_stable(self.d, "close")
                 self.z_ref = float(self.s.target_com()[2])
                 self.lift_start = self.d.ctrl[self.stepper.palm_xyz].copy()
@@ -362,7 +371,7 @@ class GraspEpisode:
                 return done
         return budget
 
-    def _track_slip(self, rel: np.ndarray) -> int:
+    def _track_slip(self, rel: list[list[float]]) -> int:
         """`SlipTracker.track`; a drop ends the episode at its step."""
         k = self.slip_track.track(rel)
         if self.slip_track.dropped:

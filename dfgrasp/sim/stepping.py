@@ -1,10 +1,12 @@
-"""Physics steps of a grasp episode: one at a time in Python, or many in one `mujoco.rollout`.
+"""Physics steps of a grasp episode: in Python, or many in one `mujoco.rollout`.
 
 The guarded phases of `dfgrasp.sim.episode` (a finger servo and a strike check, a contact
-check) step in Python; the open-loop phases run their steps in `mujoco.rollout`, which
-returns the state and the sensor data (`names.EPISODE_SENSORS`) of every substep. `Stepper`
-holds the actuator, joint and sensor slices the episode drives and reads, and reads the
-target's pose from either source.
+check) step in Python one physics step at a time; the open-loop phases step a control step's
+physics steps in a Python loop of `mj_step` (`Stepper.run`: what a closed-loop step runs) and
+longer stretches in `mujoco.rollout`, which returns the state and the sensor data
+(`names.EPISODE_SENSORS`) of every substep. Both give the same data, bit for bit. `Stepper`
+holds the actuator, joint and sensor slices the episode drives and reads, and reads what
+the episode samples (the grasp-frame centre, the recorded series) from either source.
 """
 
 from __future__ import annotations
@@ -51,13 +53,17 @@ class Stepper:
         self.sensors = scene.episode_sensors
         self.grasp_pos, self.axes_rows = self.sensors["ep_grasp_pos"], self.sensors["ep_grasp_axes"]
         self.com_rows = self.sensors.get("ep_item_com")  # a rigid target's
-        self.finger_columns = (self.fingers.start, self.fingers.start + 1)  # left, right
+        # the columns `grasp_frame_com` reads: the grasp axes, the grasp centre, the centre
+        # of mass where it is a sensor
+        self._frame_columns = np.r_[self.axes_rows, self.grasp_pos,
+                                    self.com_rows if self.com_rows is not None else slice(0)]
         self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self._state = np.empty((1, mujoco.mj_stateSize(self.m, self._state_spec)))
         self._warm = np.empty((1, self.m.nv))
+        self._now_state = np.empty_like(self._state)
         # views into the data made once (each attribute access of MjData builds a new array)
         self.ctrl, self.qpos_now, self.qvel_now = self.d.ctrl, self.d.qpos, self.d.qvel
-        self.site_xpos = self.d.site_xpos
+        self.site_xpos, self.sensordata = self.d.site_xpos, self.d.sensordata
         self._qacc_warmstart, self._state_row = self.d.qacc_warmstart, self._state[0]
         # rollout's outputs and their one-batch views, per segment length (at most
         # ``substeps`` of them), and a controls buffer per length
@@ -66,7 +72,12 @@ class Stepper:
         self._roller = rollout.Rollout(nthread=0)
         self._models, self._datas = [self.m], [self.d]
         self.qpos = slice(1, 1 + self.m.nq)  # FULLPHYSICS state: time, qpos, qvel, ...
-        self.finger_state = slice(1 + self.finger_q.start, 1 + self.finger_q.stop)
+        # the columns of the recorded series (`series_rows`): the state's time and finger
+        # joints; the pads, the grasp centre and a rigid target's pose from the sensors
+        self._series_state = np.r_[0, 1 + self.finger_q.start:1 + self.finger_q.stop]
+        self._series_sensors = np.r_[self.pad_sensors, self.grasp_pos, *(
+            (self.sensors["ep_item_pos"], self.sensors["ep_item_quat"]) if self.com_rows
+            is not None else ())]
 
     def place_palm(self, xyz: np.ndarray, yaw: float, finger_travel_m: float) -> None:
         """The palm at rest at ``xyz``, turned by ``yaw``, the fingers at this travel: set
@@ -84,7 +95,31 @@ class Stepper:
         d = self.d
         d.ctrl[self.fingers] = finger_ctrl
         mujoco.mj_step(self.m, d)
-        return float(d.sensordata[self.left_adr]), float(d.sensordata[self.right_adr])
+        return float(self.sensordata[self.left_adr]), float(self.sensordata[self.right_adr])
+
+    def run(self, ctrl: np.ndarray) -> float:
+        """``len(ctrl)`` physics steps in Python, the data's controls set to each row in turn;
+        returns the largest pad force over them. `mujoco.rollout` of the same steps gives the
+        same data, bit for bit; for one control step this costs less (a rollout call costs
+        about 16 us more than its steps, an `mj_step` call about 1 us)."""
+        m, d, data_ctrl, sensors = self.m, self.d, self.ctrl, self.sensordata
+        left_adr, right_adr = self.left_adr, self.right_adr
+        top = 0.0
+        for row in ctrl:
+            data_ctrl[:] = row
+            mujoco.mj_step(m, d)
+            left, right = sensors[left_adr], sensors[right_adr]
+            if left > top:
+                top = left
+            if right > top:
+                top = right
+        return float(top)
+
+    def now(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The data's state, sensors and controls as one-row arrays (what `rollout` gives of
+        a step), valid until the next call."""
+        mujoco.mj_getState(self.m, self.d, self._now_state[0], self._state_spec)
+        return self._now_state, self.sensordata[None], self.ctrl[None]
 
     def rollout(self, ctrl: np.ndarray, restart: bool) -> tuple[np.ndarray, np.ndarray]:
         """``len(ctrl)`` physics steps in `mujoco.rollout` from the data's state (``restart``:
@@ -116,41 +151,40 @@ class Stepper:
             ctrl[:, self.palm_xyz] = palm
         return ctrl
 
-    def item_com(self, states: np.ndarray, sensors: np.ndarray) -> np.ndarray:
-        """(k, 3) target centre of mass at k rollout steps, from their states and sensors."""
-        flex = self.s.flex
-        if flex is None:
-            return sensors[:, self.com_rows]
-        return flex.com_of(flex.nodes_of(states[:, self.qpos]))
-
-    def grasp_frame_com(self, states: np.ndarray, rows: slice, sensors: np.ndarray
-                        ) -> np.ndarray:
-        """(k, 3) target centre of mass in the grasp-centre frame at k rollout steps (these
-        ``rows`` of the states, their ``sensors``): what `rel_pos` reads from the data,
-        ``site_xmat.T @ (com - site)``, the grasp axes' sensor rows being ``site_xmat.T``."""
-        axes = sensors[:, self.axes_rows].reshape(-1, 3, 3)
+    def grasp_frame_com(self, qpos: np.ndarray, sensors: np.ndarray) -> list[list[float]]:
+        """The target's centre of mass in the grasp-centre frame at k steps, from their (k, nq)
+        qpos and (k, nsensordata) sensors: ``site_xmat.T @ (com - site)``, the grasp axes'
+        sensor rows being ``site_xmat.T``. In plain floats, a row at a time: a closed-loop step
+        asks for one row, where numpy's calls would cost ten times the arithmetic, and a row
+        has the same bits however many are asked for at once."""
         if self.com_rows is not None:  # a rigid target's centre is a sensor
-            offset = sensors[:, self.com_rows, None] - sensors[:, self.grasp_pos, None]
+            rows = sensors[:, self._frame_columns].tolist()
         else:
-            offset = (self.item_com(states[rows], sensors) - sensors[:, self.grasp_pos])[:, :, None]
-        return np.matmul(axes, offset)[:, :, 0]
+            flex = self.s.flex
+            com = flex.com_of(flex.nodes_of(qpos))
+            rows = np.concatenate((sensors[:, self._frame_columns], com), axis=1).tolist()
+        out = []
+        for a0, a1, a2, a3, a4, a5, a6, a7, a8, sx, sy, sz, cx, cy, cz in rows:
+            x, y, z = cx - sx, cy - sy, cz - sz
+            out.append([a0 * x + a1 * y + a2 * z, a3 * x + a4 * y + a5 * z,
+                        a6 * x + a7 * y + a8 * z])
+        return out
 
-    def item_pose(self, states: np.ndarray, sensors: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
-        """(k, 3) positions and (k, 4) quaternions of the target's frame (a flex: its best
-        rigid fit) at k rollout steps."""
+    def grasp_frame_com_now(self) -> list[float]:
+        """`grasp_frame_com` of the data: where the last physics step left the item."""
+        return self.grasp_frame_com(self.qpos_now[None], self.sensordata[None])[0]
+
+    def series_rows(self, states: np.ndarray, sensors: np.ndarray, ctrl: np.ndarray
+                    ) -> np.ndarray:
+        """The recorded series' rows (`episode_record.RECORDED`) of k steps, from their
+        states, sensors and controls; a flex target's pose is the best rigid fit of its nodes."""
+        parts = [states[:, self._series_state], ctrl[:, self.fingers],
+                 sensors[:, self._series_sensors]]
         flex = self.s.flex
-        if flex is None:
-            return sensors[:, self.sensors["ep_item_pos"]], sensors[:, self.sensors[
-                "ep_item_quat"]]
-        poses = [flex.pose_of(nodes) for nodes in flex.nodes_of(states[:, self.qpos])]
-        return np.array([p for p, _ in poses]), np.array([q for _, q in poses])
-
-    def rel_pos(self) -> np.ndarray:
-        """Target's centre of mass in the grasp-centre frame (follows the palm)."""
-        site = self.s.ids.grasp_site
-        rot = self.d.site_xmat[site].reshape(3, 3)
-        return rot.T @ (self.s.target_com() - self.d.site_xpos[site])
+        if flex is not None:
+            poses = [flex.pose_of(nodes) for nodes in flex.nodes_of(states[:, self.qpos])]
+            parts += [np.array([p for p, _ in poses]), np.array([q for _, q in poses])]
+        return np.concatenate(parts, axis=1)
 
     def finger_gap_m(self) -> float:
         left, right = self.qpos_now[self.finger_q].tolist()

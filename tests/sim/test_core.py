@@ -16,6 +16,7 @@ from dfgrasp.records import Outcome
 from dfgrasp.scoring.outcome import score_episode
 from dfgrasp.sim.camera import MAX_HEIGHT_PX, MAX_WIDTH_PX
 from dfgrasp.sim.contacts import pad_contacts
+from dfgrasp.sim.episode import GraspEpisode
 from dfgrasp.sim.placement import place
 from dfgrasp.sim.scene import PATCH_RADIUS_M, SCENES, Placement, Scene, check_stable
 from dfgrasp.sim.statics import minimal_grip_force
@@ -160,3 +161,27 @@ def test_the_release_is_recorded_but_not_scored(generated, monkeypatch):
     release = dict(trace.phases)["release"]
     assert trace.pad_force_n[trace.time_s > release + 0.1].max() > 15.0
     assert trace.peak_force_n < 1.1 * 3.0
+
+
+def test_a_control_step_in_python_is_its_rollout_bit_for_bit(generated):
+    """`Stepper.run` (a closed-loop step's physics, a loop of `mj_step`) leaves the data where
+    `Stepper.rollout` of the same controls does, and its peak is the rollout's largest pad
+    force: the stepped and the repeated episode are one episode."""
+    scene = Scene("tabletop", [Placement(generated["apple"], (0.0, 0.0), 0.0)])
+    scene.settle()
+    episode = GraspEpisode(scene, reference_pose(scene), NO_RELEASE)
+    while episode.phase != "lift":
+        episode.advance(3.0)
+    st, m, d = episode.stepper, scene.model, scene.data
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    start, warm = st.now()[0].copy(), d.qacc_warmstart.copy()
+    palm = d.ctrl[st.palm_xyz] + np.linspace(0.0, 0.002, 5)[:, None] * [0.0, 0.0, 1.0]
+    ctrl = st.controls(5, np.linspace(3.0, 3.5, 5), palm).copy()  # both vary
+    top = st.run(ctrl)
+    after, sensors = st.now()[0].copy(), d.sensordata.copy()
+    mujoco.mj_setState(m, d, start[0], spec)
+    d.qacc_warmstart[:] = warm
+    states, rolled = st.rollout(ctrl, restart=False)
+    np.testing.assert_array_equal(states[-1], after[0])
+    np.testing.assert_array_equal(rolled[-1], sensors)
+    assert top == rolled[:, st.pad_sensors].max() > 0
