@@ -7,15 +7,17 @@ benchmark's planned-force methods and the reference-force search run it (`run_po
 `step` per control step of 10 ms = 5 physics steps, as a closed-loop policy (DeliGrasp, a
 user's) runs. The baseline replays exactly the episode's controls from its first step's state,
 so all do the same contact work: once with `mujoco.rollout` (all in C) and once as a bare
-Python loop of `mj_step`. The figures are episode time over rollout time (goals: held 1.3,
-stepped 1.5); *no series* is the stepped episode without the recorded series (``record=False``,
-as a learner runs it); *step calls* is the rollout of the same controls in calls of one control
-step each, what a closed-loop step cannot go below; *best* is the fastest stepped episode (with,
+Python loop of `mj_step` (*loop s*, and *loop* over the rollout: what a closed-loop step,
+which steps a control step's physics in such a loop, cannot go below). The figures are episode
+time over rollout time (goals: held 1.3, stepped 1.5); *no series* is the stepped episode
+without the recorded series (``record=False``, as a learner runs it); *step calls* is the
+rollout of the same controls in calls of one control step each (a rollout call's own cost,
+which is why a closed-loop step steps in Python); *best* is the fastest stepped episode (with,
 without the series) over the fastest rollout, what the run costs when nothing else takes its
-core. *step us* is the rollout's time per control
-step, *python us* a lift step's own work without the physics (the rollout call answering with
-one real call's outputs; caches warm, so a lower bound). Each ratio is a repeat's time over that
-repeat's rollout, the median of the repeats. Then the reference-force search per instance, and
+core. *step us* is the rollout's time per control step, *python us* a lift step's own work
+without the physics (its physics steps answering with one real call's pad force and stepping
+nothing; caches warm, so a lower bound). Each ratio is a repeat's time over that repeat's
+rollout, the median of the repeats. Then the reference-force search per instance, and
 the Gymnasium env's steps per second alone and vectorised, in the steady state: timed after
 every env has ended an episode and reset itself (autoreset), so neither process start-up nor
 scene building is counted; the vectors are ``make_vec(..., vectorization_mode="async")``
@@ -142,7 +144,7 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
     roll = np.array(rollout_s)
     ratio = {key: float(np.median(np.array(x) / roll)) for key, x in
              (("held_ratio", held_s), ("ratio", episode_s), ("bare_ratio", bare_s),
-              ("chunk_ratio", chunk_s))}
+              ("chunk_ratio", chunk_s), ("loop_ratio", loop_s))}
     # and the fastest over the fastest rollout: under load, what the uncontended run costs
     ratio["best_ratio"], ratio["best_bare_ratio"] = (min(x) / roll.min()
                                                      for x in (episode_s, bare_s))
@@ -157,8 +159,9 @@ def measure(name: str, root: Path, repeats: int, control_timestep: float) -> dic
 def _python_step(setup: EpisodeSetup, cfg: ExecutionConfig, control_timestep: float,
                  force: float, steps: int = 200) -> float:
     """Seconds of a lift control step's own work (no series) with the physics taken out: the
-    episode's rollout call answers with the outputs of one real call, so what is timed is the
-    step path that is not physics (its caches warm: a lower bound). The fastest of 5 runs."""
+    episode's physics steps (`Stepper.run`) answer with the pad force of one real call and
+    step nothing, so what is timed is the step path that is not physics (its caches warm: a
+    lower bound). The fastest of 5 runs."""
     env = GraspEnvironment(setup, dataclasses.replace(cfg, lift_s=1000.0),
                            control_timestep=control_timestep, record=False)
     action = np.array([force])
@@ -166,9 +169,8 @@ def _python_step(setup: EpisodeSetup, cfg: ExecutionConfig, control_timestep: fl
     while env.physics.episode.phase != "lift":
         env.step(action)
     stepper = env.physics.episode.stepper
-    outputs = tuple(np.copy(x) for x in stepper.rollout(
-        stepper.controls(env.physics.episode.substeps, force), restart=False))
-    stepper.rollout = lambda ctrl, restart: outputs
+    top = stepper.run(stepper.controls(env.physics.episode.substeps, force))
+    stepper.run = lambda ctrl: top
     best = np.inf
     for _ in range(5):
         t0 = time.perf_counter()
@@ -180,8 +182,8 @@ def _python_step(setup: EpisodeSetup, cfg: ExecutionConfig, control_timestep: fl
 
 def _chunked(m, d, first: np.ndarray, warm: np.ndarray, controls: np.ndarray,
              substeps: int) -> float:
-    """Seconds of the same controls in `mujoco.rollout` calls of one control step each, as
-    the episode's closed-loop phases run them: what a closed-loop step cannot go below."""
+    """Seconds of the same controls in `mujoco.rollout` calls of one control step each: what
+    a closed-loop step would cost in physics if it rolled out each control step."""
     roller, n = rollout.Rollout(nthread=0), substeps
     state, start = np.empty((1, n, len(first))), first[None].copy()
     sensors, warmstart = np.empty((1, n, m.nsensordata)), warm[None].copy()
@@ -347,7 +349,8 @@ def main() -> None:
     print(f"{'produce':18s} {'steps':>6s} {'held s':>7s} {'stepped s':>10s} {'rollout s':>10s} "
           f"{'loop s':>8s} {'held ratio':>11s} {'stepped ratio':>14s} {'no series':>10s} "
           f"{'best':>10s} "
-          f"{'step calls':>11s} {'step us':>8s} {'python us':>10s} {'env steps/s':>12s} "
+          f"{'step calls':>11s} {'loop':>5s} {'step us':>8s} {'python us':>10s} "
+          f"{'env steps/s':>12s} "
           f"{'F_min search s':>15s} {'evals':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.produce.split(","):
@@ -356,6 +359,7 @@ def main() -> None:
                   f"{r['rollout_s']:10.3f} {r['loop_s']:8.3f} {r['held_ratio']:11.2f} "
                   f"{r['ratio']:14.2f} {r['bare_ratio']:10.2f} "
                   f"{r['best_ratio']:5.2f}/{r['best_bare_ratio']:4.2f} {r['chunk_ratio']:11.2f} "
+                  f"{r['loop_ratio']:5.2f} "
                   f"{r['rollout_step_us']:8.0f} {r['python_us']:10.0f} "
                   f"{r['env_steps_per_s']:12.0f} "
                   f"{r['ref_s']:15.2f} "
