@@ -65,8 +65,8 @@ class Stepper:
         self.ctrl, self.qpos_now, self.qvel_now = self.d.ctrl, self.d.qpos, self.d.qvel
         self.site_xpos, self.sensordata = self.d.site_xpos, self.d.sensordata
         self._qacc_warmstart, self._state_row = self.d.qacc_warmstart, self._state[0]
-        # rollout's outputs and their one-batch views, per segment length (at most
-        # ``substeps`` of them), and a controls buffer per length
+        # rollout's outputs and their one-batch views, and a controls buffer, per segment
+        # length (a phase's few)
         self._out: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ctrl: dict[int, np.ndarray] = {}
         self._roller = rollout.Rollout(nthread=0)
