@@ -35,7 +35,9 @@ EPISODE_SENSORS = (
     *((f"ep_{pad}_{kind[5:]}", kind, pad, "flex") for pad in PAD_SITES
       for kind in ("framepos", "framexaxis", "frameyaxis", "framezaxis")),
 )
-GRASP_AXES = ("ep_grasp_x", "ep_grasp_y", "ep_grasp_z")
+# what the slip is measured from, consecutive: a rigid target's centre of mass (a flex one's
+# comes from its nodes), the grasp centre and its three axes
+GRASP_FRAME = ("ep_grasp_pos", "ep_grasp_x", "ep_grasp_y", "ep_grasp_z")
 # a flex target's pads, consecutive too: per pad its position and its three axes, (2, 4, 3)
 PAD_FRAMES = tuple(name for name, _, _, carried in EPISODE_SENSORS if carried == "flex")
 

@@ -228,7 +228,8 @@ class Scene:
             sensor = self.model.sensor(name)
             self.episode_sensors[name] = slice(int(sensor.adr[0]),
                                                int(sensor.adr[0] + sensor.dim[0]))
-        self.episode_sensors["ep_grasp_axes"] = _block(self.episode_sensors, names.GRASP_AXES)
+        self.episode_sensors["ep_grasp_frame"] = _block(
+            self.episode_sensors, ("ep_item_com",) * (not deformable) + names.GRASP_FRAME)
         if deformable:
             self.episode_sensors["ep_pads"] = _block(self.episode_sensors, names.PAD_FRAMES)
         # settling watches the free joints of the rigid items and the slides of the flex nodes

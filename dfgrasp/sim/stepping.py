@@ -51,12 +51,10 @@ class Stepper:
         self.finger_v = _contiguous(ids.finger_dof, "finger dofs")
         self.pad_sensors = _contiguous(ids.pad_sensor_adr, "pad touch sensors")
         self.sensors = scene.episode_sensors
-        self.grasp_pos, self.axes_rows = self.sensors["ep_grasp_pos"], self.sensors["ep_grasp_axes"]
+        self.grasp_pos = self.sensors["ep_grasp_pos"]
         self.com_rows = self.sensors.get("ep_item_com")  # a rigid target's
-        # the columns `grasp_frame_com` reads: the grasp axes, the grasp centre, the centre
-        # of mass where it is a sensor
-        self._frame_columns = np.r_[self.axes_rows, self.grasp_pos,
-                                    self.com_rows if self.com_rows is not None else slice(0)]
+        # what `grasp_frame_com` reads: a rigid target's centre, the grasp centre, its axes
+        self._frame = self.sensors["ep_grasp_frame"]
         self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self._state = np.empty((1, mujoco.mj_stateSize(self.m, self._state_spec)))
         self._warm = np.empty((1, self.m.nv))
@@ -158,13 +156,13 @@ class Stepper:
         asks for one row, where numpy's calls would cost ten times the arithmetic, and a row
         has the same bits however many are asked for at once."""
         if self.com_rows is not None:  # a rigid target's centre is a sensor
-            rows = sensors[:, self._frame_columns].tolist()
+            rows = sensors[:, self._frame].tolist()
         else:
             flex = self.s.flex
             com = flex.com_of(flex.nodes_of(qpos))
-            rows = np.concatenate((sensors[:, self._frame_columns], com), axis=1).tolist()
+            rows = np.concatenate((com, sensors[:, self._frame]), axis=1).tolist()
         out = []
-        for a0, a1, a2, a3, a4, a5, a6, a7, a8, sx, sy, sz, cx, cy, cz in rows:
+        for cx, cy, cz, sx, sy, sz, a0, a1, a2, a3, a4, a5, a6, a7, a8 in rows:
             x, y, z = cx - sx, cy - sy, cz - sz
             out.append([a0 * x + a1 * y + a2 * z, a3 * x + a4 * y + a5 * z,
                         a6 * x + a7 * y + a8 * z])
