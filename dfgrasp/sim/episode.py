@@ -146,7 +146,10 @@ class GraspEpisode:
         return left if left < right else right
 
     def _sample_data(self) -> None:
-        """Where a control step of the approach or the close ends: the series, from the data."""
+        """Where a control step ends in Python, from the data: while holding the slip, and the
+        series."""
+        if self.phase in HOLDING:
+            self._track_slip([self.stepper.grasp_frame_com_now()])
         if self.record:
             self._record(*self.stepper.now())
 
@@ -164,10 +167,7 @@ class GraspEpisode:
         if used <= first + 1 and self.tracker is None:
             top = st.run(ctrl)
             if used == first + 1:  # the data is where the control step ends
-                if self.phase in HOLDING:
-                    self._track_slip([st.grasp_frame_com_now()])
-                if self.record:
-                    self._record(*st.now())
+                self._sample_data()
             self._ran(used, st.sensordata[st.pad_sensors], ctrl[used - 1], top)
             return
         states, sensors = st.rollout(ctrl, restart=False)

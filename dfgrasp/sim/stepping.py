@@ -52,7 +52,6 @@ class Stepper:
         self.pad_sensors = _contiguous(ids.pad_sensor_adr, "pad touch sensors")
         self.sensors = scene.episode_sensors
         self.grasp_pos = self.sensors["ep_grasp_pos"]
-        self.com_rows = self.sensors.get("ep_item_com")  # a rigid target's
         # what `grasp_frame_com` reads: a rigid target's centre, the grasp centre, its axes
         self._frame = self.sensors["ep_grasp_frame"]
         self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -74,8 +73,8 @@ class Stepper:
         # joints; the pads, the grasp centre and a rigid target's pose from the sensors
         self._series_state = np.r_[0, 1 + self.finger_q.start:1 + self.finger_q.stop]
         self._series_sensors = np.r_[self.pad_sensors, self.grasp_pos, *(
-            (self.sensors["ep_item_pos"], self.sensors["ep_item_quat"]) if self.com_rows
-            is not None else ())]
+            (self.sensors["ep_item_pos"], self.sensors["ep_item_quat"]) if scene.flex is None
+            else ())]
 
     def place_palm(self, xyz: np.ndarray, yaw: float, finger_travel_m: float) -> None:
         """The palm at rest at ``xyz``, turned by ``yaw``, the fingers at this travel: set
@@ -155,10 +154,10 @@ class Stepper:
         sensor rows being ``site_xmat.T``. In plain floats, a row at a time: a closed-loop step
         asks for one row, where numpy's calls would cost ten times the arithmetic, and a row
         has the same bits however many are asked for at once."""
-        if self.com_rows is not None:  # a rigid target's centre is a sensor
+        flex = self.s.flex
+        if flex is None:  # a rigid target's centre is a sensor
             rows = sensors[:, self._frame].tolist()
         else:
-            flex = self.s.flex
             com = flex.com_of(flex.nodes_of(qpos))
             rows = np.concatenate((com, sensors[:, self._frame]), axis=1).tolist()
         out = []
